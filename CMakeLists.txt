@@ -1,0 +1,100 @@
+cmake_minimum_required(VERSION 3.18)
+project(gplvm_ik VERSION 0.1.0 LANGUAGES CXX)
+
+# Options. A plain `cmake -S . -B build` builds the C++ library and its tests;
+# scikit-build-core (pip) turns on the Python module and turns the tests off.
+if(DEFINED SKBUILD)
+  set(_gplvm_ik_python_default ON)
+  set(_gplvm_ik_tests_default OFF)
+else()
+  set(_gplvm_ik_python_default OFF)
+  set(_gplvm_ik_tests_default ${PROJECT_IS_TOP_LEVEL})
+endif()
+option(GPLVM_IK_BUILD_PYTHON "Build the gplvm_ik._core Python module" ${_gplvm_ik_python_default})
+option(GPLVM_IK_BUILD_TESTS "Build the GoogleTest suite (needs GTest)" ${_gplvm_ik_tests_default})
+option(GPLVM_IK_BUILD_BENCH "Build the C++ benchmarks (needs google-benchmark)" OFF)
+option(GPLVM_IK_WARNINGS_AS_ERRORS "Treat compiler warnings as errors in this project's targets" OFF)
+
+if(NOT DEFINED CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Dependencies: Eigen (public, header-only), NLopt and LAPACK (private).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(NLopt REQUIRED)
+if(NOT DEFINED BLA_VENDOR)
+  # Prefer OpenBLAS (threaded, LAPACK-class speed); fall back to any LAPACK.
+  set(BLA_VENDOR OpenBLAS)
+  find_package(LAPACK QUIET)
+  if(NOT LAPACK_FOUND)
+    unset(BLA_VENDOR)
+    find_package(LAPACK REQUIRED)
+  endif()
+else()
+  find_package(LAPACK REQUIRED)
+endif()
+set(GPLVM_IK_BLA_VENDOR "${BLA_VENDOR}")
+
+include(GNUInstallDirs)
+
+add_library(gplvm_ik
+  cpp/src/kernel.cpp
+  cpp/src/scaled_gplvm.cpp
+  cpp/src/training.cpp
+  cpp/src/io.cpp
+)
+add_library(gplvm_ik::gplvm_ik ALIAS gplvm_ik)
+target_compile_features(gplvm_ik PUBLIC cxx_std_17)
+set_target_properties(gplvm_ik PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_EXTENSIONS OFF
+                                          EXPORT_NAME gplvm_ik)
+target_include_directories(gplvm_ik
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+target_link_libraries(gplvm_ik PUBLIC Eigen3::Eigen PRIVATE NLopt::nlopt LAPACK::LAPACK)
+
+# Warnings for this project's own targets only (no global flag edits).
+add_library(gplvm_ik_warnings INTERFACE)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(gplvm_ik_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                                                     -Wno-sign-conversion)
+  if(GPLVM_IK_WARNINGS_AS_ERRORS)
+    target_compile_options(gplvm_ik_warnings INTERFACE -Werror)
+  endif()
+elseif(MSVC)
+  target_compile_options(gplvm_ik_warnings INTERFACE /W4 $<$<BOOL:${GPLVM_IK_WARNINGS_AS_ERRORS}>:/WX>)
+endif()
+target_link_libraries(gplvm_ik PRIVATE $<BUILD_INTERFACE:gplvm_ik_warnings>)
+
+if(GPLVM_IK_BUILD_PYTHON)
+  add_subdirectory(python/bindings)
+endif()
+
+if(GPLVM_IK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()
+
+if(GPLVM_IK_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# Install and export: a C++ host writes find_package(gplvm_ik CONFIG REQUIRED).
+# Not part of the Python wheel (scikit-build-core installs the "python"
+# component only).
+include(CMakePackageConfigHelpers)
+set(GPLVM_IK_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/gplvm_ik)
+install(TARGETS gplvm_ik EXPORT gplvm_ikTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT cpp
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT cpp
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT cpp
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY cpp/include/gplvm_ik DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT cpp)
+install(EXPORT gplvm_ikTargets NAMESPACE gplvm_ik:: DESTINATION ${GPLVM_IK_CMAKE_DIR} COMPONENT cpp)
+configure_package_config_file(cmake/gplvm_ikConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/gplvm_ikConfig.cmake INSTALL_DESTINATION ${GPLVM_IK_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/gplvm_ikConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/gplvm_ikConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/gplvm_ikConfigVersion.cmake
+        DESTINATION ${GPLVM_IK_CMAKE_DIR} COMPONENT cpp)

@@ -1,0 +1,23 @@
+#pragma once
+// Model files. Layout (all integers and doubles little-endian):
+//   8 bytes  magic "GPLVMIK\x1a"
+//   u32      format version (kFormatVersion)
+//   4 bytes  kind tag ("SGPL" for a scaled GPLVM)
+//   u64      payload size in bytes
+//   payload  (kind-specific; doubles stored as their IEEE-754 bits: exact)
+//   u64      FNV-1a 64 checksum of the payload
+// A file that is truncated, has another magic, kind or version, or fails
+// the checksum is rejected with FileFormatError naming the problem.
+#include <cstdint>
+#include <string>
+
+#include "gplvm_ik/scaled_gplvm.hpp"
+
+namespace gplvm_ik {
+
+inline constexpr std::uint32_t kFormatVersion = 1;
+
+void save_model(const ScaledGplvm& model, const std::string& path);
+ScaledGplvm load_model(const std::string& path);
+
+}  // namespace gplvm_ik

@@ -1,0 +1,143 @@
+#pragma once
+// The scaled GPLVM of docs method.md sections 2 and 3: the negative log
+// posterior L_GP with its analytic gradient (the functional core), and the
+// trained model with Gaussian-process prediction.
+//
+// Shapes (see GLOSSARY.md): Y[N, D] poses, one frame per row; X[N, q] latent
+// points; w[D] per-dimension scales; mean[D] the column mean of Y.
+#include <string>
+
+#include "gplvm_ik/kernel.hpp"
+#include "gplvm_ik/types.hpp"
+
+namespace gplvm_ik {
+
+// Derivatives of L_GP with respect to the raw parameters (not their logs).
+struct SgplvmGradient {
+  Matrix X;          // [N, q]
+  double alpha = 0;  // dL/dalpha
+  double beta = 0;   // dL/dbeta
+  double gamma = 0;  // dL/dgamma
+  Vector w;          // [D]
+};
+
+// How a kernel matrix that fails its Cholesky factorisation is retried: the
+// diagonal gets jitter = initial * (alpha + 1/beta), growing by factor each
+// time, until it exceeds max * (alpha + 1/beta); then NumericalError.
+struct JitterPolicy {
+  double initial = 1e-10;
+  double factor = 10.0;
+  double max = 1e-4;
+};
+
+// L_GP (method.md section 2, the "Objective") for a fixed data set, with
+// all scratch buffers held here: after construction, value() and
+// value_and_gradient() allocate nothing. Not thread-safe; use one per thread.
+class SgplvmObjective {
+ public:
+  // Y[N, D]: finite, N >= 1, D >= 1. latent_dim q >= 1.
+  SgplvmObjective(const MatrixRef& Y, Index latent_dim, JitterPolicy jitter = {});
+
+  // L_GP only: one Cholesky factorisation and one solve (about N^3/3 flops).
+  double value(const MatrixRef& X, const KernelParams& params, const VectorRef& w);
+
+  // L_GP and every gradient (about N^3 + 3 N^2 D flops). grad is resized on
+  // first use and reused afterwards.
+  double value_and_gradient(const MatrixRef& X, const KernelParams& params, const VectorRef& w,
+                            SgplvmGradient& grad);
+
+  // L_GP with exactly this diagonal jitter (no retries; NumericalError if K
+  // does not factor). Afterwards cholesky_factor() and solved_data() hold
+  // L (lower triangle) and A = K^-1 Yc.
+  double value_at_jitter(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double jitter);
+  const Matrix& cholesky_factor() const { return K_; }
+  const Matrix& solved_data() const { return A_; }
+
+  // Diagonal jitter the last evaluation needed (0 when the plain K factored).
+  double last_jitter() const { return jitter_used_; }
+
+  Index num_points() const { return Yc_.rows(); }
+  Index output_dim() const { return Yc_.cols(); }
+  Index latent_dim() const { return latent_dim_; }
+  const Vector& mean() const { return mean_; }
+  const Matrix& centered_data() const { return Yc_; }
+
+ private:
+  void check_arguments(const MatrixRef& X, const KernelParams& params, const VectorRef& w) const;
+  // fixed_jitter >= 0: use exactly that jitter; < 0: the retry policy.
+  double factor_and_solve(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double fixed_jitter);
+
+  Index latent_dim_;
+  JitterPolicy jitter_policy_;
+  Vector mean_;  // [D]
+  Matrix Yc_;    // [N, D]
+  Matrix E_;     // [N, N] lower triangle: exp(-gamma/2 |x_i - x_j|^2)
+  Matrix K_;     // [N, N] lower triangle: K, then its factor L, then K^-1, then G
+  Matrix A_;     // [N, D] K^-1 Yc, then A W
+  Vector yc_dot_a_;             // [D] Yc_k^T A_k
+  Vector col_m_, col_d2_, col_diff_;  // [N] per-column scratch
+  double jitter_used_ = 0.0;
+};
+
+struct ObjectiveResult {
+  double value = 0;
+  SgplvmGradient gradient;
+  double jitter = 0;  // diagonal jitter that was needed (0 normally)
+};
+
+// One-shot form of SgplvmObjective for tests and research.
+ObjectiveResult sgplvm_objective(const MatrixRef& Y, const MatrixRef& X, const KernelParams& params,
+                                 const VectorRef& w);
+
+// Gaussian-process prediction (method.md section 3) at M latent points.
+struct Prediction {
+  Matrix mean;      // [M, D] f(x) = mu + A^T k(x)
+  Vector variance;  // [M]    sigma^2(x) = kxx - k(x)^T K^-1 k(x), kxx = alpha + 1/beta
+};
+
+// A trained scaled GPLVM: its parameters plus the precomputed Cholesky factor
+// of K, A = K^-1 Yc and K^-1, which prediction and IK reuse.
+class ScaledGplvm {
+ public:
+  // Validates every argument (shapes, finiteness, positivity) and factorises K
+  // with the given diagonal jitter (no retries: the jitter a fit settled on).
+  ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
+              double jitter = 0.0);
+
+  Index num_points() const { return Y_.rows(); }
+  Index output_dim() const { return Y_.cols(); }
+  Index latent_dim() const { return X_.cols(); }
+
+  const Matrix& Y() const { return Y_; }
+  const Matrix& X() const { return X_; }
+  const KernelParams& kernel() const { return kernel_; }
+  const Vector& w() const { return w_; }
+  const Vector& mean() const { return mean_; }
+  double jitter() const { return jitter_; }
+
+  // L_GP at the stored parameters.
+  double objective() const { return objective_; }
+
+  // Mean [M, D] and variance [M] at Xnew[M, q].
+  Prediction predict(const MatrixRef& Xnew) const;
+
+  // Precomputed quantities (method.md section 3).
+  const Matrix& chol_lower() const { return L_; }   // [N, N] L with K = L L^T (upper part zero)
+  const Matrix& alpha_matrix() const { return A_; } // [N, D] A = K^-1 (Y - mean)
+  const Matrix& kernel_inverse() const { return Kinv_; }  // [N, N] K^-1, both triangles
+
+  // Versioned binary file (see io.hpp); save is atomic (a temporary file
+  // renamed over the target), so a failed save leaves an existing file intact.
+  void save(const std::string& path) const;
+  static ScaledGplvm load(const std::string& path);
+
+ private:
+  Matrix Y_, X_;
+  KernelParams kernel_;
+  Vector w_, mean_;
+  double jitter_ = 0.0;
+  double objective_ = 0.0;
+  Matrix L_, A_, Kinv_;
+};
+
+}  // namespace gplvm_ik

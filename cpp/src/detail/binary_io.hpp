@@ -1,0 +1,123 @@
+#pragma once
+// The container shared by every gplvm_ik file (layout in io.hpp): a byte
+// buffer written little-endian, and a bounds-checked reader that reports
+// truncation instead of reading past the end.
+#include <cstdint>
+#include <cstring>
+#include <string>
+
+#include "gplvm_ik/errors.hpp"
+#include "gplvm_ik/types.hpp"
+
+namespace gplvm_ik::detail {
+
+static_assert(sizeof(double) == 8, "doubles must be IEEE-754 binary64");
+
+inline std::uint64_t fnv1a64(const std::string& bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+class ByteWriter {
+ public:
+  void u32(std::uint32_t v) { put(v, 4); }
+  void u64(std::uint64_t v) { put(v, 8); }
+  void f64(double v) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, 8);
+    put(bits, 8);
+  }
+  void matrix(const Matrix& m) {
+    u64(static_cast<std::uint64_t>(m.rows()));
+    u64(static_cast<std::uint64_t>(m.cols()));
+    for (Index i = 0; i < m.size(); ++i) f64(m.data()[i]);
+  }
+  void vector(const Vector& v) {
+    u64(static_cast<std::uint64_t>(v.size()));
+    for (Index i = 0; i < v.size(); ++i) f64(v[i]);
+  }
+  void text(const std::string& s) {
+    u64(s.size());
+    bytes_ += s;
+  }
+  void raw(const std::string& s) { bytes_ += s; }
+  const std::string& bytes() const { return bytes_; }
+
+ private:
+  void put(std::uint64_t v, int n) {
+    for (int i = 0; i < n; ++i) bytes_.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+  }
+  std::string bytes_;
+};
+
+class ByteReader {
+ public:
+  ByteReader(const std::string& bytes, std::string what) : bytes_(bytes), what_(std::move(what)) {}
+  std::uint32_t u32() { return static_cast<std::uint32_t>(get(4)); }
+  std::uint64_t u64() { return get(8); }
+  double f64() {
+    const std::uint64_t bits = get(8);
+    double v;
+    std::memcpy(&v, &bits, 8);
+    return v;
+  }
+  Matrix matrix(const char* name) {
+    const std::uint64_t rows = u64(), cols = u64();
+    need_elements(rows, cols, name);
+    Matrix m(static_cast<Index>(rows), static_cast<Index>(cols));
+    for (Index i = 0; i < m.size(); ++i) m.data()[i] = f64();
+    return m;
+  }
+  Vector vector(const char* name) {
+    const std::uint64_t size = u64();
+    need_elements(size, 1, name);
+    Vector v(static_cast<Index>(size));
+    for (Index i = 0; i < v.size(); ++i) v[i] = f64();
+    return v;
+  }
+  std::string text(const char* name) {
+    const std::uint64_t size = u64();
+    if (size > remaining()) truncated(name);
+    std::string s = bytes_.substr(pos_, size);
+    pos_ += size;
+    return s;
+  }
+  std::string raw(std::size_t n, const char* name) {
+    if (n > remaining()) truncated(name);
+    std::string s = bytes_.substr(pos_, n);
+    pos_ += n;
+    return s;
+  }
+  std::size_t remaining() const { return bytes_.size() - pos_; }
+  [[noreturn]] void truncated(const char* name) const {
+    throw FileFormatError(what_ + " is truncated or corrupted (while reading " + name + ")");
+  }
+
+ private:
+  void need_elements(std::uint64_t rows, std::uint64_t cols, const char* name) {
+    if (cols != 0 && rows > remaining() / 8 / cols) truncated(name);
+  }
+  std::uint64_t get(int n) {
+    if (remaining() < static_cast<std::size_t>(n)) truncated("a field");
+    std::uint64_t v = 0;
+    for (int i = 0; i < n; ++i) v |= static_cast<std::uint64_t>(static_cast<unsigned char>(bytes_[pos_ + i])) << (8 * i);
+    pos_ += n;
+    return v;
+  }
+  const std::string& bytes_;
+  std::string what_;
+  std::size_t pos_ = 0;
+};
+
+// Wraps a payload in the container (magic, version, kind, size, checksum)
+// and writes it atomically: to a temporary file beside path, then renamed.
+void write_container(const std::string& path, const char kind[4], const std::string& payload);
+
+// Reads and checks the container; returns the payload.
+std::string read_container(const std::string& path, const char kind[4]);
+
+}  // namespace gplvm_ik::detail

@@ -1,0 +1,54 @@
+#pragma once
+// Thin wrappers over the Fortran LAPACK/BLAS routines the hot paths use
+// (linked from OpenBLAS or any reference-compatible LAPACK). Matrices are
+// column-major Eigen::MatrixXd; only the lower triangle is read or written.
+#include <cstddef>
+
+#include "gplvm_ik/types.hpp"
+
+extern "C" {
+void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info, std::size_t);
+void dpotri_(const char* uplo, const int* n, double* a, const int* lda, int* info, std::size_t);
+void dpotrs_(const char* uplo, const int* n, const int* nrhs, const double* a, const int* lda, double* b,
+             const int* ldb, int* info, std::size_t);
+void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha,
+            const double* a, const int* lda, const double* beta, double* c, const int* ldc, std::size_t,
+            std::size_t);
+}
+
+namespace gplvm_ik::detail {
+
+// In-place lower Cholesky factor of the n x n leading block of a.
+// Returns LAPACK's info: 0 on success, k > 0 if the leading minor k is not
+// positive definite.
+inline int potrf_lower(Matrix& a) {
+  const int n = static_cast<int>(a.rows()), lda = static_cast<int>(a.outerStride());
+  int info = 0;
+  dpotrf_("L", &n, a.data(), &lda, &info, 1);
+  return info;
+}
+
+// Lower triangle of K^-1 from the lower factor stored in a.
+inline int potri_lower(Matrix& a) {
+  const int n = static_cast<int>(a.rows()), lda = static_cast<int>(a.outerStride());
+  int info = 0;
+  dpotri_("L", &n, a.data(), &lda, &info, 1);
+  return info;
+}
+
+// b <- K^-1 b with K = L L^T, L the lower factor in l.
+inline void potrs_lower(const Matrix& l, Matrix& b) {
+  const int n = static_cast<int>(l.rows()), nrhs = static_cast<int>(b.cols());
+  const int lda = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
+  int info = 0;
+  dpotrs_("L", &n, &nrhs, l.data(), &lda, b.data(), &ldb, &info, 1);
+}
+
+// Lower triangle of c <- alpha a a^T + beta c, a[n, k].
+inline void syrk_lower(double alpha, const Matrix& a, double beta, Matrix& c) {
+  const int n = static_cast<int>(a.rows()), k = static_cast<int>(a.cols());
+  const int lda = static_cast<int>(a.outerStride()), ldc = static_cast<int>(c.outerStride());
+  dsyrk_("L", "N", &n, &k, &alpha, a.data(), &lda, &beta, c.data(), &ldc, 1, 1);
+}
+
+}  // namespace gplvm_ik::detail

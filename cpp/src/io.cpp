@@ -1,0 +1,118 @@
+#include "gplvm_ik/io.hpp"
+
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+
+#include "detail/binary_io.hpp"
+#include "gplvm_ik/errors.hpp"
+
+#if defined(_WIN32)
+#include <process.h>
+#define GPLVM_IK_GETPID _getpid
+#else
+#include <unistd.h>
+#define GPLVM_IK_GETPID getpid
+#endif
+
+namespace gplvm_ik {
+
+namespace detail {
+
+namespace {
+constexpr char kMagic[8] = {'G', 'P', 'L', 'V', 'M', 'I', 'K', '\x1a'};
+}
+
+void write_container(const std::string& path, const char kind[4], const std::string& payload) {
+  ByteWriter w;
+  w.raw(std::string(kMagic, 8));
+  w.u32(kFormatVersion);
+  w.raw(std::string(kind, 4));
+  w.u64(payload.size());
+  w.raw(payload);
+  w.u64(fnv1a64(payload));
+
+  const std::string tmp = path + ".tmp" + std::to_string(GPLVM_IK_GETPID());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("cannot open '" + tmp + "' for writing");
+    out.write(w.bytes().data(), static_cast<std::streamsize>(w.bytes().size()));
+    out.flush();
+    if (!out) {
+      out.close();
+      std::remove(tmp.c_str());
+      throw std::runtime_error("writing '" + tmp + "' failed (disk full?)");
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error("cannot replace '" + path + "'");
+  }
+}
+
+std::string read_container(const std::string& path, const char kind[4]) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument("cannot open file '" + path + "'");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string what = "file '" + path + "'";
+  ByteReader r(bytes, what);
+  if (bytes.size() < 8 || bytes.compare(0, 8, std::string(kMagic, 8)) != 0)
+    throw FileFormatError(what + " is not a gplvm_ik file (bad magic)");
+  r.raw(8, "magic");
+  const std::uint32_t version = r.u32();
+  if (version != kFormatVersion) {
+    std::ostringstream s;
+    s << what << " has format version " << version << "; this build reads version " << kFormatVersion;
+    throw FileFormatError(s.str());
+  }
+  const std::string got_kind = r.raw(4, "kind");
+  if (got_kind != std::string(kind, 4))
+    throw FileFormatError(what + " holds a '" + got_kind + "' record, not '" + std::string(kind, 4) + "'");
+  const std::uint64_t size = r.u64();
+  if (size > r.remaining()) r.truncated("payload");
+  std::string payload = r.raw(static_cast<std::size_t>(size), "payload");
+  const std::uint64_t checksum = r.u64();
+  if (checksum != fnv1a64(payload)) throw FileFormatError(what + " is corrupted (checksum mismatch)");
+  if (r.remaining() != 0) throw FileFormatError(what + " has trailing bytes after its checksum");
+  return payload;
+}
+
+}  // namespace detail
+
+namespace {
+constexpr char kModelKind[4] = {'S', 'G', 'P', 'L'};
+}
+
+void save_model(const ScaledGplvm& model, const std::string& path) {
+  detail::ByteWriter w;
+  w.matrix(model.Y());
+  w.matrix(model.X());
+  w.f64(model.kernel().alpha);
+  w.f64(model.kernel().beta);
+  w.f64(model.kernel().gamma);
+  w.vector(model.w());
+  w.f64(model.jitter());
+  detail::write_container(path, kModelKind, w.bytes());
+}
+
+ScaledGplvm load_model(const std::string& path) {
+  const std::string payload = detail::read_container(path, kModelKind);
+  detail::ByteReader r(payload, "model file '" + path + "'");
+  const Matrix Y = r.matrix("Y");
+  const Matrix X = r.matrix("X");
+  KernelParams p;
+  p.alpha = r.f64();
+  p.beta = r.f64();
+  p.gamma = r.f64();
+  const Vector w = r.vector("w");
+  const double jitter = r.f64();
+  if (r.remaining() != 0) r.truncated("the end of the model record");
+  try {
+    return ScaledGplvm(Y, X, p, w, jitter);
+  } catch (const std::invalid_argument& e) {
+    throw FileFormatError("model file '" + path + "' holds an invalid model: " + e.what());
+  }
+}
+
+}  // namespace gplvm_ik
