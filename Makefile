@@ -1,0 +1,53 @@
+# The README's commands. Each target sets up what it needs by itself:
+# system packages (tools/system_deps.sh), a virtual environment in .venv,
+# and the package built from source with pip.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+BUILD := build
+CMAKE_GEN := -G Ninja
+
+.PHONY: demo test bench system venv install cpp consumer clean
+
+demo: install
+	$(PY) -m gplvm_ik demo --out out
+
+test: install cpp consumer
+	cd $(BUILD)/cpp && ctest --output-on-failure -j2
+	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) $(PY) -m pytest tests/python
+
+bench: install
+	bash tools/system_deps.sh --bench
+	$(PY) -m pip install -q GPy || echo "GPy unavailable: benchmarks run without it"
+	$(PY) bench/bench_objective.py
+
+system:
+	bash tools/system_deps.sh
+
+$(VENV)/.deps: pyproject.toml | system
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" numpy scipy nlopt pytest matplotlib
+	touch $@
+
+venv: $(VENV)/.deps
+
+# Incremental: scikit-build-core keeps its CMake tree in build/python.
+install: venv
+	$(PY) -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=$(BUILD)/python .
+
+cpp: system
+	cmake -S . -B $(BUILD)/cpp $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Release \
+	  -DGPLVM_IK_BUILD_TESTS=ON -DGPLVM_IK_WARNINGS_AS_ERRORS=ON
+	cmake --build $(BUILD)/cpp -j2
+
+# A stand-alone C++ host built against a fresh install of the library.
+consumer: cpp
+	rm -rf $(BUILD)/install
+	cmake --install $(BUILD)/cpp --prefix $(abspath $(BUILD)/install) --component cpp
+	cmake -S tests/consumer -B $(BUILD)/consumer $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Release \
+	  -DCMAKE_PREFIX_PATH=$(abspath $(BUILD)/install)
+	cmake --build $(BUILD)/consumer
+
+clean:
+	rm -rf $(BUILD) out

@@ -1,0 +1,120 @@
+// Bindings of the scaled GPLVM: the objective, the model and training.
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include <optional>
+
+#include "bindings.hpp"
+#include "gplvm_ik/scaled_gplvm.hpp"
+#include "gplvm_ik/training.hpp"
+
+namespace py = pybind11;
+using namespace gplvm_ik;
+
+namespace gplvm_ik::python {
+
+namespace {
+
+py::dict gradient_dict(const SgplvmGradient& g) {
+  py::dict d;
+  d["X"] = g.X;
+  d["alpha"] = g.alpha;
+  d["beta"] = g.beta;
+  d["gamma"] = g.gamma;
+  d["w"] = g.w;
+  return d;
+}
+
+}  // namespace
+
+void bind_gplvm(py::module_& m) {
+  m.def(
+      "sgplvm_objective",
+      [](const MatrixRef& Y, const MatrixRef& X, double alpha, double beta, double gamma, const VectorRef& w) {
+        ObjectiveResult r;
+        {
+          py::gil_scoped_release release;
+          r = sgplvm_objective(Y, X, {alpha, beta, gamma}, w);
+        }
+        return py::make_tuple(r.value, gradient_dict(r.gradient), r.jitter);
+      },
+      py::arg("Y"), py::arg("X"), py::arg("alpha"), py::arg("beta"), py::arg("gamma"), py::arg("w"),
+      "L_GP (method.md section 2) and its gradient: (value, {X, alpha, beta, gamma, w}, jitter).");
+
+  py::class_<Prediction>(m, "Prediction")
+      .def_readonly("mean", &Prediction::mean)
+      .def_readonly("variance", &Prediction::variance);
+
+  py::class_<ScaledGplvm>(m, "ScaledGplvm")
+      .def(py::init<const MatrixRef&, const MatrixRef&, const KernelParams&, const VectorRef&, double>(),
+           py::arg("Y"), py::arg("X"), py::arg("kernel"), py::arg("w"), py::arg("jitter") = 0.0,
+           py::call_guard<py::gil_scoped_release>())
+      .def_property_readonly("num_points", &ScaledGplvm::num_points)
+      .def_property_readonly("output_dim", &ScaledGplvm::output_dim)
+      .def_property_readonly("latent_dim", &ScaledGplvm::latent_dim)
+      .def_property_readonly("Y", &ScaledGplvm::Y, py::return_value_policy::copy)
+      .def_property_readonly("X", &ScaledGplvm::X, py::return_value_policy::copy)
+      .def_property_readonly("w", &ScaledGplvm::w, py::return_value_policy::copy)
+      .def_property_readonly("mean", &ScaledGplvm::mean, py::return_value_policy::copy)
+      .def_property_readonly("alpha", [](const ScaledGplvm& s) { return s.kernel().alpha; })
+      .def_property_readonly("beta", [](const ScaledGplvm& s) { return s.kernel().beta; })
+      .def_property_readonly("gamma", [](const ScaledGplvm& s) { return s.kernel().gamma; })
+      .def_property_readonly("jitter", &ScaledGplvm::jitter)
+      .def("objective", &ScaledGplvm::objective)
+      .def("predict", &ScaledGplvm::predict, py::arg("Xnew"), py::call_guard<py::gil_scoped_release>())
+      .def("save", &ScaledGplvm::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())
+      .def_static("load", &ScaledGplvm::load, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+
+  py::class_<KernelParams>(m, "KernelParams")
+      .def(py::init<double, double, double>(), py::arg("alpha") = 1.0, py::arg("beta") = 100.0,
+           py::arg("gamma") = 1.0)
+      .def_readwrite("alpha", &KernelParams::alpha)
+      .def_readwrite("beta", &KernelParams::beta)
+      .def_readwrite("gamma", &KernelParams::gamma);
+
+  py::class_<IterationInfo>(m, "IterationInfo")
+      .def_readonly("iteration", &IterationInfo::iteration)
+      .def_readonly("max_iterations", &IterationInfo::max_iterations)
+      .def_readonly("objective", &IterationInfo::objective)
+      .def_readonly("gradient_norm", &IterationInfo::gradient_norm)
+      .def_readonly("evaluations", &IterationInfo::evaluations);
+
+  m.def("pca_latent", &pca_latent, py::arg("Y"), py::arg("latent_dim"), py::arg("seed") = 0,
+        py::call_guard<py::gil_scoped_release>());
+
+  m.def(
+      "fit_scaled_gplvm",
+      [](const MatrixRef& Y, Index latent_dim, const std::string& optimizer, int max_iters, double gtol,
+         double xtol, double ftol, const KernelParams& initial_kernel, std::uint64_t seed, py::object callback) {
+        FitOptions o;
+        o.latent_dim = latent_dim;
+        o.optimizer = optimizer_from_string(optimizer);
+        o.minimize.max_iters = max_iters;
+        o.minimize.gtol = gtol;
+        o.minimize.xtol = xtol;
+        o.minimize.ftol = ftol;
+        o.initial_kernel = initial_kernel;
+        o.seed = seed;
+        IterationCallback cb;
+        if (!callback.is_none()) {
+          const py::handle fn = callback;  // kept alive by `callback` for the whole call
+          cb = [fn](const IterationInfo& info) {
+            py::gil_scoped_acquire gil;
+            const py::object r = fn(info);  // a Python exception propagates as error_already_set
+            return r.is_none() ? true : r.cast<bool>();
+          };
+        }
+        std::optional<FitResult> result;
+        {
+          py::gil_scoped_release release;
+          result.emplace(fit_scaled_gplvm(Y, o, cb));
+        }
+        return py::make_tuple(std::move(result->model), to_string(result->status), result->iterations,
+                              result->evaluations, result->history);
+      },
+      py::arg("Y"), py::arg("latent_dim"), py::arg("optimizer"), py::arg("max_iters"), py::arg("gtol"),
+      py::arg("xtol"), py::arg("ftol"), py::arg("initial_kernel"), py::arg("seed"), py::arg("callback"),
+      "Fits a scaled GPLVM: (model, status, iterations, evaluations, history).");
+}
+
+}  // namespace gplvm_ik::python

@@ -1,0 +1,16 @@
+"""gplvm_ik: natural inverse kinematics learned from motion capture.
+
+A scaled Gaussian Process Latent Variable Model of poses (docs: method.md)
+with its hot paths in C++ (the private module ``gplvm_ik._core``).
+"""
+
+from gplvm_ik._core import FileFormatError, NumericalError
+from gplvm_ik._core import __version__ as __version__
+from gplvm_ik.model import ScaledGPLVM, sgplvm_objective
+
+__all__ = [
+    "FileFormatError",
+    "NumericalError",
+    "ScaledGPLVM",
+    "sgplvm_objective",
+]

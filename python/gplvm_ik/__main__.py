@@ -1,0 +1,5 @@
+import sys
+
+from gplvm_ik.cli import main
+
+sys.exit(main())

@@ -1,0 +1,166 @@
+"""The scaled GPLVM (method.md sections 2 and 3), a thin layer over the C++
+``gplvm_ik::ScaledGplvm``."""
+
+from __future__ import annotations
+
+import os
+from typing import Callable, Optional
+
+import numpy as np
+
+from gplvm_ik import _core
+from gplvm_ik._arrays import as_float, as_matrix, as_vector
+from gplvm_ik._progress import ProgressBar
+
+
+def sgplvm_objective(Y, X, alpha, beta, gamma, w):
+    """L_GP of method.md section 2 and its gradient.
+
+    Y[N, D] poses, X[N, q] latent points, alpha, beta, gamma > 0 kernel
+    parameters, w[D] > 0 scales. Returns ``(value, grads)`` where ``grads``
+    holds the derivatives with respect to the raw parameters (not their
+    logs): ``X`` [N, q], ``alpha``, ``beta``, ``gamma`` (floats), ``w`` [D].
+    """
+    value, grads, _jitter = _core.sgplvm_objective(
+        as_matrix("Y", Y, shape_hint="[N, D]"),
+        as_matrix("X", X, shape_hint="[N, q]"),
+        as_float("alpha", alpha),
+        as_float("beta", beta),
+        as_float("gamma", gamma),
+        as_vector("w", w),
+    )
+    return value, grads
+
+
+IterationCallback = Callable[[_core.IterationInfo], Optional[bool]]
+
+
+class ScaledGPLVM:
+    """A scaled Gaussian Process Latent Variable Model of poses.
+
+    >>> model = ScaledGPLVM(latent_dim=2).fit(Y, max_iters=200, seed=0)
+    >>> mean, var = model.predict(model.X[:5])
+
+    After ``fit`` (or ``load``): ``X`` [N, q], ``alpha``, ``beta``,
+    ``gamma``, ``w`` [D], ``mean`` [D], ``Y`` [N, D] and ``objective()``.
+    """
+
+    def __init__(self, latent_dim: int = 2):
+        if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)):
+            raise ValueError(f"latent_dim must be an integer; got {latent_dim!r}")
+        if latent_dim < 1:
+            raise ValueError(f"latent_dim must be >= 1; got {latent_dim}")
+        self.latent_dim = int(latent_dim)
+        self._model: Optional[_core.ScaledGplvm] = None
+        self.fit_status: Optional[str] = None
+        self.fit_iterations = 0
+        self.fit_evaluations = 0
+        self.history = np.empty(0)
+
+    # -- learning ---------------------------------------------------------
+    def fit(self, Y, optimizer: str = "scg", max_iters: int = 1000, seed: int = 0, *,
+            gtol: float = 1e-6, xtol: float = 1e-10, ftol: float = 1e-10,
+            init_kernel=(1.0, 100.0, 1.0), progress: Optional[bool] = None,
+            callback: Optional[IterationCallback] = None) -> "ScaledGPLVM":
+        """Learn X, alpha, beta, gamma and w from poses Y[N, D] (N > latent_dim).
+
+        ``optimizer`` is ``"scg"`` (Moller's scaled conjugate gradients) or
+        ``"lbfgs"``. ``seed`` fixes the fill of latent dimensions PCA cannot
+        provide; with it the result is deterministic. ``progress`` draws a
+        progress bar on stderr (default: when stderr is a terminal).
+        ``callback(info)`` is called after every iteration; returning False
+        stops early. If fitting raises, this object is left as it was.
+        """
+        Yf = as_matrix("Y", Y, shape_hint="[N, D]")
+        if progress is None:
+            progress = hasattr(os.sys.stderr, "isatty") and os.sys.stderr.isatty()
+        bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
+
+        def on_iteration(info):
+            if bar is not None:
+                bar.update(info.iteration, f"L_GP {info.objective:.6g}")
+            if callback is not None:
+                return callback(info)
+            return True
+
+        use_callback = bar is not None or callback is not None
+        alpha0, beta0, gamma0 = (as_float("init_kernel", v) for v in init_kernel)
+        try:
+            model, status, iters, evals, history = _core.fit_scaled_gplvm(
+                Yf, self.latent_dim, str(optimizer), int(max_iters), float(gtol), float(xtol),
+                float(ftol), _core.KernelParams(alpha0, beta0, gamma0), int(seed),
+                on_iteration if use_callback else None)
+        finally:
+            if bar is not None:
+                bar.close()
+        self._model = model
+        self.fit_status = status
+        self.fit_iterations = iters
+        self.fit_evaluations = evals
+        self.history = np.asarray(history)
+        return self
+
+    @classmethod
+    def from_parameters(cls, Y, X, alpha, beta, gamma, w, jitter: float = 0.0) -> "ScaledGPLVM":
+        """A model with the given parameters (no training)."""
+        Xf = as_matrix("X", X, shape_hint="[N, q]")
+        self = cls(latent_dim=max(Xf.shape[1], 1))
+        self._model = _core.ScaledGplvm(
+            as_matrix("Y", Y, shape_hint="[N, D]"), Xf,
+            _core.KernelParams(as_float("alpha", alpha), as_float("beta", beta),
+                               as_float("gamma", gamma)),
+            as_vector("w", w), as_float("jitter", jitter))
+        return self
+
+    # -- the learned model ----------------------------------------------
+    @property
+    def core(self) -> _core.ScaledGplvm:
+        """The C++ model (for other parts of gplvm_ik)."""
+        if self._model is None:
+            raise ValueError("the model is not fitted: call fit(Y) or ScaledGPLVM.load(path) first")
+        return self._model
+
+    @property
+    def is_fitted(self) -> bool:
+        return self._model is not None
+
+    X = property(lambda self: self.core.X, doc="Latent points [N, q].")
+    Y = property(lambda self: self.core.Y, doc="Training poses [N, D].")
+    w = property(lambda self: self.core.w, doc="Per-dimension scales [D].")
+    mean = property(lambda self: self.core.mean, doc="Column mean of Y [D].")
+    alpha = property(lambda self: self.core.alpha, doc="Kernel signal variance.")
+    beta = property(lambda self: self.core.beta, doc="Kernel inverse noise variance.")
+    gamma = property(lambda self: self.core.gamma, doc="Kernel inverse squared length scale.")
+    jitter = property(lambda self: self.core.jitter, doc="Diagonal jitter K needed (normally 0).")
+
+    def objective(self) -> float:
+        """L_GP at the learned parameters."""
+        return self.core.objective()
+
+    def predict(self, Xnew):
+        """Predictive mean [M, D] and variance [M] at Xnew[M, q] (method.md section 3)."""
+        Xf = as_matrix("Xnew", np.atleast_2d(np.asarray(Xnew)) if np.ndim(Xnew) == 1 else Xnew,
+                       shape_hint="[M, q]")
+        pred = self.core.predict(Xf)
+        return pred.mean, pred.variance
+
+    # -- files ------------------------------------------------------------
+    def save(self, path) -> None:
+        """Write the versioned binary model file (atomically)."""
+        self.core.save(os.fspath(path))
+
+    @classmethod
+    def load(cls, path) -> "ScaledGPLVM":
+        """Read a model file written by ``save`` (Python or C++)."""
+        core = _core.ScaledGplvm.load(os.fspath(path))
+        self = cls(latent_dim=core.latent_dim)
+        self._model = core
+        return self
+
+    def __repr__(self) -> str:
+        if self._model is None:
+            return f"ScaledGPLVM(latent_dim={self.latent_dim}, not fitted)"
+        m = self._model
+        return (f"ScaledGPLVM(latent_dim={m.latent_dim}, N={m.num_points}, D={m.output_dim}, "
+                f"alpha={m.alpha:.4g}, beta={m.beta:.4g}, gamma={m.gamma:.4g}, "
+                f"L_GP={m.objective():.6g})")

@@ -1,0 +1,24 @@
+import os
+import pathlib
+
+import numpy as np
+import pytest
+
+SHARED = pathlib.Path(__file__).resolve().parents[2].parent / "shared"
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator: every test's randomness is reproducible."""
+    return np.random.default_rng(20261214)
+
+
+@pytest.fixture
+def consumer_binary():
+    """The stand-alone C++ host of tests/consumer, built by `make test`."""
+    path = os.environ.get("GPLVM_IK_CONSUMER")
+    if not path:
+        pytest.skip("GPLVM_IK_CONSUMER not set (make test builds the consumer and sets it)")
+    if not os.access(path, os.X_OK):
+        pytest.fail(f"GPLVM_IK_CONSUMER={path} is not an executable")
+    return path

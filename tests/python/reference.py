@@ -1,0 +1,80 @@
+"""Slow, obviously-correct numpy reference implementations of method.md.
+
+Nothing here is fast or clever: dense inverses, explicit loops, the formulas
+as written in docs method.md, so that the C++ core can be checked against
+them entry by entry.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rbf(X1, X2, alpha, gamma):
+    """alpha * exp(-gamma/2 |x - x'|^2) for every pair (rows of X1, X2)."""
+    K = np.empty((len(X1), len(X2)))
+    for i in range(len(X1)):
+        for j in range(len(X2)):
+            d = X1[i] - X2[j]
+            K[i, j] = alpha * np.exp(-0.5 * gamma * d @ d)
+    return K
+
+
+def kernel(X, alpha, beta, gamma):
+    """K = rbf + I / beta (method.md section 2)."""
+    return rbf(X, X, alpha, gamma) + np.eye(len(X)) / beta
+
+
+def sgplvm_objective(Y, X, alpha, beta, gamma, w):
+    """L_GP = D/2 ln|K| + 1/2 sum_k w_k^2 Yc_k^T K^-1 Yc_k + 1/2 sum_i |x_i|^2
+    + ln(alpha beta gamma) - N sum_k ln w_k."""
+    N, D = Y.shape
+    Yc = Y - Y.mean(axis=0)
+    K = kernel(X, alpha, beta, gamma)
+    Kinv = np.linalg.inv(K)
+    sign, logdet = np.linalg.slogdet(K)
+    assert sign > 0
+    value = 0.5 * D * logdet
+    for k in range(D):
+        value += 0.5 * w[k] ** 2 * Yc[:, k] @ Kinv @ Yc[:, k]
+    value += 0.5 * np.sum(X ** 2)
+    value += np.log(alpha * beta * gamma) - N * np.sum(np.log(w))
+    return value
+
+
+def sgplvm_gradient(Y, X, alpha, beta, gamma, w):
+    """The gradients of method.md section 2, each from its own formula."""
+    N, D = Y.shape
+    Yc = Y - Y.mean(axis=0)
+    K = kernel(X, alpha, beta, gamma)
+    Kinv = np.linalg.inv(K)
+    A = Kinv @ Yc
+    G = 0.5 * D * Kinv - 0.5 * A @ np.diag(w ** 2) @ A.T
+    E = rbf(X, X, 1.0, gamma)
+    sq = np.array([[np.sum((X[i] - X[j]) ** 2) for j in range(N)] for i in range(N)])
+    gX = np.zeros_like(X)
+    for i in range(N):
+        for j in range(N):
+            gX[i] += -2 * alpha * gamma * G[i, j] * E[i, j] * (X[i] - X[j])
+    gX += X
+    return {
+        "X": gX,
+        "alpha": np.sum(G * E) + 1 / alpha,
+        "gamma": -alpha / 2 * np.sum(G * E * sq) + 1 / gamma,
+        "beta": -np.trace(G) / beta ** 2 + 1 / beta,
+        "w": np.array([w[k] * Yc[:, k] @ A[:, k] - N / w[k] for k in range(D)]),
+    }
+
+
+def gp_predict(Y, X, alpha, beta, gamma, Xnew):
+    """f(x) = mu + Yc^T K^-1 k(x), sigma^2(x) = alpha + 1/beta - k^T K^-1 k."""
+    mu = Y.mean(axis=0)
+    Yc = Y - mu
+    Kinv = np.linalg.inv(kernel(X, alpha, beta, gamma))
+    mean = np.empty((len(Xnew), Y.shape[1]))
+    var = np.empty(len(Xnew))
+    for m, x in enumerate(Xnew):
+        k = rbf(x[None, :], X, alpha, gamma)[0]
+        mean[m] = mu + Yc.T @ Kinv @ k
+        var[m] = alpha + 1 / beta - k @ Kinv @ k
+    return mean, var

@@ -1,0 +1,183 @@
+"""ScaledGPLVM: fitting, prediction, files and bad input."""
+
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from scipy.stats import spearmanr
+
+import gplvm_ik
+import reference
+
+
+def curve(rng, n=60, noise=0.02):
+    """An arc turning through 270 degrees with harmonics, t in [0, 1]."""
+    t = rng.uniform(size=n)
+    a = 1.5 * np.pi * t
+    Y = np.column_stack([np.cos(a), np.sin(a), 0.3 * np.cos(2 * a), 0.3 * np.sin(2 * a),
+                         0.2 * np.sin(3 * a)])
+    return t, Y + rng.normal(scale=noise, size=Y.shape)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    rng = np.random.default_rng(7)
+    t, Y = curve(rng, n=40)
+    return gplvm_ik.ScaledGPLVM(latent_dim=2).fit(Y, max_iters=80, seed=0, progress=False), Y
+
+
+def test_fit_exposes_parameters_and_lowers_the_objective(fitted):
+    model, Y = fitted
+    N, D = Y.shape
+    assert model.X.shape == (N, 2) and model.w.shape == (D,) and model.mean.shape == (D,)
+    assert model.alpha > 0 and model.beta > 0 and model.gamma > 0 and np.all(model.w > 0)
+    np.testing.assert_array_equal(model.Y, Y)
+    np.testing.assert_allclose(model.mean, Y.mean(axis=0), rtol=1e-12, atol=1e-15)
+    # objective() is L_GP at the learned parameters, independently recomputed.
+    assert model.objective() == pytest.approx(
+        reference.sgplvm_objective(Y, model.X, model.alpha, model.beta, model.gamma, model.w),
+        rel=1e-9)
+    assert np.all(np.diff(model.history) <= 0)
+    start = reference.sgplvm_objective(Y, gplvm_ik._core.pca_latent(Y, 2, 0), 1.0, 100.0, 1.0,
+                                       1 / Y.std(axis=0))
+    assert model.objective() < start - 10
+
+
+def test_predict_equals_reference(fitted, rng):
+    model, Y = fitted
+    Xnew = rng.normal(size=(6, 2))
+    mean, var = model.predict(Xnew)
+    ref_mean, ref_var = reference.gp_predict(Y, model.X, model.alpha, model.beta, model.gamma, Xnew)
+    np.testing.assert_allclose(mean, ref_mean, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(var, ref_var, rtol=1e-7, atol=1e-12)
+    assert np.all(var >= 1 / model.beta * (1 - 1e-9))
+    one_mean, one_var = model.predict(Xnew[0])
+    np.testing.assert_allclose(one_mean[0], mean[0], rtol=1e-10, atol=1e-10)
+    assert one_var[0] == pytest.approx(var[0], rel=1e-12)
+
+
+def test_recovers_the_order_of_a_1d_latent_curve():
+    rng = np.random.default_rng(3)
+    t, Y = curve(rng)
+    model = gplvm_ik.ScaledGPLVM(latent_dim=1).fit(Y, max_iters=400, progress=False)
+    rho = abs(spearmanr(model.X[:, 0], t)[0])
+    assert rho > 0.95
+
+
+def test_fit_is_deterministic(fitted):
+    model, Y = fitted
+    again = gplvm_ik.ScaledGPLVM(latent_dim=2).fit(Y, max_iters=80, seed=0, progress=False)
+    np.testing.assert_array_equal(again.X, model.X)
+    assert again.objective() == model.objective()
+
+
+def test_lbfgs_and_callback(fitted):
+    _, Y = fitted
+    seen = []
+    model = gplvm_ik.ScaledGPLVM(2).fit(Y, optimizer="lbfgs", max_iters=30, progress=False,
+                                       callback=lambda info: seen.append(info.objective))
+    assert len(seen) == model.fit_iterations and seen == sorted(seen, reverse=True)
+    stopped = gplvm_ik.ScaledGPLVM(2).fit(Y, max_iters=30, progress=False,
+                                         callback=lambda info: info.iteration < 5)
+    assert stopped.fit_status == "stopped" and stopped.fit_iterations == 5
+
+
+def test_failed_fit_leaves_the_model_and_the_data_intact(fitted):
+    _, Y = fitted
+    model = gplvm_ik.ScaledGPLVM(2).fit(Y, max_iters=10, progress=False)
+    X_before, Y_copy = model.X, Y.copy()
+
+    def interrupt(info):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        model.fit(Y, max_iters=50, progress=False, callback=interrupt)
+    bad = Y.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        model.fit(bad, progress=False)
+    np.testing.assert_array_equal(model.X, X_before)
+    np.testing.assert_array_equal(Y, Y_copy)
+
+
+def test_save_load_round_trip_is_exact(fitted, tmp_path, rng):
+    model, _ = fitted
+    path = tmp_path / "model.gplvm"
+    model.save(path)
+    back = gplvm_ik.ScaledGPLVM.load(path)
+    for name in ["X", "Y", "w", "mean"]:
+        np.testing.assert_array_equal(getattr(back, name), getattr(model, name))
+    assert (back.alpha, back.beta, back.gamma) == (model.alpha, model.beta, model.gamma)
+    assert back.objective() == model.objective()
+    Xnew = rng.normal(size=(5, 2))
+    for a, b in zip(back.predict(Xnew), model.predict(Xnew)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_bad_files_are_rejected(fitted, tmp_path):
+    model, _ = fitted
+    path = tmp_path / "model.gplvm"
+    model.save(path)
+    data = path.read_bytes()
+    (tmp_path / "cut.gplvm").write_bytes(data[: len(data) // 2])
+    with pytest.raises(gplvm_ik.FileFormatError, match="truncated"):
+        gplvm_ik.ScaledGPLVM.load(tmp_path / "cut.gplvm")
+    (tmp_path / "foreign.gplvm").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(64))
+    with pytest.raises(ValueError, match="not a gplvm_ik file"):
+        gplvm_ik.ScaledGPLVM.load(tmp_path / "foreign.gplvm")
+    with pytest.raises(ValueError, match="cannot open"):
+        gplvm_ik.ScaledGPLVM.load(tmp_path / "missing.gplvm")
+
+
+def test_failed_save_keeps_the_existing_file(fitted, tmp_path):
+    model, _ = fitted
+    path = tmp_path / "model.gplvm"
+    model.save(path)
+    before = path.read_bytes()
+    with pytest.raises(Exception):
+        model.save(tmp_path / "no_such_dir" / "model.gplvm")
+    assert path.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["model.gplvm"]
+
+
+@pytest.mark.parametrize("Y, latent_dim, message", [
+    (np.full((10, 3), np.nan), 2, "finite"),
+    (np.ones((10, 3)) * np.inf, 2, "finite"),
+    (np.random.default_rng(0).normal(size=(2, 3)), 2, "N > latent_dim"),
+    (np.zeros((10, 0)), 2, "D >= 1"),
+    (np.random.default_rng(0).normal(size=10), 2, "2-D"),
+    (np.array([["x", "y"]] * 10), 2, "real numbers"),
+    (np.column_stack([np.arange(10.0), np.ones(10)]), 1, "column 1 is constant"),
+])
+def test_fit_bad_input(Y, latent_dim, message):
+    with pytest.raises(ValueError, match=message):
+        gplvm_ik.ScaledGPLVM(latent_dim=latent_dim).fit(Y, progress=False)
+
+
+@pytest.mark.parametrize("latent_dim", [0, -1, 1.5, True])
+def test_bad_latent_dim(latent_dim):
+    with pytest.raises(ValueError, match="latent_dim"):
+        gplvm_ik.ScaledGPLVM(latent_dim=latent_dim)
+
+
+def test_unfitted_model_and_unknown_optimizer(fitted):
+    with pytest.raises(ValueError, match="not fitted"):
+        gplvm_ik.ScaledGPLVM().predict(np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="optimizer"):
+        gplvm_ik.ScaledGPLVM().fit(fitted[1], optimizer="adam", progress=False)
+    with pytest.raises(ValueError, match="Xnew"):
+        fitted[0].predict(np.zeros((3, 5)))
+
+
+def test_cpp_host_predicts_the_same_numbers(fitted, tmp_path, rng, consumer_binary):
+    model, _ = fitted
+    model.save(tmp_path / "model.gplvm")
+    Xnew = rng.normal(size=(7, 2))
+    np.savetxt(tmp_path / "x.csv", Xnew, delimiter=",", fmt="%.17g")
+    subprocess.run([consumer_binary, "predict", str(tmp_path / "model.gplvm"),
+                    str(tmp_path / "x.csv"), str(tmp_path / "out.csv")], check=True)
+    out = np.loadtxt(tmp_path / "out.csv", delimiter=",", ndmin=2)
+    mean, var = model.predict(Xnew)
+    np.testing.assert_array_equal(out[:, :-1], mean)
+    np.testing.assert_array_equal(out[:, -1], var)

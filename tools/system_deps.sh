@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs the system libraries gplvm_ik builds against, when they are
+# missing: Eigen, NLopt, OpenBLAS (BLAS + LAPACK), GoogleTest, CMake, Ninja.
+# Debian/Ubuntu only (apt-get); elsewhere it says what to install and stops.
+set -euo pipefail
+
+packages=(libeigen3-dev libnlopt-dev libopenblas-dev libgtest-dev cmake ninja-build g++ python3-venv)
+if [ "${1:-}" = "--bench" ]; then packages+=(libbenchmark-dev); fi
+
+if ! command -v dpkg-query >/dev/null 2>&1; then
+  cat >&2 <<'MSG'
+gplvm_ik: not a Debian-like system; install these yourself, then rerun:
+  Eigen 3.3+, NLopt 2.7+, a LAPACK (OpenBLAS recommended), GoogleTest, CMake 3.18+, Ninja
+  conda-forge: conda install -c conda-forge eigen nlopt openblas gtest cmake ninja
+  Homebrew:    brew install eigen nlopt openblas googletest cmake ninja
+MSG
+  exit 0
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+echo "gplvm_ik: installing system packages: ${missing[*]}"
+sudo=""
+[ "$(id -u)" -eq 0 ] || sudo="sudo"
+$sudo apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
