@@ -42,8 +42,13 @@ add_library(gplvm_ik
   cpp/src/scaled_gplvm.cpp
   cpp/src/training.cpp
   cpp/src/io.cpp
+  cpp/src/detail/rbf.cpp
 )
 add_library(gplvm_ik::gplvm_ik ALIAS gplvm_ik)
+# The kernel fill's selects only vectorise when comparisons may not trap
+# (this file raises no floating-point exceptions on purpose).
+set_source_files_properties(cpp/src/detail/rbf.cpp PROPERTIES
+  COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fno-trapping-math>")
 target_compile_features(gplvm_ik PUBLIC cxx_std_17)
 set_target_properties(gplvm_ik PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_EXTENSIONS OFF
                                           EXPORT_NAME gplvm_ik)

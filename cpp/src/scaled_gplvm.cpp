@@ -4,6 +4,8 @@
 #include <sstream>
 
 #include "detail/lapack.hpp"
+#include "detail/blas_threads.hpp"
+#include "detail/rbf.hpp"
 #include "detail/validate.hpp"
 #include "gplvm_ik/errors.hpp"
 #include "gplvm_ik/io.hpp"
@@ -16,20 +18,6 @@ void check_data(const MatrixRef& Y, Index latent_dim) {
   if (latent_dim < 1) detail::fail("latent_dim must be >= 1; got " + std::to_string(latent_dim));
   if (Y.rows() < 1 || Y.cols() < 1) detail::fail("Y must be [N, D] with N >= 1 and D >= 1; got " + detail::shape_of(Y));
   detail::require_finite("Y", Y);
-}
-
-// Lower triangle of E_ij = exp(-gamma/2 |x_i - x_j|^2), one column at a time
-// so that the exponentials vectorise. col_d2 is scratch of length N.
-void fill_rbf_lower(const MatrixRef& X, double gamma, Matrix& E, Vector& col_d2) {
-  const Index n = X.rows();
-  for (Index j = 0; j < n; ++j) {
-    const Index len = n - j;
-    auto d2 = col_d2.head(len);
-    d2.setZero();
-    for (Index c = 0; c < X.cols(); ++c)
-      d2.array() += (X.col(c).tail(len).array() - X(j, c)).square();
-    E.col(j).tail(len).array() = (-0.5 * gamma * d2.array()).exp();
-  }
 }
 
 void fill_kernel_lower(const Matrix& E, const KernelParams& p, double jitter, Matrix& K) {
@@ -49,17 +37,21 @@ std::string jitter_failure(double jitter) {
 
 SgplvmObjective::SgplvmObjective(const MatrixRef& Y, Index latent_dim, JitterPolicy jitter)
     : latent_dim_(latent_dim), jitter_policy_(jitter) {
-  check_data(Y, latent_dim);
+  if (latent_dim < 1) detail::fail("latent_dim must be >= 1; got " + std::to_string(latent_dim));
+  set_data(Y);
+}
+
+void SgplvmObjective::set_data(const MatrixRef& Y) {
+  check_data(Y, latent_dim_);
   const Index n = Y.rows(), d = Y.cols();
   mean_ = Y.colwise().mean().transpose();
   Yc_ = Y.rowwise() - mean_.transpose();
-  E_.resize(n, n);
+  E_.resize(n, n);  // no-ops when the shape is unchanged
   K_.resize(n, n);
   A_.resize(n, d);
   yc_dot_a_.resize(d);
   col_m_.resize(n);
   col_d2_.resize(n);
-  col_diff_.resize(n);
 }
 
 void SgplvmObjective::check_arguments(const MatrixRef& X, const KernelParams& params, const VectorRef& w) const {
@@ -78,91 +70,78 @@ void SgplvmObjective::check_arguments(const MatrixRef& X, const KernelParams& pa
   for (Index k = 0; k < w.size(); ++k) detail::require_positive("w[" + std::to_string(k) + "]", w[k]);
 }
 
-// Builds E and K, factorises K (with jitter retries), solves A = K^-1 Yc and
-// returns L_GP. Leaves the factor L in K_ and A in A_.
-double SgplvmObjective::factor_and_solve(const MatrixRef& X, const KernelParams& p, const VectorRef& w,
-                                         double fixed_jitter) {
+// Builds E and K and factorises K (retrying with jitter unless fixed_jitter
+// >= 0). Leaves L in the lower triangle of K_ and returns log|K|.
+double SgplvmObjective::factorize(const MatrixRef& X, const KernelParams& p, const VectorRef& w,
+                                  double fixed_jitter) {
   check_arguments(X, p, w);
-  const Index n = num_points(), d = output_dim();
-  fill_rbf_lower(X, p.gamma, E_, col_d2_);
-
+  detail::rbf_lower(X, p.gamma, E_.data(), E_.outerStride(), col_d2_.data());
   const double scale = p.alpha + 1.0 / p.beta;
   double jitter = fixed_jitter >= 0 ? fixed_jitter : 0.0;
   for (;;) {
     fill_kernel_lower(E_, p, jitter, K_);
+    const detail::SmallProblemBlasThreads serial(num_points(), detail::kSerialPotrfMax);
     if (detail::potrf_lower(K_) == 0) break;
     if (fixed_jitter >= 0) throw NumericalError(jitter_failure(jitter));
     jitter = jitter == 0.0 ? jitter_policy_.initial * scale : jitter * jitter_policy_.factor;
-    if (jitter > jitter_policy_.max * scale * (1 + 1e-12)) throw NumericalError(jitter_failure(jitter / jitter_policy_.factor));
+    if (jitter > jitter_policy_.max * scale * (1 + 1e-12))
+      throw NumericalError(jitter_failure(jitter / jitter_policy_.factor));
   }
   jitter_used_ = jitter;
-
-  const double log_det = 2.0 * K_.diagonal().array().log().sum();
-  A_ = Yc_;
-  detail::potrs_lower(K_, A_);
-  yc_dot_a_ = (Yc_.array() * A_.array()).colwise().sum().transpose();
-
-  double value = 0.5 * static_cast<double>(d) * log_det;
-  value += 0.5 * (w.array().square() * yc_dot_a_.array()).sum();
-  value += 0.5 * X.squaredNorm();
-  value += std::log(p.alpha) + std::log(p.beta) + std::log(p.gamma);
-  value -= static_cast<double>(n) * w.array().log().sum();
-  return value;
+  return 2.0 * K_.diagonal().array().log().sum();
 }
 
-double SgplvmObjective::value(const MatrixRef& X, const KernelParams& params, const VectorRef& w) {
-  return factor_and_solve(X, params, w, -1.0);
+// L_GP from log|K| and yc_dot_a_ (Yc_k^T A_k).
+double SgplvmObjective::assemble(const MatrixRef& X, const KernelParams& p, const VectorRef& w,
+                                 double log_det) const {
+  const double n = static_cast<double>(num_points()), d = static_cast<double>(output_dim());
+  return 0.5 * d * log_det + 0.5 * (w.array().square() * yc_dot_a_.array()).sum() + 0.5 * X.squaredNorm() +
+         std::log(p.alpha) + std::log(p.beta) + std::log(p.gamma) - n * w.array().log().sum();
 }
 
 double SgplvmObjective::value_at_jitter(const MatrixRef& X, const KernelParams& params, const VectorRef& w,
                                         double jitter) {
-  return factor_and_solve(X, params, w, jitter);
+  const detail::SmallProblemBlasThreads serial(num_points(), detail::kSerialMax);
+  const double log_det = factorize(X, params, w, jitter);
+  A_ = Yc_;
+  detail::potrs_lower(K_, A_);
+  yc_dot_a_ = (Yc_.array() * A_.array()).colwise().sum().transpose();
+  return assemble(X, params, w, log_det);
+}
+
+double SgplvmObjective::value(const MatrixRef& X, const KernelParams& params, const VectorRef& w) {
+  return value_at_jitter(X, params, w, -1.0);
 }
 
 double SgplvmObjective::value_and_gradient(const MatrixRef& X, const KernelParams& p, const VectorRef& w,
                                            SgplvmGradient& grad) {
-  const double value = factor_and_solve(X, p, w, -1.0);
+  const detail::SmallProblemBlasThreads serial(num_points(), detail::kSerialMax);
+  const double log_det = factorize(X, p, w, -1.0);
   const Index n = num_points(), d = output_dim(), q = latent_dim_;
   grad.X.resize(n, q);
   grad.w.resize(d);
 
+  // K^-1 (lower triangle, in place of L), then A = K^-1 Yc as a symmetric
+  // product: at gemm speed, unlike two triangular solves.
+  detail::potri_lower(K_);
+  detail::symm_lower(K_, Yc_, A_);
+  yc_dot_a_ = (Yc_.array() * A_.array()).colwise().sum().transpose();
+  const double value = assemble(X, p, w, log_det);
+
   // dL/dw_k = w_k Yc_k^T A_k - N / w_k.
   grad.w = w.array() * yc_dot_a_.array() - static_cast<double>(n) / w.array();
 
-  // G = D/2 K^-1 - 1/2 (A W)(A W)^T, lower triangle, in place of L.
-  detail::potri_lower(K_);
+  // G = D/2 K^-1 - 1/2 (A W)(A W)^T, lower triangle, in place of K^-1.
   A_ = A_ * w.asDiagonal();  // in place: a diagonal product does not alias
   detail::syrk_lower(-0.5, A_, 0.5 * static_cast<double>(d), K_);
 
-  // Kernel and latent gradients over the lower triangle (G and E symmetric).
-  double sum_ge = 0.0, sum_ge_d2 = 0.0, trace_g = 0.0;
-  const double c = -2.0 * p.alpha * p.gamma;
-  grad.X.setZero();
-  for (Index j = 0; j < n; ++j) {
-    const double gjj = K_(j, j);
-    trace_g += gjj;
-    sum_ge += gjj;
-    const Index len = n - j - 1;
-    if (len == 0) continue;
-    auto m = col_m_.head(len);
-    auto d2 = col_d2_.head(len);
-    auto diff = col_diff_.head(len);
-    m.array() = K_.col(j).tail(len).array() * E_.col(j).tail(len).array();
-    sum_ge += 2.0 * m.sum();
-    d2.setZero();
-    for (Index k = 0; k < q; ++k) {
-      diff.array() = X.col(k).tail(len).array() - X(j, k);
-      d2.array() += diff.array().square();
-      diff.array() *= m.array();
-      grad.X.col(k).tail(len) += c * diff;
-      grad.X(j, k) -= c * diff.sum();
-    }
-    sum_ge_d2 += 2.0 * m.dot(d2);
-  }
+  // Kernel and latent gradients: one pass over the lower triangle of G and E.
+  const detail::RbfGradientSums sums =
+      detail::rbf_gradient_lower(K_.data(), E_.data(), n, X, p.alpha * p.gamma, grad.X.data(), col_m_.data());
   grad.X += X;
-  grad.alpha = sum_ge + 1.0 / p.alpha;
-  grad.gamma = -0.5 * p.alpha * sum_ge_d2 + 1.0 / p.gamma;
-  grad.beta = -trace_g / (p.beta * p.beta) + 1.0 / p.beta;
+  grad.alpha = sums.sum_ge + 1.0 / p.alpha;
+  grad.gamma = -0.5 * p.alpha * sums.sum_ge_d2 + 1.0 / p.gamma;
+  grad.beta = -sums.trace_g / (p.beta * p.beta) + 1.0 / p.beta;
   return value;
 }
 

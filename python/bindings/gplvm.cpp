@@ -2,6 +2,7 @@
 #include <pybind11/eigen.h>
 #include <pybind11/stl.h>
 
+#include <memory>
 #include <optional>
 
 #include "bindings.hpp"
@@ -14,6 +15,9 @@ using namespace gplvm_ik;
 namespace gplvm_ik::python {
 
 namespace {
+
+// Workspaces up to N = 4096 (256 MB of scratch) stay cached per thread.
+constexpr Index kMaxCachedPoints2 = Index{4096} * 4096;
 
 py::dict gradient_dict(const SgplvmGradient& g) {
   py::dict d;
@@ -31,12 +35,30 @@ void bind_gplvm(py::module_& m) {
   m.def(
       "sgplvm_objective",
       [](const MatrixRef& Y, const MatrixRef& X, double alpha, double beta, double gamma, const VectorRef& w) {
-        ObjectiveResult r;
+        // One workspace per thread, reused while the shapes stay the same:
+        // repeated calls (optimisers, benchmarks) allocate nothing.
+        thread_local std::unique_ptr<SgplvmObjective> workspace;
+        thread_local SgplvmGradient grad;
+        double value = 0, jitter = 0;
         {
           py::gil_scoped_release release;
-          r = sgplvm_objective(Y, X, {alpha, beta, gamma}, w);
+          if (X.cols() < 1)
+            throw std::invalid_argument("X must be [N, q] with q >= 1; got [" + std::to_string(X.rows()) + ", 0]");
+          const bool cacheable = Y.rows() * Y.rows() <= kMaxCachedPoints2;
+          std::unique_ptr<SgplvmObjective> uncached;
+          SgplvmObjective* objective = nullptr;
+          if (cacheable && workspace && workspace->latent_dim() == X.cols()) {
+            workspace->set_data(Y);
+            objective = workspace.get();
+          } else {
+            auto fresh = std::make_unique<SgplvmObjective>(Y, X.cols());
+            (cacheable ? workspace : uncached) = std::move(fresh);
+            objective = cacheable ? workspace.get() : uncached.get();
+          }
+          value = objective->value_and_gradient(X, {alpha, beta, gamma}, w, grad);
+          jitter = objective->last_jitter();
         }
-        return py::make_tuple(r.value, gradient_dict(r.gradient), r.jitter);
+        return py::make_tuple(value, gradient_dict(grad), jitter);
       },
       py::arg("Y"), py::arg("X"), py::arg("alpha"), py::arg("beta"), py::arg("gamma"), py::arg("w"),
       "L_GP (method.md section 2) and its gradient: (value, {X, alpha, beta, gamma, w}, jitter).");

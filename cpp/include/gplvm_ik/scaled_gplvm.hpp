@@ -38,6 +38,10 @@ class SgplvmObjective {
   // Y[N, D]: finite, N >= 1, D >= 1. latent_dim q >= 1.
   SgplvmObjective(const MatrixRef& Y, Index latent_dim, JitterPolicy jitter = {});
 
+  // Replaces the data set, reusing the buffers when the shape [N, D] is
+  // unchanged (for callers that evaluate many data sets of one shape).
+  void set_data(const MatrixRef& Y);
+
   // L_GP only: one Cholesky factorisation and one solve (about N^3/3 flops).
   double value(const MatrixRef& X, const KernelParams& params, const VectorRef& w);
 
@@ -47,7 +51,7 @@ class SgplvmObjective {
                             SgplvmGradient& grad);
 
   // L_GP with exactly this diagonal jitter (no retries; NumericalError if K
-  // does not factor). Afterwards cholesky_factor() and solved_data() hold
+  // does not factor; jitter < 0 means the retry policy, as value()). Afterwards cholesky_factor() and solved_data() hold
   // L (lower triangle) and A = K^-1 Yc.
   double value_at_jitter(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double jitter);
   const Matrix& cholesky_factor() const { return K_; }
@@ -65,7 +69,8 @@ class SgplvmObjective {
  private:
   void check_arguments(const MatrixRef& X, const KernelParams& params, const VectorRef& w) const;
   // fixed_jitter >= 0: use exactly that jitter; < 0: the retry policy.
-  double factor_and_solve(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double fixed_jitter);
+  double factorize(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double fixed_jitter);
+  double assemble(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double log_det) const;
 
   Index latent_dim_;
   JitterPolicy jitter_policy_;
@@ -75,7 +80,7 @@ class SgplvmObjective {
   Matrix K_;     // [N, N] lower triangle: K, then its factor L, then K^-1, then G
   Matrix A_;     // [N, D] K^-1 Yc, then A W
   Vector yc_dot_a_;             // [D] Yc_k^T A_k
-  Vector col_m_, col_d2_, col_diff_;  // [N] per-column scratch
+  Vector col_m_, col_d2_;  // [N] per-column scratch
   double jitter_used_ = 0.0;
 };
 

@@ -14,6 +14,9 @@ void dpotrs_(const char* uplo, const int* n, const int* nrhs, const double* a, c
 void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha,
             const double* a, const int* lda, const double* beta, double* c, const int* ldc, std::size_t,
             std::size_t);
+void dsymm_(const char* side, const char* uplo, const int* m, const int* n, const double* alpha, const double* a,
+            const int* lda, const double* b, const int* ldb, const double* beta, double* c, const int* ldc,
+            std::size_t, std::size_t);
 }
 
 namespace gplvm_ik::detail {
@@ -49,6 +52,15 @@ inline void syrk_lower(double alpha, const Matrix& a, double beta, Matrix& c) {
   const int n = static_cast<int>(a.rows()), k = static_cast<int>(a.cols());
   const int lda = static_cast<int>(a.outerStride()), ldc = static_cast<int>(c.outerStride());
   dsyrk_("L", "N", &n, &k, &alpha, a.data(), &lda, &beta, c.data(), &ldc, 1, 1);
+}
+
+// c <- S b for the symmetric S stored in the lower triangle of s.
+inline void symm_lower(const Matrix& s, const Matrix& b, Matrix& c) {
+  const int m = static_cast<int>(b.rows()), n = static_cast<int>(b.cols());
+  const int lds = static_cast<int>(s.outerStride()), ldb = static_cast<int>(b.outerStride());
+  const int ldc = static_cast<int>(c.outerStride());
+  const double one = 1.0, zero = 0.0;
+  dsymm_("L", "L", &m, &n, &one, s.data(), &lds, b.data(), &ldb, &zero, c.data(), &ldc, 1, 1);
 }
 
 }  // namespace gplvm_ik::detail
