@@ -17,5 +17,5 @@ add_executable(gplvm_ik_tests
   test_io.cpp
 )
 target_link_libraries(gplvm_ik_tests PRIVATE gplvm_ik::gplvm_ik GTest::gtest_main gplvm_ik_warnings)
-target_include_directories(gplvm_ik_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(gplvm_ik_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/cpp/src)
 gtest_discover_tests(gplvm_ik_tests DISCOVERY_TIMEOUT 60)

@@ -1,8 +1,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
+#include "detail/rbf.hpp"
 #include "gplvm_ik/kernel.hpp"
 #include "test_util.hpp"
 
@@ -35,4 +37,34 @@ TEST(Kernel, RejectsBadParameters) {
   EXPECT_THROW(kernel_matrix(X, {1.0, -1.0, 1.0}), std::invalid_argument);
   EXPECT_THROW(kernel_matrix(X, {1.0, 1.0, NAN}), std::invalid_argument);
   EXPECT_THROW(cross_kernel(X, Matrix::Zero(2, 3), {1.0, 1.0, 1.0}), std::invalid_argument);
+}
+
+TEST(Kernel, FastExpIsWithinTwoUlpOfStdExp) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> wide(-745.0, 0.0), narrow(-5.0, 0.0);
+  double worst = 0.0;
+  for (int i = 0; i < 200000; ++i) {
+    const double x = i % 2 ? wide(rng) : narrow(rng);
+    const double expected = std::exp(x);
+    const double got = detail::exp_nonpositive(x);
+    if (x < -708.0) {
+      EXPECT_EQ(got, 0.0) << x;
+    } else {
+      worst = std::max(worst, std::abs(got - expected) / expected);
+    }
+  }
+  EXPECT_LT(worst, 2 * std::numeric_limits<double>::epsilon());
+  EXPECT_EQ(detail::exp_nonpositive(0.0), 1.0);
+}
+
+TEST(Kernel, VectorisedFillMatchesKernelMatrix) {
+  std::mt19937_64 rng(4);
+  for (Index q : {1, 2, 5}) {
+    const Matrix X = test::random_matrix(37, q, rng);
+    Matrix E = Matrix::Zero(37, 37);
+    Vector scratch(37);
+    detail::rbf_lower(X, 0.8, E.data(), E.outerStride(), scratch.data());
+    const Matrix K = cross_kernel(X, X, {1.0, 1.0, 0.8});
+    EXPECT_LT((E.triangularView<Eigen::Lower>().toDenseMatrix() - Matrix(K.triangularView<Eigen::Lower>())).cwiseAbs().maxCoeff(), 1e-15);
+  }
 }
