@@ -155,19 +155,42 @@ ObjectiveResult sgplvm_objective(const MatrixRef& Y, const MatrixRef& X, const K
   return result;
 }
 
+std::vector<Index> varying_columns(const MatrixRef& Y) {
+  std::vector<Index> out;
+  for (Index k = 0; k < Y.cols(); ++k) {
+    const double lo = Y.col(k).minCoeff(), hi = Y.col(k).maxCoeff();
+    const double scale = 1.0 + std::max(std::abs(lo), std::abs(hi));
+    if (hi - lo > 1e-12 * scale) out.push_back(k);
+  }
+  return out;
+}
+
 ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
                          double jitter)
     : Y_(Y), X_(X), kernel_(kernel), w_(w), jitter_(jitter) {
   if (!(std::isfinite(jitter) && jitter >= 0))
     detail::fail("jitter must be finite and >= 0; got " + std::to_string(jitter));
   if (X.cols() < 1) detail::fail("X must be [N, q] with q >= 1; got " + detail::shape_of(X));
-  SgplvmObjective objective(Y, X.cols());
+  check_data(Y, X.cols());
+  if (w.size() != Y.cols())
+    detail::fail("w must have D = " + std::to_string(Y.cols()) + " entries; got " + std::to_string(w.size()));
+  active_ = varying_columns(Y);
+  if (active_.empty()) detail::fail("Y has no varying column: every column is constant");
+  const Index n = Y.rows(), da = static_cast<Index>(active_.size());
+  Matrix Ya(n, da);
+  Vector wa(da);
+  for (Index k = 0; k < da; ++k) {
+    Ya.col(k) = Y.col(active_[static_cast<size_t>(k)]);
+    wa[k] = w[active_[static_cast<size_t>(k)]];
+  }
+  SgplvmObjective objective(Ya, X.cols());
   // Exactly the jitter the fit settled on, no retries: the same numbers.
-  objective_ = objective.value_at_jitter(X, kernel, w, jitter);
-  mean_ = objective.mean();
+  objective_ = objective.value_at_jitter(X, kernel, wa, jitter);
+  mean_ = Y.colwise().mean().transpose();
   L_ = objective.cholesky_factor();
   L_.triangularView<Eigen::StrictlyUpper>().setZero();
-  A_ = objective.solved_data();
+  A_ = Matrix::Zero(n, Y.cols());
+  for (Index k = 0; k < da; ++k) A_.col(active_[static_cast<size_t>(k)]) = objective.solved_data().col(k);
   Kinv_ = L_;
   detail::potri_lower(Kinv_);
   Kinv_.triangularView<Eigen::StrictlyUpper>() = Kinv_.transpose();

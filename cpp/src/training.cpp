@@ -297,34 +297,32 @@ FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const 
   check_minimize_options(options.minimize, 1);
   const Index n = Y.rows(), d = Y.cols();
 
-  const Vector stdev = ((Y.rowwise() - Y.colwise().mean()).array().square().colwise().mean()).sqrt().transpose();
-  const double max_std = stdev.maxCoeff();
-  for (Index k = 0; k < d; ++k)
-    if (!(stdev[k] > 1e-12 * max_std) || stdev[k] == 0.0) {
-      std::ostringstream s;
-      s << "Y column " << k << " is constant (std " << stdev[k]
-        << "); its scale w_" << k << " would grow without bound: drop the column";
-      detail::fail(s.str());
-    }
+  // Constant columns are left out of L_GP (see varying_columns).
+  const std::vector<Index> active = varying_columns(Y);
+  if (active.empty()) detail::fail("Y has no varying column: every column is constant");
+  Matrix Ya(n, static_cast<Index>(active.size()));
+  for (size_t k = 0; k < active.size(); ++k) Ya.col(static_cast<Index>(k)) = Y.col(active[k]);
+  const Index da = Ya.cols();
+  const Vector stdev = ((Ya.rowwise() - Ya.colwise().mean()).array().square().colwise().mean()).sqrt().transpose();
 
-  SgplvmObjective objective(Y, q);
+  SgplvmObjective objective(Ya, q);
   SgplvmGradient grad;
   const Index nx = n * q;
-  Vector theta(nx + 3 + d);
-  const Matrix X0 = pca_latent(Y, q, options.seed);
+  Vector theta(nx + 3 + da);
+  const Matrix X0 = pca_latent(Ya, q, options.seed);
   theta.head(nx) = Eigen::Map<const Vector>(X0.data(), nx);
   theta[nx] = std::log(options.initial_kernel.alpha);
   theta[nx + 1] = std::log(options.initial_kernel.beta);
   theta[nx + 2] = std::log(options.initial_kernel.gamma);
-  theta.tail(d) = (1.0 / stdev.array()).log();
+  theta.tail(da) = (1.0 / stdev.array()).log();
 
   auto unpack = [&](const Vector& t, KernelParams& p, Vector& w) {
     p.alpha = std::exp(t[nx]);
     p.beta = std::exp(t[nx + 1]);
     p.gamma = std::exp(t[nx + 2]);
-    w = t.tail(d).array().exp();
+    w = t.tail(da).array().exp();
   };
-  Vector w(d);
+  Vector w(da);
   bool first = true;
   const ObjectiveFunction f = [&](const Vector& t, Vector* g) -> double {
     KernelParams p;
@@ -341,7 +339,7 @@ FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const 
       (*g)[nx] = grad.alpha * p.alpha;  // d/dlog t = t d/dt
       (*g)[nx + 1] = grad.beta * p.beta;
       (*g)[nx + 2] = grad.gamma * p.gamma;
-      g->tail(d) = grad.w.array() * w.array();
+      g->tail(da) = grad.w.array() * w.array();
       first = false;
       return v;
     } catch (const NumericalError&) {
@@ -360,7 +358,10 @@ FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const 
   if (m.status == MinimizeStatus::Stopped) status = FitStatus::Stopped;
   else if (m.status == MinimizeStatus::GradientTolerance || m.status == MinimizeStatus::StepTolerance)
     status = FitStatus::Converged;
-  return FitResult{ScaledGplvm(Y, X, p, w, objective.last_jitter()), status, m.iterations, m.evaluations, m.history};
+  Vector w_full = Vector::Ones(d);  // constant columns keep w = 1 (unused)
+  for (size_t k = 0; k < active.size(); ++k) w_full[active[k]] = w[static_cast<Index>(k)];
+  return FitResult{ScaledGplvm(Y, X, p, w_full, objective.last_jitter()), status, m.iterations, m.evaluations,
+                   m.history};
 }
 
 }  // namespace gplvm_ik

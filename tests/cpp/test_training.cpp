@@ -133,14 +133,31 @@ TEST(Training, RejectsBadInput) {
   Matrix bad = Y;
   bad(3, 3) = NAN;
   EXPECT_THROW(fit_scaled_gplvm(bad, o), std::invalid_argument);
-  bad = Y;
-  bad.col(5).setConstant(2.0);
   try {
-    fit_scaled_gplvm(bad, o);
+    fit_scaled_gplvm(Matrix::Constant(10, 3, 0.25), o);
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("column 5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no varying column"), std::string::npos) << e.what();
   }
   EXPECT_THROW(fit_scaled_gplvm(Matrix(10, 0), o), std::invalid_argument);
   EXPECT_THROW(optimizer_from_string("adam"), std::invalid_argument);
+}
+
+TEST(Training, ConstantColumnsAreLeftOutAndPredictedExactly) {
+  const Matrix Y0 = curve_data(Vector::LinSpaced(30, 0.0, 1.0), 5);
+  Matrix Y(Y0.rows(), Y0.cols() + 2);
+  Y << Y0.leftCols(2), Matrix::Constant(30, 1, 0.1), Y0.rightCols(4), Matrix::Zero(30, 1);
+  FitOptions o;
+  o.minimize.max_iters = 40;
+  const FitResult with = fit_scaled_gplvm(Y, o);
+  const FitResult without = fit_scaled_gplvm(Y0, o);
+  // The constant columns change nothing: same latent points, same L_GP.
+  EXPECT_LT((with.model.X() - without.model.X()).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_NEAR(with.model.objective(), without.model.objective(), 1e-9 * std::abs(without.model.objective()));
+  EXPECT_EQ(with.model.active_columns(), (std::vector<Index>{0, 1, 3, 4, 5, 6}));
+  const Prediction p = with.model.predict(Matrix::Random(4, 2));
+  for (Index i = 0; i < 4; ++i) {
+    EXPECT_NEAR(p.mean(i, 2), 0.1, 1e-15);
+    EXPECT_EQ(p.mean(i, 7), 0.0);
+  }
 }

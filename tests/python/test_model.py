@@ -148,7 +148,7 @@ def test_failed_save_keeps_the_existing_file(fitted, tmp_path):
     (np.zeros((10, 0)), 2, "D >= 1"),
     (np.random.default_rng(0).normal(size=10), 2, "2-D"),
     (np.array([["x", "y"]] * 10), 2, "real numbers"),
-    (np.column_stack([np.arange(10.0), np.ones(10)]), 1, "column 1 is constant"),
+    (np.ones((10, 3)), 1, "no varying column"),
 ])
 def test_fit_bad_input(Y, latent_dim, message):
     with pytest.raises(ValueError, match=message):
@@ -181,3 +181,14 @@ def test_cpp_host_predicts_the_same_numbers(fitted, tmp_path, rng, consumer_bina
     mean, var = model.predict(Xnew)
     np.testing.assert_array_equal(out[:, :-1], mean)
     np.testing.assert_array_equal(out[:, -1], var)
+
+
+def test_constant_columns_are_left_out_and_predicted_exactly(fitted, rng):
+    _, Y = fitted
+    Yc = np.column_stack([Y[:, :2], np.full(len(Y), 0.1), Y[:, 2:]])
+    a = gplvm_ik.ScaledGPLVM(2).fit(Yc, max_iters=30, progress=False)
+    b = gplvm_ik.ScaledGPLVM(2).fit(Y, max_iters=30, progress=False)
+    np.testing.assert_allclose(a.X, b.X, atol=1e-9)
+    assert a.objective() == pytest.approx(b.objective(), rel=1e-10)
+    mean, _ = a.predict(rng.normal(size=(3, 2)))
+    np.testing.assert_allclose(mean[:, 2], 0.1, atol=1e-15)

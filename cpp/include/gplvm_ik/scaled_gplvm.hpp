@@ -6,6 +6,7 @@
 // Shapes (see GLOSSARY.md): Y[N, D] poses, one frame per row; X[N, q] latent
 // points; w[D] per-dimension scales; mean[D] the column mean of Y.
 #include <string>
+#include <vector>
 
 #include "gplvm_ik/kernel.hpp"
 #include "gplvm_ik/types.hpp"
@@ -94,6 +95,12 @@ struct ObjectiveResult {
 ObjectiveResult sgplvm_objective(const MatrixRef& Y, const MatrixRef& X, const KernelParams& params,
                                  const VectorRef& w);
 
+// Columns of Y that vary: a column whose range is at most 1e-12 (1 + max |Y_k|)
+// is constant. A constant column carries no information; its GP would drive
+// w_k to infinity (L_GP has no minimum), so models leave it out of L_GP and
+// predict it exactly (A_k = 0, f_k = mean_k).
+std::vector<Index> varying_columns(const MatrixRef& Y);
+
 // Gaussian-process prediction (method.md section 3) at M latent points.
 struct Prediction {
   Matrix mean;      // [M, D] f(x) = mu + A^T k(x)
@@ -106,6 +113,8 @@ class ScaledGplvm {
  public:
   // Validates every argument (shapes, finiteness, positivity) and factorises K
   // with the given diagonal jitter (no retries: the jitter a fit settled on).
+  // Constant columns of Y (see varying_columns) are left out of L_GP; their
+  // w entries are kept but unused.
   ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
               double jitter = 0.0);
 
@@ -120,8 +129,11 @@ class ScaledGplvm {
   const Vector& mean() const { return mean_; }
   double jitter() const { return jitter_; }
 
-  // L_GP at the stored parameters.
+  // L_GP at the stored parameters, over the varying columns.
   double objective() const { return objective_; }
+
+  // Indices of the varying columns (all of them unless Y has constant ones).
+  const std::vector<Index>& active_columns() const { return active_; }
 
   // Mean [M, D] and variance [M] at Xnew[M, q].
   Prediction predict(const MatrixRef& Xnew) const;
@@ -142,6 +154,7 @@ class ScaledGplvm {
   Vector w_, mean_;
   double jitter_ = 0.0;
   double objective_ = 0.0;
+  std::vector<Index> active_;
   Matrix L_, A_, Kinv_;
 };
 

@@ -87,7 +87,8 @@ struct FitResult {
 // variance 1e-2.
 Matrix pca_latent(const MatrixRef& Y, Index latent_dim, std::uint64_t seed = 0);
 
-// Fits the model. Y[N, D] must be finite with N > q and no constant column.
+// Fits the model. Y[N, D] must be finite with N > q and at least one varying
+// column; constant columns are left out of L_GP and predicted exactly.
 // Throws std::invalid_argument on bad input, NumericalError if K cannot be
 // factorised. Exceptions thrown by the callback propagate unchanged.
 FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options = {},

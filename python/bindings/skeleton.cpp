@@ -1,0 +1,53 @@
+// Bindings of the skeleton: feature layout, forward kinematics, Jacobians.
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include "bindings.hpp"
+#include "gplvm_ik/skeleton.hpp"
+
+namespace py = pybind11;
+using namespace gplvm_ik;
+
+namespace gplvm_ik::python {
+
+void bind_skeleton(py::module_& m) {
+  py::class_<Skeleton>(m, "Skeleton")
+      .def(py::init([](std::vector<std::string> names, std::vector<Index> parents, const MatrixRef& offsets,
+                       const MatrixRef& fixed_rotations, std::vector<Index> translated, std::vector<Index> rotated,
+                       const std::vector<std::tuple<std::string, Index, Eigen::Vector3d>>& effectors) {
+             std::vector<Effector> eff;
+             for (const auto& [name, joint, offset] : effectors) eff.push_back({name, joint, offset});
+             return Skeleton(std::move(names), std::move(parents), offsets, fixed_rotations, std::move(translated),
+                             std::move(rotated), std::move(eff));
+           }),
+           py::arg("names"), py::arg("parents"), py::arg("offsets"), py::arg("fixed_rotations"),
+           py::arg("translated_joints"), py::arg("rotated_joints"), py::arg("effectors"))
+      .def_property_readonly("names", &Skeleton::names)
+      .def_property_readonly("parents", &Skeleton::parents)
+      .def_property_readonly("offsets", &Skeleton::offsets, py::return_value_policy::copy)
+      .def_property_readonly("fixed_rotations", &Skeleton::fixed_rotations, py::return_value_policy::copy)
+      .def_property_readonly("translated_joints", &Skeleton::translated_joints)
+      .def_property_readonly("rotated_joints", &Skeleton::rotated_joints)
+      .def_property_readonly("num_joints", &Skeleton::num_joints)
+      .def_property_readonly("feature_dim", &Skeleton::feature_dim)
+      .def_property_readonly("effectors",
+                             [](const Skeleton& s) {
+                               std::vector<std::tuple<std::string, Index, Eigen::Vector3d>> out;
+                               for (const Effector& e : s.effectors()) out.emplace_back(e.name, e.joint, e.offset);
+                               return out;
+                             })
+      .def("joint_index", &Skeleton::joint_index, py::arg("name"))
+      .def("effector_index", &Skeleton::effector_index, py::arg("name"))
+      .def("translation_slot", &Skeleton::translation_slot, py::arg("joint"))
+      .def("rotation_slot", &Skeleton::rotation_slot, py::arg("joint"))
+      .def("joint_positions_batch", &Skeleton::joint_positions_batch, py::arg("Y"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("effector_positions", &Skeleton::effector_positions, py::arg("Y"), py::arg("effector"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("effector_jacobian", py::overload_cast<const VectorRef&, Index>(&Skeleton::effector_jacobian, py::const_),
+           py::arg("y"), py::arg("effector"))
+      .def("save", &Skeleton::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())
+      .def_static("load", &Skeleton::load, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+}
+
+}  // namespace gplvm_ik::python
