@@ -6,11 +6,19 @@ with its hot paths in C++ (the private module ``gplvm_ik._core``).
 
 from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
+from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
 from gplvm_ik.model import ScaledGPLVM, sgplvm_objective
+from gplvm_ik.skeleton import Skeleton
 
 __all__ = [
+    "BvhError",
     "FileFormatError",
+    "Motion",
     "NumericalError",
+    "PoseData",
     "ScaledGPLVM",
+    "Skeleton",
+    "load_bvh",
     "sgplvm_objective",
+    "write_bvh",
 ]

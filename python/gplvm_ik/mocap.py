@@ -1,0 +1,580 @@
+"""Motion capture in and out: BVH files, motions, and training features.
+
+``load_bvh(path)`` returns a ``Motion`` (the skeleton as the file defines it,
+per-frame channels); ``Motion.to_features()`` turns it into the pose
+features of method.md section 1 (``PoseData``); ``write_bvh`` writes poses
+back so any BVH viewer can show them.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from gplvm_ik import rigs, rotations
+from gplvm_ik.skeleton import Skeleton
+
+_CHANNELS = {f"{a}{kind}" for a in "XYZ" for kind in ("position", "rotation")}
+_UP = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+
+
+class BvhError(ValueError):
+    """A malformed BVH file; the message names the file and line."""
+
+    def __init__(self, path, line: int, message: str):
+        super().__init__(f"{path}:{line}: {message}")
+        self.line = line
+
+
+@dataclass
+class _Joint:
+    name: str
+    parent: int
+    line: int
+    offset: Optional[np.ndarray] = None
+    channels: List[str] = field(default_factory=list)
+
+
+def _floats(tokens, path, line, what):
+    try:
+        return [float(t) for t in tokens]
+    except ValueError:
+        bad = next(t for t in tokens if not _is_float(t))
+        raise BvhError(path, line, f"{what}: '{bad}' is not a number") from None
+
+
+def _is_float(token) -> bool:
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return False
+
+
+def _pending_line(pending, joints, ln):
+    return joints[pending[1]].line if pending[0] == "joint" else ln - 1
+
+
+def _parse_bvh(text: str, path):
+    lines = text.splitlines()
+    n = len(lines)
+    i = 0
+
+    def next_line():
+        nonlocal i
+        while i < n and not lines[i].strip():
+            i += 1
+        if i >= n:
+            return None, n
+        i += 1
+        return lines[i - 1].strip(), i
+
+    first, ln = next_line()
+    if first is None or first.split()[0].upper() != "HIERARCHY":
+        raise BvhError(path, ln, "a BVH file starts with HIERARCHY")
+    joints: List[_Joint] = []
+    end_sites: List[Tuple[int, np.ndarray]] = []
+    stack: List[Tuple[str, int]] = []  # ("joint", index) or ("end", index into end_sites)
+    pending: Optional[Tuple[str, int]] = None
+    while True:
+        line, ln = next_line()
+        if line is None:
+            raise BvhError(path, ln, f"unexpected end of file in HIERARCHY ({len(stack)} '{{' not closed)")
+        tokens = line.split()
+        key = tokens[0].upper()
+        opens = tokens[-1] == "{" and key != "{"
+        if opens:
+            tokens = tokens[:-1]
+        if key in ("ROOT", "JOINT"):
+            if pending is not None:
+                raise BvhError(path, ln, f"expected '{{' after line {pending[1]}")
+            if key == "JOINT" and not stack:
+                raise BvhError(path, ln, "JOINT outside of any ROOT (missing '{' or extra '}')")
+            if key == "ROOT" and stack:
+                raise BvhError(path, ln, "ROOT inside another joint (missing '}')")
+            if stack and stack[-1][0] == "end":
+                raise BvhError(path, ln, "a joint inside an End Site (missing '}')")
+            name = line.strip()[len(tokens[0]):].strip().rstrip("{").strip()
+            if not name:
+                raise BvhError(path, ln, f"{key} without a name")
+            if any(j.name == name for j in joints):
+                raise BvhError(path, ln, f"joint name '{name}' appears twice")
+            parent = stack[-1][1] if stack else -1
+            joints.append(_Joint(name, parent, ln))
+            pending = ("joint", len(joints) - 1)
+        elif key == "END":
+            if pending is not None:
+                raise BvhError(path, ln, f"expected '{{' after line {joints[pending[1]].line}")
+            if not stack or stack[-1][0] != "joint":
+                raise BvhError(path, ln, "End Site outside of a joint")
+            end_sites.append((stack[-1][1], None))
+            pending = ("end", len(end_sites) - 1)
+        elif key == "{":
+            if pending is None:
+                raise BvhError(path, ln, "unexpected '{'")
+            stack.append(pending)
+            pending = None
+            continue
+        elif key == "}":
+            if pending is not None:
+                raise BvhError(path, ln, "expected '{' before '}'")
+            if not stack:
+                raise BvhError(path, ln, "unmatched '}'")
+            kind, idx = stack.pop()
+            if kind == "joint" and joints[idx].offset is None:
+                raise BvhError(path, ln, f"joint '{joints[idx].name}' has no OFFSET")
+            if kind == "end" and end_sites[idx][1] is None:
+                raise BvhError(path, ln, "End Site has no OFFSET")
+            continue
+        elif key == "OFFSET":
+            target = stack[-1] if stack else None
+            if pending is not None:
+                raise BvhError(path, ln, f"expected '{{' after line {_pending_line(pending, joints, ln)}")
+            if target is None:
+                raise BvhError(path, ln, "OFFSET outside of a joint's braces")
+            if len(tokens) != 4:
+                raise BvhError(path, ln, f"OFFSET needs 3 numbers; got {len(tokens) - 1}")
+            off = np.array(_floats(tokens[1:], path, ln, "OFFSET"))
+            if target[0] == "joint":
+                joints[target[1]].offset = off
+            else:
+                end_sites[target[1]] = (end_sites[target[1]][0], off)
+        elif key == "CHANNELS":
+            if pending is not None:
+                raise BvhError(path, ln, f"expected '{{' after line {_pending_line(pending, joints, ln)}")
+            if not stack or stack[-1][0] != "joint":
+                raise BvhError(path, ln, "CHANNELS outside of a joint's braces")
+            if len(tokens) < 2 or not tokens[1].isdigit():
+                raise BvhError(path, ln, "CHANNELS needs a count, then the channel names")
+            count, names = int(tokens[1]), tokens[2:]
+            if count != len(names):
+                raise BvhError(path, ln, f"CHANNELS says {count} channels but lists {len(names)}")
+            for c in names:
+                if c not in _CHANNELS:
+                    raise BvhError(path, ln, f"unknown channel '{c}' (expected Xposition ... Zrotation)")
+            if len(set(names)) != len(names):
+                raise BvhError(path, ln, "a channel is listed twice")
+            joints[stack[-1][1]].channels = names
+        elif key == "MOTION":
+            if stack or pending is not None:
+                raise BvhError(path, ln, f"MOTION before the hierarchy is closed ({len(stack)} '{{' open)")
+            break
+        else:
+            raise BvhError(path, ln, f"unexpected '{tokens[0]}' in HIERARCHY")
+        if opens:
+            stack.append(pending)
+            pending = None
+    if not joints:
+        raise BvhError(path, ln, "the hierarchy has no joints")
+
+    line, ln = next_line()
+    if line is None or not line.lower().startswith("frames"):
+        raise BvhError(path, ln, "expected 'Frames: N' after MOTION")
+    try:
+        n_frames = int(line.split(":", 1)[1]) if ":" in line else int(line.split()[1])
+    except (ValueError, IndexError):
+        raise BvhError(path, ln, "expected 'Frames: N' with an integer N") from None
+    line, ln = next_line()
+    if line is None or not line.lower().startswith("frame time"):
+        raise BvhError(path, ln, "expected 'Frame Time: seconds' after Frames")
+    try:
+        frame_time = float(line.split(":", 1)[1])
+    except (ValueError, IndexError):
+        raise BvhError(path, ln, "expected 'Frame Time: seconds' with a number") from None
+    if not frame_time > 0:
+        raise BvhError(path, ln, f"Frame Time must be > 0; got {frame_time}")
+    n_channels = sum(len(j.channels) for j in joints)
+    values = np.empty((n_frames, n_channels))
+    t = 0
+    while True:
+        line, ln = next_line()
+        if line is None:
+            break
+        if t >= n_frames:
+            raise BvhError(path, ln, f"more frame lines than the {n_frames} declared")
+        tokens = line.split()
+        if len(tokens) != n_channels:
+            raise BvhError(path, ln, f"frame {t} has {len(tokens)} numbers; the hierarchy has "
+                           f"{n_channels} channels")
+        values[t] = _floats(tokens, path, ln, f"frame {t}")
+        t += 1
+    if t != n_frames:
+        raise BvhError(path, ln, f"the file declares {n_frames} frames but holds {t}")
+    if not np.all(np.isfinite(values)):
+        bad = np.argwhere(~np.isfinite(values))[0]
+        raise BvhError(path, ln, f"frame {bad[0]} channel {bad[1]} is not finite")
+    return joints, end_sites, frame_time, values
+
+
+class Motion:
+    """A motion as a BVH file defines it: skeleton, frame time and channels.
+
+    ``joint_names``, ``parents`` and ``offsets`` describe the joints (End Sites
+    are in ``end_sites``); ``values`` [T, C] holds the raw channels.
+    """
+
+    def __init__(self, joint_names, parents, offsets, channels, end_sites, frame_time, values,
+                 source: str = ""):
+        self.joint_names = list(joint_names)
+        self.parents = np.asarray(parents, dtype=int)
+        self.offsets = np.asarray(offsets, float)
+        self.channels = [list(c) for c in channels]
+        self.end_sites = list(end_sites)
+        self.frame_time = float(frame_time)
+        self.values = np.asarray(values, float)
+        self.source = source
+        self._columns = []
+        start = 0
+        for c in self.channels:
+            self._columns.append(list(range(start, start + len(c))))
+            start += len(c)
+        self._skeleton = None
+
+    # -- basic facts ----------------------------------------------------------
+    @property
+    def num_frames(self) -> int:
+        return len(self.values)
+
+    @property
+    def fps(self) -> float:
+        return 1.0 / self.frame_time
+
+    @property
+    def duration(self) -> float:
+        return (self.num_frames - 1) * self.frame_time
+
+    @property
+    def has_reference_frame(self) -> bool:
+        """True when frame 0 is a reference pose (a T-pose whose angles are
+        whole degrees, as in CMU's BVH conversions) and the motion starts at
+        frame 1: frame 1 is not whole degrees, and the jump from frame 0 to
+        frame 1 is over 5 times the median frame-to-frame jump."""
+        cols = [c for names, cs in zip(self.channels, self._columns)
+                for n, c in zip(names, cs) if n.endswith("rotation")]
+        v = self.values[:, cols]
+        if len(v) < 3 or not cols:
+            return False
+        whole = lambda row: bool(np.all(np.abs(row - np.round(row)) < 1e-9))  # noqa: E731
+        if not whole(v[0]) or whole(v[1]):
+            return False
+        jumps = np.max(np.abs(np.diff(v, axis=0)), axis=1)
+        return bool(jumps[0] > 5 * np.median(jumps[1:]) + 1e-9)
+
+    # -- channels as rotations and translations --------------------------------
+    def local_rotations(self) -> np.ndarray:
+        """Local joint rotations [T, J, 4] (w, x, y, z) from the Euler channels in
+        the order the file lists them (intrinsic: R = R_c1 R_c2 R_c3)."""
+        T, J = self.num_frames, len(self.joint_names)
+        q = np.zeros((T, J, 4))
+        q[..., 0] = 1.0
+        for j, (names, cols) in enumerate(zip(self.channels, self._columns)):
+            for name, col in zip(names, cols):
+                if name.endswith("rotation"):
+                    q[:, j] = rotations.multiply(q[:, j], rotations.axis_angle(name[0], np.radians(self.values[:, col])))
+        return q
+
+    def local_translations(self) -> np.ndarray:
+        """Per-joint position channel values [T, J, 3] (0 where a joint has none);
+        a joint's translation is its OFFSET plus these."""
+        T, J = self.num_frames, len(self.joint_names)
+        t = np.zeros((T, J, 3))
+        for j, (names, cols) in enumerate(zip(self.channels, self._columns)):
+            for name, col in zip(names, cols):
+                if name.endswith("position"):
+                    t[:, j, "XYZ".index(name[0])] = self.values[:, col]
+        return t
+
+    def _translated(self):
+        return [j for j, c in enumerate(self.channels) if any(n.endswith("position") for n in c)]
+
+    def _rotated(self):
+        return [j for j, c in enumerate(self.channels) if any(n.endswith("rotation") for n in c)]
+
+    @property
+    def skeleton(self) -> Skeleton:
+        """The file's skeleton (all joints) with a layout for ``features()``:
+        the translations of joints with position channels, then a quaternion
+        per joint with rotation channels. Has a ``right_hand`` effector when
+        the rig is recognised."""
+        if self._skeleton is None:
+            effectors = []
+            try:
+                found = rigs.detect(self.joint_names, self.parents)
+                effectors = [("right_hand", found.wrist, self._tip_offset(found, None))]
+            except ValueError:
+                pass
+            self._skeleton = Skeleton(self.joint_names, self.parents, self.offsets, None,
+                                      self._translated(), self._rotated(), effectors)
+        return self._skeleton
+
+    def features(self) -> np.ndarray:
+        """The channels as pose vectors [T, D] for ``skeleton``."""
+        t, q = self.local_translations(), self.local_rotations()
+        parts = [t[:, self._translated()].reshape(self.num_frames, -1),
+                 q[:, self._rotated()].reshape(self.num_frames, -1)]
+        return np.hstack(parts)
+
+    def joint_positions(self) -> np.ndarray:
+        """World joint positions [T, J, 3] in the file's units and axes."""
+        return self.skeleton.joint_positions(self.features())
+
+    def _tip_offset(self, found: rigs.RigJoints, fixed) -> np.ndarray:
+        """The hand tip in the wrist's frame, through the joints between them
+        held at their fixed (mean) rotations."""
+        if found.tip is None:
+            ends = [off for j, off in self.end_sites if j == found.wrist]
+            return ends[0] if ends else np.zeros(3)
+        path, j = [], found.tip
+        while j != found.wrist:
+            path.append(j)
+            j = self.parents[j]
+        if fixed is None:
+            fixed = rotations.mean(self.local_rotations())
+        v, R = np.zeros(3), np.eye(3)
+        for j in reversed(path):
+            v = v + R @ self.offsets[j]
+            R = R @ rotations.to_matrix(fixed[j])
+        return v
+
+    # -- training features ----------------------------------------------------
+    def to_features(self, fps: float = 25.0, joints: Optional[Sequence[str]] = None,
+                    hand: Optional[str] = None, tip: Optional[str] = None, up: str = "y",
+                    skip_reference: Optional[bool] = None) -> "PoseData":
+        """Pose features (method.md section 1) at ``fps`` Hz.
+
+        Modelled joints: the paper's set (torso chain, neck and head, right
+        clavicle, shoulder, elbow, wrist), found by the rig's naming
+        conventions, or ``joints`` by name. Poses are in a body frame: each
+        frame's heading (the twist of the root rotation about the vertical
+        ``up`` axis) and horizontal root position are removed, so the same
+        motion done anywhere, facing anywhere, gives the same features; the
+        root height is kept. Resampling interpolates the root linearly and
+        quaternions by slerp; signs are continuous in time (w >= 0 at the
+        first frame). Other joints keep their mean rotation over the motion.
+        ``skip_reference`` drops a reference T-pose frame 0 (default: when
+        detected). Returns ``PoseData`` with one trial.
+        """
+        if not fps > 0:
+            raise ValueError(f"fps must be > 0; got {fps}")
+        if up not in _UP:
+            raise ValueError(f"up must be 'x', 'y' or 'z'; got {up!r}")
+        found = rigs.select(self.joint_names, self.parents, joints, hand, tip)
+        root = 0
+        if self.parents[root] != -1:
+            raise ValueError("the first joint must be the root")
+        start = 1 if (self.has_reference_frame if skip_reference is None else skip_reference) else 0
+        q = self.local_rotations()[start:]
+        t = self.local_translations()[start:]
+        if len(q) < 1:
+            raise ValueError("the motion has no frames")
+        fixed = rotations.mean(q)
+        up_axis = _UP[up]
+
+        # Body frame: remove heading and horizontal position of the root.
+        heading = rotations.twist_angle(q[:, root], up_axis)
+        unturn = np.zeros((len(q), 4))
+        unturn[:, 0] = np.cos(-heading / 2)
+        unturn[:, 1:] = np.sin(-heading / 2)[:, None] * up_axis
+        q[:, root] = rotations.multiply(unturn, q[:, root])
+        root_pos = self.offsets[root] + t[:, root]
+        root_body = np.outer(root_pos @ up_axis, up_axis)
+        root_t = root_body - self.offsets[root]
+
+        modelled = list(found.modelled)
+        if root not in modelled:
+            modelled = [root] + modelled
+        qm = rotations.make_continuous(q[:, modelled])
+        times = np.arange(len(q)) * self.frame_time
+        qm, root_t = _resample(times, qm, root_t, fps)
+        Y = np.hstack([root_t, qm.reshape(len(qm), -1)])
+
+        effectors = []
+        if found.wrist is not None:
+            effectors = [("right_hand", found.wrist, self._tip_offset(found, fixed))]
+        skeleton = Skeleton(self.joint_names, self.parents, self.offsets, fixed, [root], modelled,
+                            effectors)
+        return PoseData(Y=Y, skeleton=skeleton, fps=float(fps), trials=[(0, len(Y))],
+                        rig=found.rig, sources=[self.source])
+
+
+def _resample(times, q, root_t, fps):
+    """Slerp quaternions [T, M, 4] and lerp root translations [T, 3] onto a
+    1/fps grid spanning the same duration (up to one frame)."""
+    duration = times[-1]
+    if abs(1.0 / fps - (times[1] - times[0] if len(times) > 1 else 0)) < 1e-9 or len(times) == 1:
+        return q, root_t
+    new_t = np.arange(0.0, duration + 1e-9, 1.0 / fps)
+    pos = new_t / (times[1] - times[0])
+    i0 = np.minimum(np.floor(pos).astype(int), len(times) - 2)
+    s = pos - i0
+    q_new = rotations.slerp(q[i0], q[i0 + 1], s[:, None])
+    q_new = rotations.make_continuous(q_new, reference=q[0])
+    t_new = root_t[i0] * (1 - s)[:, None] + root_t[i0 + 1] * s[:, None]
+    return q_new, t_new
+
+
+@dataclass
+class PoseData:
+    """Training poses: ``Y`` [T, D] (all trials stacked), the ``skeleton``
+    that maps a row through FK (body frame, file units), ``fps``, ``trials``
+    as (start, stop) frame ranges, the detected ``rig`` and ``sources``."""
+    Y: np.ndarray
+    skeleton: Skeleton
+    fps: float
+    trials: List[Tuple[int, int]]
+    rig: str = "custom"
+    sources: List[str] = field(default_factory=list)
+
+    @property
+    def feature_names(self):
+        return self.skeleton.feature_names()
+
+    @property
+    def modelled_joints(self):
+        names = self.skeleton.joint_names
+        return [names[j] for j in self.skeleton.rotated_joints]
+
+    def trial(self, i: int) -> "PoseData":
+        """One trial as its own PoseData."""
+        a, b = self.trials[i]
+        return replace(self, Y=self.Y[a:b].copy(), trials=[(0, b - a)],
+                       sources=self.sources[i:i + 1] if len(self.sources) > i else [])
+
+    def effector_positions(self, name: str = "right_hand") -> np.ndarray:
+        return self.skeleton.effector_positions(self.Y, name)
+
+    @staticmethod
+    def concatenate(parts: Sequence["PoseData"]) -> "PoseData":
+        """Stack trials that share the modelled joints. Each trial's
+        quaternion tracks are put in the hemisphere of the first trial's first
+        frame, so similar poses get similar vectors (method.md section 1).
+        The first part's skeleton is kept."""
+        if not parts:
+            raise ValueError("nothing to concatenate")
+        first = parts[0]
+        ref = first.Y[0]
+        Ys, trials, sources, offset = [], [], [], 0
+        for p in parts:
+            if p.modelled_joints != first.modelled_joints:
+                raise ValueError("poses do not share the modelled joints: "
+                                 f"{p.modelled_joints} vs {first.modelled_joints}")
+            if abs(p.fps - first.fps) > 1e-9:
+                raise ValueError(f"poses have different rates: {p.fps} vs {first.fps} Hz")
+            Y = p.Y.copy()
+            for a, b in p.trials:
+                _align_hemispheres(Y[a:b], ref, len(p.skeleton.translated_joints) * 3)
+                trials.append((a + offset, b + offset))
+            Ys.append(Y)
+            sources += p.sources
+            offset += len(Y)
+        return PoseData(Y=np.vstack(Ys), skeleton=first.skeleton, fps=first.fps, trials=trials,
+                        rig=first.rig, sources=sources)
+
+    def to_bvh(self, path, Y=None) -> None:
+        """Write poses (default: ``Y``) as a BVH file at ``fps``."""
+        write_bvh(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps)
+
+
+def _align_hemispheres(Y, reference, first_quat):
+    for s in range(first_quat, Y.shape[1], 4):
+        if np.dot(Y[0, s:s + 4], reference[s:s + 4]) < 0:
+            Y[:, s:s + 4] *= -1
+
+
+def load_bvh(path) -> Motion:
+    """Read a BVH file: any channel order and Euler order the format allows.
+    A malformed file raises ``BvhError`` (a ValueError) naming the line."""
+    path = os.fspath(path)
+    with open(path, "r", encoding="utf-8", errors="replace") as f:
+        text = f.read()
+    joints, end_sites, frame_time, values = _parse_bvh(text, path)
+    return Motion([j.name for j in joints], [j.parent for j in joints],
+                  np.array([j.offset for j in joints]), [j.channels for j in joints],
+                  end_sites, frame_time, values, source=path)
+
+
+def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
+    """Write poses Y [T, D] of ``skeleton`` as BVH: the root (and any translated
+    joint) with position channels, every joint with Z, Y, X rotation channels
+    (degrees), End Sites at effector offsets or zero. Written to a temporary
+    file and renamed, so a failure leaves an existing file intact."""
+    Y = np.atleast_2d(np.asarray(Y, float))
+    if Y.shape[1] != skeleton.feature_dim:
+        raise ValueError(f"Y must be [T, {skeleton.feature_dim}]; got {list(Y.shape)}")
+    if not np.all(np.isfinite(Y)):
+        raise ValueError("Y must be finite")
+    names, parents, offsets = skeleton.joint_names, skeleton.parents, skeleton.offsets
+    J = len(names)
+    translated = set(skeleton.translated_joints) | {j for j in range(J) if parents[j] < 0}
+    core = skeleton.core
+    children = {j: [] for j in range(J)}
+    for j in range(J):
+        if parents[j] >= 0:
+            children[parents[j]].append(j)
+    ends = {}
+    for name in skeleton.effectors:
+        jname, off = skeleton.effector(name)
+        ends.setdefault(names.index(jname), off)
+
+    lines = ["HIERARCHY"]
+
+    def emit(j, depth):
+        pad = "  " * depth
+        lines.append(f"{pad}{'ROOT' if parents[j] < 0 else 'JOINT'} {names[j]}")
+        lines.append(pad + "{")
+        lines.append(f"{pad}  OFFSET {offsets[j][0]:.9g} {offsets[j][1]:.9g} {offsets[j][2]:.9g}")
+        ch = (["Xposition", "Yposition", "Zposition"] if j in translated else []) + \
+             ["Zrotation", "Yrotation", "Xrotation"]
+        lines.append(f"{pad}  CHANNELS {len(ch)} " + " ".join(ch))
+        for c in children[j]:
+            emit(c, depth + 1)
+        if not children[j]:
+            e = ends.get(j, np.zeros(3))
+            lines.extend([f"{pad}  End Site", pad + "  {",
+                          f"{pad}    OFFSET {e[0]:.9g} {e[1]:.9g} {e[2]:.9g}", pad + "  }"])
+        lines.append(pad + "}")
+
+    order = []
+    for j in range(J):
+        if parents[j] < 0:
+            emit(j, 0)
+
+    def walk(j):
+        order.append(j)
+        for c in children[j]:
+            walk(c)
+
+    for j in range(J):
+        if parents[j] < 0:
+            walk(j)
+    T = len(Y)
+    quats = np.tile(skeleton.fixed_rotations, (T, 1, 1))
+    trans = np.zeros((T, J, 3))
+    for j in range(J):
+        s = core.rotation_slot(j)
+        if s >= 0:
+            quats[:, j] = rotations.normalize(Y[:, s:s + 4])
+        s = core.translation_slot(j)
+        if s >= 0:
+            trans[:, j] = Y[:, s:s + 3]
+    euler = np.degrees(rotations.to_euler("ZYX", quats))
+    lines.extend(["MOTION", f"Frames: {T}", f"Frame Time: {frame_time:.9g}"])
+    for t in range(T):
+        row = []
+        for j in order:
+            if j in translated:
+                row += list(trans[t, j])
+            row += list(euler[t, j])
+        lines.append(" ".join(f"{v:.9g}" for v in row))
+    path = os.fspath(path)
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

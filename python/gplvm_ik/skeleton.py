@@ -1,0 +1,129 @@
+"""Skeletons: a joint tree, a feature layout and forward kinematics, a thin
+layer over the C++ ``gplvm_ik::Skeleton`` (method.md sections 1 and 4)."""
+
+from __future__ import annotations
+
+import os
+from typing import Optional, Sequence
+
+import numpy as np
+
+from gplvm_ik import _core
+from gplvm_ik._arrays import as_matrix, as_vector
+
+
+class Skeleton:
+    """A joint tree with a pose-vector layout.
+
+    A pose y (length ``feature_dim``) holds 3 numbers per translated joint
+    (added to its bone offset; the first is the root position), then one
+    quaternion (w, x, y, z) per rotated joint. Other joints keep their fixed
+    local rotation. Effectors are named points fixed in a joint's frame; a
+    detected right hand tip is always ``"right_hand"``.
+    """
+
+    def __init__(self, names: Sequence[str], parents: Sequence[int], offsets, fixed_rotations=None,
+                 translated_joints: Sequence[int] = (0,), rotated_joints: Optional[Sequence[int]] = None,
+                 effectors=()):
+        names = [str(n) for n in names]
+        offsets = as_matrix("offsets", offsets, shape_hint="[J, 3]")
+        if fixed_rotations is None:
+            fixed_rotations = np.tile([1.0, 0.0, 0.0, 0.0], (len(names), 1))
+        if rotated_joints is None:
+            rotated_joints = range(len(names))
+        eff = [(str(n), int(j), as_vector("effector offset", o)) for n, j, o in effectors]
+        self._core = _core.Skeleton(names, [int(p) for p in parents], offsets,
+                                    as_matrix("fixed_rotations", fixed_rotations, shape_hint="[J, 4]"),
+                                    [int(j) for j in translated_joints],
+                                    [int(j) for j in rotated_joints], eff)
+
+    @classmethod
+    def _wrap(cls, core: _core.Skeleton) -> "Skeleton":
+        self = cls.__new__(cls)
+        self._core = core
+        return self
+
+    # -- description --------------------------------------------------------
+    @property
+    def core(self) -> _core.Skeleton:
+        return self._core
+
+    joint_names = property(lambda self: list(self._core.names), doc="Joint names [J].")
+    parents = property(lambda self: np.asarray(self._core.parents), doc="Parent index per joint (-1: root).")
+    offsets = property(lambda self: self._core.offsets, doc="Bone offsets [J, 3] in the parent's frame.")
+    fixed_rotations = property(lambda self: self._core.fixed_rotations,
+                               doc="Local rotations [J, 4] of joints not in the pose vector.")
+    translated_joints = property(lambda self: list(self._core.translated_joints))
+    rotated_joints = property(lambda self: list(self._core.rotated_joints))
+    feature_dim = property(lambda self: self._core.feature_dim, doc="Length D of a pose vector.")
+    num_joints = property(lambda self: self._core.num_joints)
+
+    @property
+    def effectors(self):
+        """Effector names."""
+        return [name for name, _, _ in self._core.effectors]
+
+    def effector(self, name: str):
+        """(joint name, offset [3]) of an effector."""
+        _, joint, offset = self._core.effectors[self._core.effector_index(name)]
+        return self.joint_names[joint], np.asarray(offset)
+
+    def joint_index(self, name: str) -> int:
+        return self._core.joint_index(name)
+
+    def feature_names(self):
+        """A name per pose-vector entry, e.g. ``Hips.tx`` or ``RightArm.qw``."""
+        names = self.joint_names
+        out = [f"{names[j]}.t{a}" for j in self.translated_joints for a in "xyz"]
+        out += [f"{names[j]}.q{a}" for j in self.rotated_joints for a in "wxyz"]
+        return out
+
+    def rest_pose(self):
+        """A pose vector with zero translations and the fixed rotations."""
+        y = np.zeros(self.feature_dim)
+        fixed = self.fixed_rotations
+        for j in self.rotated_joints:
+            s = self._core.rotation_slot(j)
+            y[s:s + 4] = fixed[j]
+        return y
+
+    # -- kinematics ----------------------------------------------------------
+    def _poses(self, Y):
+        Y = np.asarray(Y)
+        single = Y.ndim == 1
+        return as_matrix("Y", Y[None, :] if single else Y, shape_hint="[T, D]"), single
+
+    def joint_positions(self, Y):
+        """World positions of every joint: [T, J, 3] for poses Y [T, D], [J, 3] for one pose."""
+        Ym, single = self._poses(Y)
+        P = self._core.joint_positions_batch(Ym).reshape(len(Ym), self.num_joints, 3)
+        return P[0] if single else P
+
+    def effector_positions(self, Y, name: str = "right_hand"):
+        """Effector positions [T, 3] for poses Y [T, D] ([3] for one pose), file units."""
+        Ym, single = self._poses(Y)
+        P = self._core.effector_positions(Ym, self._core.effector_index(name))
+        return P[0] if single else P
+
+    def effector_jacobian(self, y, name: str = "right_hand"):
+        """d(effector position)/dy [3, D] at one pose y [D] (analytic)."""
+        return self._core.effector_jacobian(as_vector("y", y), self._core.effector_index(name))
+
+    # -- variants and files --------------------------------------------------
+    def with_offsets(self, offsets) -> "Skeleton":
+        """The same skeleton with other bone offsets (another person's bone lengths)."""
+        c = self._core
+        return Skeleton(c.names, c.parents, offsets, c.fixed_rotations, c.translated_joints,
+                        c.rotated_joints, c.effectors)
+
+    def save(self, path) -> None:
+        """Write the versioned binary skeleton file (atomically)."""
+        self._core.save(os.fspath(path))
+
+    @classmethod
+    def load(cls, path) -> "Skeleton":
+        return cls._wrap(_core.Skeleton.load(os.fspath(path)))
+
+    def __repr__(self) -> str:
+        return (f"Skeleton({self.num_joints} joints, D = {self.feature_dim}, "
+                f"effectors {self.effectors})")
