@@ -18,8 +18,12 @@ test: install cpp consumer
 
 bench: install
 	bash tools/system_deps.sh --bench
-	$(PY) -m pip install -q GPy || echo "GPy unavailable: benchmarks run without it"
+	$(PY) -m pip install -q GPy pin || echo "GPy/pin unavailable: benchmarks run without them"
+	cmake -S . -B $(BUILD)/bench $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Release -DGPLVM_IK_BUILD_TESTS=OFF \
+	  -DGPLVM_IK_BUILD_BENCH=ON
+	cmake --build $(BUILD)/bench -j2
 	$(PY) bench/bench_objective.py
+	$(PY) bench/bench_kinematics.py --cpp-bench $(BUILD)/bench/bench/gplvm_ik_bench_cpp
 
 system:
 	bash tools/system_deps.sh

@@ -11,7 +11,11 @@ using namespace gplvm_ik;
 namespace gplvm_ik::python {
 
 void bind_skeleton(py::module_& m) {
-  py::class_<Skeleton>(m, "Skeleton")
+  py::class_<Skeleton> skeleton(m, "Skeleton");
+  // Per-thread scratch for the allocation-free calls (Pinocchio's "data").
+  py::class_<SkeletonWorkspace>(m, "SkeletonWorkspace")
+      .def(py::init<const Skeleton&>(), py::arg("skeleton"), py::keep_alive<1, 2>());
+  skeleton
       .def(py::init([](std::vector<std::string> names, std::vector<Index> parents, const MatrixRef& offsets,
                        const MatrixRef& fixed_rotations, std::vector<Index> translated, std::vector<Index> rotated,
                        const std::vector<std::tuple<std::string, Index, Eigen::Vector3d>>& effectors) {
@@ -46,6 +50,18 @@ void bind_skeleton(py::module_& m) {
            py::call_guard<py::gil_scoped_release>())
       .def("effector_jacobian", py::overload_cast<const VectorRef&, Index>(&Skeleton::effector_jacobian, py::const_),
            py::arg("y"), py::arg("effector"))
+      .def(
+          "effector_jacobian_into",
+          [](const Skeleton& s, const VectorRef& y, Index e, SkeletonWorkspace& ws, Eigen::Ref<Matrix> J,
+             Eigen::Ref<Eigen::Vector3d> position) {
+            if (static_cast<Index>(ws.position.size()) != s.num_joints())
+              throw std::invalid_argument("the workspace belongs to a skeleton with another number of joints");
+            position = s.effector_jacobian(y, e, ws, J);
+          },
+          py::arg("y"), py::arg("effector"), py::arg("workspace"), py::arg("J").noconvert(),
+          py::arg("position").noconvert(),
+          "Writes the effector position into `position` [3] and d position / dy into the Fortran-ordered "
+          "float64 array `J` [3, D]; allocates nothing.")
       .def("save", &Skeleton::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())
       .def_static("load", &Skeleton::load, py::arg("path"), py::call_guard<py::gil_scoped_release>());
 }
