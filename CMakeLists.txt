@@ -43,6 +43,7 @@ add_library(gplvm_ik
   cpp/src/training.cpp
   cpp/src/io.cpp
   cpp/src/skeleton.cpp
+  cpp/src/ik.cpp
   cpp/src/detail/rbf.cpp
 )
 add_library(gplvm_ik::gplvm_ik ALIAS gplvm_ik)

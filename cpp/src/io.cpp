@@ -93,6 +93,8 @@ void save_model(const ScaledGplvm& model, const std::string& path) {
   w.f64(model.kernel().gamma);
   w.vector(model.w());
   w.f64(model.jitter());
+  w.u64(model.trial_starts().size());
+  for (Index t : model.trial_starts()) w.u64(static_cast<std::uint64_t>(t));
   detail::write_container(path, kModelKind, w.bytes());
 }
 
@@ -107,9 +109,15 @@ ScaledGplvm load_model(const std::string& path) {
   p.gamma = r.f64();
   const Vector w = r.vector("w");
   const double jitter = r.f64();
+  const std::uint64_t n_trials = r.u64();
+  if (n_trials > r.remaining() / 8) r.truncated("trial starts");
+  std::vector<Index> starts(static_cast<size_t>(n_trials));
+  for (Index& t : starts) t = static_cast<Index>(r.u64());
   if (r.remaining() != 0) r.truncated("the end of the model record");
   try {
-    return ScaledGplvm(Y, X, p, w, jitter);
+    ScaledGplvm model(Y, X, p, w, jitter);
+    model.set_trial_starts(std::move(starts));
+    return model;
   } catch (const std::invalid_argument& e) {
     throw FileFormatError("model file '" + path + "' holds an invalid model: " + e.what());
   }

@@ -196,6 +196,16 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
   Kinv_.triangularView<Eigen::StrictlyUpper>() = Kinv_.transpose();
 }
 
+void ScaledGplvm::set_trial_starts(std::vector<Index> starts) {
+  if (starts.empty() || starts.front() != 0) detail::fail("trial starts must begin with 0");
+  for (size_t i = 0; i < starts.size(); ++i) {
+    if (starts[i] < 0 || starts[i] >= num_points())
+      detail::fail("trial start " + std::to_string(starts[i]) + " is outside [0, N = " + std::to_string(num_points()) + ")");
+    if (i > 0 && starts[i] <= starts[i - 1]) detail::fail("trial starts must be strictly increasing");
+  }
+  trial_starts_ = std::move(starts);
+}
+
 Prediction ScaledGplvm::predict(const MatrixRef& Xnew) const {
   if (Xnew.cols() != latent_dim()) {
     std::ostringstream s;

@@ -82,6 +82,8 @@ void bind_gplvm(py::module_& m) {
       .def_property_readonly("beta", [](const ScaledGplvm& s) { return s.kernel().beta; })
       .def_property_readonly("gamma", [](const ScaledGplvm& s) { return s.kernel().gamma; })
       .def_property_readonly("jitter", &ScaledGplvm::jitter)
+      .def_property("trial_starts", &ScaledGplvm::trial_starts, &ScaledGplvm::set_trial_starts)
+      .def_property_readonly("active_columns", &ScaledGplvm::active_columns)
       .def("objective", &ScaledGplvm::objective)
       .def("predict", &ScaledGplvm::predict, py::arg("Xnew"), py::call_guard<py::gil_scoped_release>())
       .def("save", &ScaledGplvm::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())

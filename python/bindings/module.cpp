@@ -16,4 +16,5 @@ PYBIND11_MODULE(_core, m) {
   py::register_exception<gplvm_ik::FileFormatError>(m, "FileFormatError", PyExc_ValueError);
   gplvm_ik::python::bind_gplvm(m);
   gplvm_ik::python::bind_skeleton(m);
+  gplvm_ik::python::bind_ik(m);
 }

@@ -6,6 +6,7 @@ with its hot paths in C++ (the private module ``gplvm_ik._core``).
 
 from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
+from gplvm_ik.ik import IKResult, IKSolver, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
 from gplvm_ik.model import ScaledGPLVM, sgplvm_objective
 from gplvm_ik.skeleton import Skeleton
@@ -13,12 +14,16 @@ from gplvm_ik.skeleton import Skeleton
 __all__ = [
     "BvhError",
     "FileFormatError",
+    "IKResult",
+    "IKSolver",
     "Motion",
     "NumericalError",
     "PoseData",
     "ScaledGPLVM",
     "Skeleton",
+    "TrajectoryResult",
     "load_bvh",
+    "pose_objective",
     "sgplvm_objective",
     "write_bvh",
 ]

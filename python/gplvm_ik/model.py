@@ -58,20 +58,27 @@ class ScaledGPLVM:
         self.history = np.empty(0)
 
     # -- learning ---------------------------------------------------------
-    def fit(self, Y, optimizer: str = "scg", max_iters: int = 1000, seed: int = 0, *,
+    def fit(self, Y, optimizer: str = "scg", max_iters: int = 1000, seed: int = 0, *, trials=None,
             gtol: float = 1e-6, xtol: float = 1e-10, ftol: float = 1e-10,
             init_kernel=(1.0, 100.0, 1.0), progress: Optional[bool] = None,
             callback: Optional[IterationCallback] = None) -> "ScaledGPLVM":
-        """Learn X, alpha, beta, gamma and w from poses Y[N, D] (N > latent_dim).
+        """Learn X, alpha, beta, gamma and w from poses Y[N, D] (N > latent_dim),
+        or from a PoseData (its Y and trials).
 
         ``optimizer`` is ``"scg"`` (Moller's scaled conjugate gradients) or
         ``"lbfgs"``. ``seed`` fixes the fill of latent dimensions PCA cannot
         provide; with it the result is deterministic. ``progress`` draws a
         progress bar on stderr (default: when stderr is a terminal).
         ``callback(info)`` is called after every iteration; returning False
-        stops early. If fitting raises, this object is left as it was.
+        stops early. ``trials`` ((start, stop) frame ranges) mark where trials
+        begin: IK starts at their mean first latent point. If fitting raises,
+        this object is left as it was.
         """
+        if hasattr(Y, "Y") and hasattr(Y, "trials"):
+            trials = Y.trials if trials is None else trials
+            Y = Y.Y
         Yf = as_matrix("Y", Y, shape_hint="[N, D]")
+        starts = [0] if trials is None else sorted({int(a) for a, _ in trials})
         if progress is None:
             progress = hasattr(os.sys.stderr, "isatty") and os.sys.stderr.isatty()
         bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
@@ -93,6 +100,7 @@ class ScaledGPLVM:
         finally:
             if bar is not None:
                 bar.close()
+        model.trial_starts = starts
         self._model = model
         self.fit_status = status
         self.fit_iterations = iters

@@ -1,6 +1,7 @@
 #pragma once
 // Everything a C++ host needs: #include <gplvm_ik/gplvm_ik.hpp>.
 #include "gplvm_ik/errors.hpp"
+#include "gplvm_ik/ik.hpp"
 #include "gplvm_ik/io.hpp"
 #include "gplvm_ik/kernel.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"

@@ -118,6 +118,11 @@ class ScaledGplvm {
   ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
               double jitter = 0.0);
 
+  // Trial boundaries: the first frame of each trial in Y (default {0}).
+  // IK starts a trajectory at the mean latent point of these ("home").
+  const std::vector<Index>& trial_starts() const { return trial_starts_; }
+  void set_trial_starts(std::vector<Index> starts);  // sorted, unique, in [0, N), starting with 0
+
   Index num_points() const { return Y_.rows(); }
   Index output_dim() const { return Y_.cols(); }
   Index latent_dim() const { return X_.cols(); }
@@ -155,6 +160,7 @@ class ScaledGplvm {
   double jitter_ = 0.0;
   double objective_ = 0.0;
   std::vector<Index> active_;
+  std::vector<Index> trial_starts_{0};
   Matrix L_, A_, Kinv_;
 };
 

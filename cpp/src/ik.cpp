@@ -1,0 +1,602 @@
+#include "gplvm_ik/ik.hpp"
+
+#include <nlopt.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <sstream>
+#include <thread>
+
+#include "detail/rbf.hpp"
+#include "detail/validate.hpp"
+
+namespace gplvm_ik {
+
+const char* to_string(IkStatus status) {
+  switch (status) {
+    case IkStatus::Converged: return "converged";
+    case IkStatus::Roundoff: return "roundoff";
+    case IkStatus::MaxIterations: return "max_iterations";
+    case IkStatus::Infeasible: return "infeasible";
+  }
+  return "unknown";
+}
+
+// ---------------------------------------------------------------- L_IK -----
+
+PoseLikelihood::PoseLikelihood(const ScaledGplvm& model)
+    : model_(&model), active_(model.active_columns()), X_(model.X()) {
+  const Index n = model.num_points(), da = static_cast<Index>(active_.size());
+  A_.resize(n, da);
+  mean_.resize(da);
+  w2_.resize(da);
+  for (Index k = 0; k < da; ++k) {
+    const Index c = active_[static_cast<size_t>(k)];
+    A_.col(k) = model.alpha_matrix().col(c);
+    mean_[k] = model.mean()[c];
+    w2_[k] = model.w()[c] * model.w()[c];
+  }
+  alpha_ = model.kernel().alpha;
+  gamma_ = model.kernel().gamma;
+  kxx_ = alpha_ + 1.0 / model.kernel().beta;
+}
+
+PoseLikelihood::Workspace::Workspace(const PoseLikelihood& p) {
+  const Index n = p.X_.rows(), da = p.active_dim();
+  k.resize(n);
+  v.resize(n);
+  c.resize(n);
+  Ar.resize(n);
+  f.resize(da);
+  d.resize(da);
+  r.resize(da);
+}
+
+double PoseLikelihood::predict(const VectorRef& x, Workspace& ws) const {
+  const Index n = X_.rows();
+  for (Index i = 0; i < n; ++i) ws.k[i] = (X_.row(i).transpose() - x).squaredNorm();
+  for (Index i = 0; i < n; ++i) ws.k[i] = alpha_ * detail::exp_nonpositive(-0.5 * gamma_ * ws.k[i]);
+  ws.v.noalias() = model_->kernel_inverse() * ws.k;  // K^-1 k(x): N^2
+  ws.f = mean_;
+  ws.f.noalias() += A_.transpose() * ws.k;          // f(x) = mu + A^T k(x)
+  // sigma^2 >= 1/beta in exact arithmetic; guard the rounding.
+  return std::max(kxx_ - ws.k.dot(ws.v), 1e-12 * kxx_);
+}
+
+double PoseLikelihood::core(const VectorRef& x, const VectorRef& ya, Workspace& ws, bool gradient,
+                            Eigen::Ref<Vector> gx, Eigen::Ref<Vector> gya) const {
+  const double s2 = predict(x, ws);
+  const double da = static_cast<double>(active_dim());
+  ws.d = ya - ws.f;
+  ws.r = w2_.cwiseProduct(ws.d);  // r = W^2 (y - f)
+  const double s = ws.d.dot(ws.r);
+  const double value = s / (2 * s2) + 0.5 * da * std::log(s2) + 0.5 * x.squaredNorm();
+  if (!gradient) return value;
+  gya = ws.r / s2;
+  const double dL_ds2 = -s / (2 * s2 * s2) + da / (2 * s2);
+  // dk_i/dx = -gamma k_i (x - x_i), so (dk/dx)^T u = -gamma (sum(k.u) x - X^T (k.u)).
+  ws.Ar.noalias() = A_ * ws.r;
+  ws.c = ws.k.cwiseProduct(ws.Ar);
+  const Vector dfx_r = -gamma_ * (ws.c.sum() * x - X_.transpose() * ws.c);  // (df/dx)^T r
+  ws.c = ws.k.cwiseProduct(ws.v);
+  const Vector ds2 = 2.0 * gamma_ * (ws.c.sum() * x - X_.transpose() * ws.c);  // -2 (dk/dx)^T K^-1 k
+  gx = -dfx_r / s2 + dL_ds2 * ds2 + x;
+  return value;
+}
+
+double PoseLikelihood::value_and_gradient(const VectorRef& x, const VectorRef& ya, Workspace& ws,
+                                          Eigen::Ref<Vector> gx, Eigen::Ref<Vector> gya) const {
+  if (x.size() != latent_dim() || ya.size() != active_dim())
+    detail::fail("L_IK needs x[" + std::to_string(latent_dim()) + "] and y[" + std::to_string(active_dim()) + "]");
+  return core(x, ya, ws, true, gx, gya);
+}
+
+double PoseLikelihood::value(const VectorRef& x, const VectorRef& ya, Workspace& ws) const {
+  if (x.size() != latent_dim() || ya.size() != active_dim())
+    detail::fail("L_IK needs x[" + std::to_string(latent_dim()) + "] and y[" + std::to_string(active_dim()) + "]");
+  Vector gx(0), gy(0);
+  return core(x, ya, ws, false, gx, gy);
+}
+
+// ------------------------------------------------------------ workspace ----
+
+struct IkWorkspace::Impl {
+  explicit Impl(const IkSolver& s)
+      : likelihood(s.likelihood()),
+        skeleton(s.skeleton()),
+        y_full(s.y_fixed_),
+        J(3, s.skeleton().feature_dim()),
+        gx(s.likelihood().latent_dim()),
+        gy(s.likelihood().active_dim()),
+        ya(s.likelihood().active_dim()),
+        x(s.likelihood().latent_dim()),
+        z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
+        best_z(z.size()),
+        distance(static_cast<size_t>(s.model().num_points())) {}
+  PoseLikelihood::Workspace likelihood;
+  SkeletonWorkspace skeleton;
+  Vector y_full;  // [D]
+  Matrix J;       // [3, D]
+  Vector gx, gy, ya, x;
+  std::vector<double> z, best_z;
+  std::vector<std::pair<double, Index>> distance;  // restart candidates
+  // Per-solve state read by the NLopt callbacks.
+  const IkSolver* solver = nullptr;
+  const std::vector<IkGoal>* goals = nullptr;
+  int evaluations = 0;
+  double best_violation = std::numeric_limits<double>::infinity();
+  std::exception_ptr error;
+  nlopt_opt opt = nullptr;
+};
+
+IkWorkspace::IkWorkspace(const IkSolver& solver) : impl_(std::make_unique<Impl>(solver)) {}
+IkWorkspace::~IkWorkspace() = default;
+
+// --------------------------------------------------------------- solver ----
+
+namespace {
+
+using Impl = IkWorkspace::Impl;
+
+// The optimiser works on z = [x, u] with y_k = mean_k + u_k / w_k for the
+// varying entries: whitened poses, in which L_IK's curvature is about the
+// same (1 / sigma^2) in every direction. Writes the full pose.
+void scatter(const IkSolver& s, const double* z, Vector& y_full) {
+  const Index q = s.likelihood().latent_dim();
+  const auto& active = s.likelihood().active();
+  const Vector& mean = s.model().mean();
+  const Vector& w = s.model().w();
+  for (size_t k = 0; k < active.size(); ++k) {
+    const Index c = active[k];
+    y_full[c] = mean[c] + z[q + static_cast<Index>(k)] / w[c];
+  }
+}
+
+double objective(unsigned n, const double* z, double* grad, void* data) {
+  auto* w = static_cast<Impl*>(data);
+  try {
+    const IkSolver& s = *w->solver;
+    const Index q = s.likelihood().latent_dim(), da = s.likelihood().active_dim();
+    const auto& active = s.likelihood().active();
+    const Vector& wk = s.model().w();
+    scatter(s, z, w->y_full);
+    for (Index k = 0; k < da; ++k) w->ya[k] = w->y_full[active[static_cast<size_t>(k)]];
+    // z starts with xi = sqrt(gamma) x: latent steps in units of the kernel's length scale.
+    const double rx = s.latent_scale();
+    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
+    const Vector& x = w->x;
+    ++w->evaluations;
+    const double c = s.objective_scale();
+    double value;
+    if (grad) value = s.likelihood().value_and_gradient(x, w->ya, w->likelihood, w->gx, w->gy);
+    else value = s.likelihood().value(x, w->ya, w->likelihood);
+    value *= c;
+    if (grad) {
+      Eigen::Map<Vector>(grad, q) = (c / rx) * w->gx;
+      for (Index k = 0; k < da; ++k) grad[q + k] = c * w->gy[k] / wk[active[static_cast<size_t>(k)]];
+    }
+    // Soft goals: weight * |p_e(y) - target|^2.
+    bool any_soft = false;
+    for (const IkGoal& g : *w->goals) any_soft = any_soft || g.weight > 0;
+    if (any_soft) {
+      for (size_t e = 0; e < w->goals->size(); ++e) {
+        const IkGoal& g = (*w->goals)[e];
+        if (g.weight <= 0) continue;
+        const Eigen::Vector3d p = s.skeleton().effector_jacobian(w->y_full, s.effectors()[e], w->skeleton, w->J);
+        const Eigen::Vector3d diff = p - g.target;
+        value += c * g.weight * diff.squaredNorm();
+        if (grad)
+          for (size_t k = 0; k < active.size(); ++k)
+            grad[q + static_cast<Index>(k)] += c * 2 * g.weight * w->J.col(active[k]).dot(diff) / wk[active[k]];
+      }
+    }
+    (void)n;
+    return value;
+  } catch (...) {
+    w->error = std::current_exception();
+    nlopt_force_stop(w->opt);
+    return 0.0;
+  }
+}
+
+// Hard goals: p_e(y) - target = 0, three rows per goal.
+void constraints(unsigned m, double* result, unsigned n, const double* z, double* grad, void* data) {
+  auto* w = static_cast<Impl*>(data);
+  try {
+    const IkSolver& s = *w->solver;
+    const Index q = s.likelihood().latent_dim();
+    const auto& active = s.likelihood().active();
+    const Vector& wk = s.model().w();
+    scatter(s, z, w->y_full);
+    unsigned row = 0;
+    double violation = 0;
+    for (size_t e = 0; e < w->goals->size(); ++e) {
+      const IkGoal& g = (*w->goals)[e];
+      if (g.weight > 0) continue;
+      const Eigen::Vector3d p = s.skeleton().effector_jacobian(w->y_full, s.effectors()[e], w->skeleton, w->J);
+      const Eigen::Vector3d diff = p - g.target;
+      violation = std::max(violation, diff.norm());
+      for (int a = 0; a < 3; ++a, ++row) {
+        result[row] = diff[a];
+        if (grad) {
+          double* gr = grad + static_cast<size_t>(row) * n;
+          std::fill(gr, gr + q, 0.0);
+          for (size_t k = 0; k < active.size(); ++k) gr[q + static_cast<Index>(k)] = w->J(a, active[k]) / wk[active[k]];
+        }
+      }
+    }
+    if (violation < w->best_violation) {
+      w->best_violation = violation;
+      std::copy(z, z + n, w->best_z.begin());
+    }
+    (void)m;
+  } catch (...) {
+    w->error = std::current_exception();
+    nlopt_force_stop(w->opt);
+  }
+}
+
+double chain_length(const Skeleton& s, Index joint) {
+  double len = 0;
+  for (Index j = joint; j >= 0; j = s.parents()[static_cast<size_t>(j)]) len += s.offsets().row(j).norm();
+  return len;
+}
+
+}  // namespace
+
+IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vector<std::string> effectors,
+                   IkOptions options)
+    : model_(&model), skeleton_(&skeleton), likelihood_(model), options_(options) {
+  if (model.output_dim() != skeleton.feature_dim()) {
+    std::ostringstream s;
+    s << "the model's poses have D = " << model.output_dim() << " entries but the skeleton's layout has "
+      << skeleton.feature_dim() << ": they do not describe the same features";
+    detail::fail(s.str());
+  }
+  if (effectors.empty()) detail::fail("IK needs at least one effector");
+  for (const std::string& name : effectors) {
+    effectors_.push_back(skeleton.effector_index(name));
+    const Index joint = skeleton.effectors()[static_cast<size_t>(effectors_.back())].joint;
+    scale_ = std::max(scale_, chain_length(skeleton, joint) +
+                                  skeleton.effectors()[static_cast<size_t>(effectors_.back())].offset.norm());
+  }
+  if (options_.max_evaluations < 1) detail::fail("max_evaluations must be >= 1");
+  y_fixed_ = model.mean();
+  // Bounds on z = [x, ya]: the latent cloud and the pose range, widened.
+  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim();
+  lower_.resize(q + da);
+  upper_.resize(q + da);
+  for (Index c = 0; c < q; ++c) {
+    const double lo = model.X().col(c).minCoeff(), hi = model.X().col(c).maxCoeff(), pad = 0.5 * (hi - lo) + 1.0;
+    latent_scale_ = std::sqrt(model.kernel().gamma);
+    lower_[c] = (lo - pad) * latent_scale_;
+    upper_[c] = (hi + pad) * latent_scale_;
+  }
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    const double lo = model.Y().col(col).minCoeff(), hi = model.Y().col(col).maxCoeff(), pad = hi - lo;
+    const double wk = model.w()[col], mu = model.mean()[col];
+    lower_[q + k] = (lo - pad - mu) * wk;
+    upper_[q + k] = (hi + pad - mu) * wk;
+  }
+  // sigma^2 >= 1/beta: scaling L_IK by 1/beta keeps its curvature near 1.
+  objective_scale_ = 1.0 / model.kernel().beta;
+  if (options_.restarts < 0) detail::fail("restarts must be >= 0");
+  const Index E = static_cast<Index>(effectors_.size());
+  train_effectors_.resize(model.num_points(), 3 * E);
+  for (Index e = 0; e < E; ++e)
+    train_effectors_.middleCols<3>(3 * e) = skeleton.effector_positions(model.Y(), effectors_[static_cast<size_t>(e)]);
+}
+
+Vector IkSolver::home_latent() const {
+  Vector x = Vector::Zero(likelihood_.latent_dim());
+  for (Index t : model_->trial_starts()) x += model_->X().row(t).transpose();
+  return x / static_cast<double>(model_->trial_starts().size());
+}
+
+Vector IkSolver::predicted_pose(const VectorRef& x) const {
+  PoseLikelihood::Workspace ws(likelihood_);
+  likelihood_.predict(x, ws);
+  Vector y = y_fixed_;
+  for (Index k = 0; k < likelihood_.active_dim(); ++k) y[likelihood_.active()[static_cast<size_t>(k)]] = ws.f[k];
+  return y;
+}
+
+void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
+  if (goals.size() != effectors_.size()) {
+    std::ostringstream s;
+    s << "expected " << effectors_.size() << " effector target(s); got " << goals.size();
+    detail::fail(s.str());
+  }
+  for (const IkGoal& g : goals) {
+    if (!g.target.allFinite()) detail::fail("IK targets must be finite");
+    if (!(std::isfinite(g.weight) && g.weight >= 0)) detail::fail("goal weights must be finite and >= 0");
+  }
+}
+
+IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                         IkWorkspace& workspace) const {
+  const auto start = std::chrono::steady_clock::now();
+  check_goals(goals);
+  IkResult best = solve_from(goals, x0, y0, workspace);
+  int evaluations = best.iterations;
+  if (options_.restarts > 0) {
+    // Also start from the training poses whose effectors lie nearest the
+    // targets, and keep the best answer: a warm start alone cannot cross
+    // between distant parts of the latent space.
+    Impl& w = *workspace.impl_;
+    const Index n = model_->num_points(), E = static_cast<Index>(goals.size());
+    for (Index i = 0; i < n; ++i) {
+      double d = 0;
+      for (Index e = 0; e < E; ++e)
+        d += (train_effectors_.row(i).segment<3>(3 * e).transpose() - goals[static_cast<size_t>(e)].target).squaredNorm();
+      w.distance[static_cast<size_t>(i)] = {d, i};
+    }
+    const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
+    std::partial_sort(w.distance.begin(), w.distance.begin() + static_cast<std::ptrdiff_t>(k), w.distance.end());
+    const double gamma = model_->kernel().gamma;
+    for (size_t c = 0; c < k; ++c) {
+      const Index i = w.distance[c].second;
+      // A seed within one kernel length of the answer so far adds nothing.
+      if (gamma * (model_->X().row(i).transpose() - best.x).squaredNorm() < 1.0) continue;
+      IkResult r = solve_from(goals, model_->X().row(i).transpose(), model_->Y().row(i).transpose(), workspace);
+      evaluations += r.iterations;
+      if (better(r, best, goals)) best = std::move(r);
+    }
+  }
+  best.iterations = evaluations;
+  best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return best;
+}
+
+bool IkSolver::better(const IkResult& a, const IkResult& b, const std::vector<IkGoal>& goals) const {
+  const bool fa = a.status != IkStatus::Infeasible, fb = b.status != IkStatus::Infeasible;
+  if (fa != fb) return fa;
+  if (!fa) return a.error < b.error;
+  (void)goals;
+  return a.objective < b.objective;
+}
+
+IkResult IkSolver::solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                              IkWorkspace& workspace) const {
+  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
+  if (x0.size() != q) detail::fail("x0 must have q = " + std::to_string(q) + " entries; got " + std::to_string(x0.size()));
+  if (y0.size() != skeleton_->feature_dim())
+    detail::fail("y0 must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " + std::to_string(y0.size()));
+  detail::require_finite("x0", x0);
+  detail::require_finite("y0", y0);
+  Impl& w = *workspace.impl_;
+  if (static_cast<Index>(w.z.size()) != n) detail::fail("the workspace belongs to another solver");
+  w.solver = this;
+  w.goals = &goals;
+  w.evaluations = 0;
+  w.best_violation = std::numeric_limits<double>::infinity();
+  w.error = nullptr;
+  for (Index c = 0; c < q; ++c)
+    w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    w.z[static_cast<size_t>(q + k)] =
+        std::clamp((y0[col] - model_->mean()[col]) * model_->w()[col], lower_[q + k], upper_[q + k]);
+  }
+  w.best_z = w.z;
+
+  unsigned hard = 0;
+  for (const IkGoal& g : goals) hard += g.weight > 0 ? 0 : 3;
+  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(n));
+  if (!opt) throw std::bad_alloc();
+  w.opt = opt;
+  nlopt_set_min_objective(opt, objective, &w);
+  nlopt_set_lower_bounds(opt, lower_.data());
+  nlopt_set_upper_bounds(opt, upper_.data());
+  if (hard > 0) {
+    std::vector<double> tol(hard, options_.constraint_tol * scale_);
+    nlopt_add_equality_mconstraint(opt, hard, constraints, &w, tol.data());
+  }
+  nlopt_set_ftol_rel(opt, options_.ftol_rel);
+  nlopt_set_xtol_rel(opt, options_.xtol_rel);
+  nlopt_set_maxeval(opt, options_.max_evaluations);
+  nlopt_set_maxtime(opt, options_.max_seconds);
+  double fmin = 0;
+  const nlopt_result code = nlopt_optimize(opt, w.z.data(), &fmin);
+  nlopt_destroy(opt);
+  w.opt = nullptr;
+  if (w.error) std::rethrow_exception(w.error);
+
+  // Measure the answer; an infeasible end falls back to the closest point seen.
+  auto error_at = [&](const std::vector<double>& z) {
+    scatter(*this, z.data(), w.y_full);
+    double err = 0;
+    for (size_t e = 0; e < goals.size(); ++e)
+      err = std::max(err, (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).norm());
+    return err;
+  };
+  double hard_error = 0;
+  auto hard_error_at = [&](const std::vector<double>& z) {
+    scatter(*this, z.data(), w.y_full);
+    double err = 0;
+    for (size_t e = 0; e < goals.size(); ++e)
+      if (goals[e].weight <= 0)
+        err = std::max(err, (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).norm());
+    return err;
+  };
+  hard_error = hard_error_at(w.z);
+  const double feasible = options_.feasible_tol * scale_;
+  IkResult r;
+  if (hard_error > feasible && hard_error_at(w.best_z) < hard_error) w.z = w.best_z;
+  hard_error = hard_error_at(w.z);
+  if (hard_error > feasible) r.status = IkStatus::Infeasible;
+  else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
+  else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
+  else r.status = IkStatus::Converged;
+  r.error = error_at(w.z);
+  r.x = Eigen::Map<const Vector>(w.z.data(), q) / latent_scale_;
+  scatter(*this, w.z.data(), w.y_full);
+  r.y = w.y_full;
+  for (Index k = 0; k < da; ++k) w.ya[k] = w.y_full[likelihood_.active()[static_cast<size_t>(k)]];
+  r.objective = likelihood_.value(r.x, w.ya, w.likelihood);
+  for (size_t e = 0; e < goals.size(); ++e)
+    if (goals[e].weight > 0)
+      r.objective += goals[e].weight *
+                     (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).squaredNorm();
+  r.iterations = w.evaluations;
+  return r;
+}
+
+TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
+                                            const VectorRef& y0, IkWorkspace& ws) const {
+  const Index E = static_cast<Index>(effectors_.size());
+  if (targets.cols() != 3 * E) {
+    std::ostringstream s;
+    s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
+    detail::fail(s.str());
+  }
+  if (weights.size() != E) detail::fail("weights must have one entry per effector");
+  detail::require_finite("targets", targets);
+  const Index T = targets.rows(), q = likelihood_.latent_dim(), D = skeleton_->feature_dim();
+  TrajectoryResult out;
+  out.X.resize(T, q);
+  out.Y.resize(T, D);
+  out.errors.resize(T);
+  out.objectives.resize(T);
+  out.seconds.resize(T);
+  std::vector<IkGoal> goals(static_cast<size_t>(E));
+  Vector x = x0, y = y0;
+  for (Index t = 0; t < T; ++t) {
+    for (Index e = 0; e < E; ++e) goals[static_cast<size_t>(e)] = {targets.row(t).segment<3>(3 * e).transpose(), weights[e]};
+    const IkResult r = solve(goals, x, y, ws);
+    out.X.row(t) = r.x.transpose();
+    out.Y.row(t) = r.y.transpose();
+    out.errors[t] = r.error;
+    out.objectives[t] = r.objective;
+    out.statuses.push_back(r.status);
+    out.iterations.push_back(r.iterations);
+    out.seconds[t] = r.seconds;
+    x = r.x;  // temporal coherence: start the next frame here
+    y = r.y;
+  }
+  return out;
+}
+
+std::vector<TrajectoryResult> IkSolver::solve_trajectories(const std::vector<Matrix>& targets, const VectorRef& weights,
+                                                           const VectorRef& x0, const VectorRef& y0,
+                                                           unsigned threads) const {
+  std::vector<TrajectoryResult> out(targets.size());
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<size_t>(1, targets.size())));
+  std::atomic<size_t> next{0};
+  std::vector<std::exception_ptr> errors(threads);
+  const Vector x0c = x0, y0c = y0, wc = weights;
+  auto work = [&](unsigned id) {
+    try {
+      IkWorkspace ws(*this);
+      for (size_t i = next++; i < targets.size(); i = next++) out[i] = solve_trajectory(targets[i], wc, x0c, y0c, ws);
+    } catch (...) {
+      errors[id] = std::current_exception();
+      next = targets.size();
+    }
+  };
+  if (threads <= 1) {
+    work(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (unsigned i = 0; i < threads; ++i) pool.emplace_back(work, i);
+    for (auto& t : pool) t.join();
+  }
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);
+  return out;
+}
+
+// ------------------------------------------------------------------ DLS ----
+
+DlsSolver::DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors)
+    : DlsSolver(skeleton, home_pose, std::move(effectors), Options{}) {}
+
+DlsSolver::DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors,
+                     Options options)
+    : skeleton_(&skeleton), home_(home_pose), options_(options) {
+  if (home_.size() != skeleton.feature_dim())
+    detail::fail("home_pose must have D = " + std::to_string(skeleton.feature_dim()) + " entries; got " +
+                 std::to_string(home_.size()));
+  detail::require_finite("home_pose", home_);
+  if (effectors.empty()) detail::fail("IK needs at least one effector");
+  for (const std::string& name : effectors) {
+    effectors_.push_back(skeleton.effector_index(name));
+    const Effector& e = skeleton.effectors()[static_cast<size_t>(effectors_.back())];
+    scale_ = std::max(scale_, chain_length(skeleton, e.joint) + e.offset.norm());
+  }
+}
+
+IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, SkeletonWorkspace& ws) const {
+  const auto start = std::chrono::steady_clock::now();
+  const Index E = static_cast<Index>(effectors_.size()), D = skeleton_->feature_dim();
+  Vector y = y0, err(3 * E), step(D);
+  Matrix J(3 * E, D), Je(3, D);
+  const double lambda2 = std::pow(options_.damping * scale_, 2);
+  int it = 0;
+  double worst = 0;
+  for (; it < options_.max_iterations; ++it) {
+    worst = 0;
+    for (Index e = 0; e < E; ++e) {
+      const Eigen::Vector3d p = skeleton_->effector_jacobian(y, effectors_[static_cast<size_t>(e)], ws, Je);
+      J.middleRows<3>(3 * e) = Je;
+      err.segment<3>(3 * e) = target_row.row(0).segment<3>(3 * e).transpose() - p;
+      worst = std::max(worst, err.segment<3>(3 * e).norm());
+    }
+    // Damped pseudo-inverse step toward the targets, plus the null-space
+    // part of a step toward home: converges to the least-change solution.
+    const Matrix JJt = J * J.transpose() + lambda2 * Matrix::Identity(3 * E, 3 * E);
+    const Eigen::LDLT<Matrix> ldlt(JJt);
+    const Vector to_home = options_.home_gain * (home_ - y);
+    step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
+    y += step;
+    if (worst <= options_.tol * scale_ && step.norm() <= options_.step_tol * scale_ * 1e3) break;
+    if (step.norm() <= options_.step_tol * scale_) break;
+  }
+  IkResult r;
+  r.y = y;
+  r.x = Vector(0);
+  r.error = 0;
+  for (Index e = 0; e < E; ++e)
+    r.error = std::max(r.error, (skeleton_->effector_position(y, effectors_[static_cast<size_t>(e)], ws) -
+                                 target_row.row(0).segment<3>(3 * e).transpose()).norm());
+  r.status = r.error <= 1e-5 * scale_ ? (it < options_.max_iterations ? IkStatus::Converged : IkStatus::MaxIterations)
+                                      : IkStatus::Infeasible;
+  r.iterations = it + 1;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
+  const Index E = static_cast<Index>(effectors_.size()), T = targets.rows(), D = skeleton_->feature_dim();
+  if (targets.cols() != 3 * E) {
+    std::ostringstream s;
+    s << "targets must be [T, 3 E] = [T, " << 3 * E << "]; got " << detail::shape_of(targets);
+    detail::fail(s.str());
+  }
+  detail::require_finite("targets", targets);
+  TrajectoryResult out;
+  out.X.resize(T, 0);
+  out.Y.resize(T, D);
+  out.errors.resize(T);
+  out.objectives = Vector::Constant(T, std::numeric_limits<double>::quiet_NaN());
+  out.seconds.resize(T);
+  SkeletonWorkspace ws(*skeleton_);
+  Vector y = home_;
+  for (Index t = 0; t < T; ++t) {
+    const IkResult r = solve(targets.row(t), y, ws);
+    out.Y.row(t) = r.y.transpose();
+    out.errors[t] = r.error;
+    out.statuses.push_back(r.status);
+    out.iterations.push_back(r.iterations);
+    out.seconds[t] = r.seconds;
+    y = r.y;
+  }
+  return out;
+}
+
+}  // namespace gplvm_ik

@@ -1,0 +1,115 @@
+// Bindings of inverse kinematics: L_IK, the SLSQP solver, the DLS baseline.
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include "bindings.hpp"
+#include "gplvm_ik/ik.hpp"
+
+namespace py = pybind11;
+using namespace gplvm_ik;
+
+namespace gplvm_ik::python {
+
+namespace {
+
+std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weights) {
+  if (targets.cols() != 3) throw std::invalid_argument("targets must be [E, 3]");
+  if (weights.size() != targets.rows()) throw std::invalid_argument("weights must have one entry per target");
+  std::vector<IkGoal> goals;
+  for (Index e = 0; e < targets.rows(); ++e) goals.push_back({targets.row(e).transpose(), weights[e]});
+  return goals;
+}
+
+std::vector<std::string> status_names(const std::vector<IkStatus>& s) {
+  std::vector<std::string> out;
+  for (IkStatus v : s) out.emplace_back(to_string(v));
+  return out;
+}
+
+}  // namespace
+
+void bind_ik(py::module_& m) {
+  m.def(
+      "pose_objective",
+      [](const ScaledGplvm& model, const VectorRef& x, const VectorRef& y) {
+        if (y.size() != model.output_dim())
+          throw std::invalid_argument("y must have D = " + std::to_string(model.output_dim()) + " entries");
+        const PoseLikelihood like(model);
+        PoseLikelihood::Workspace ws(like);
+        Vector ya(like.active_dim()), gx(like.latent_dim()), gya(like.active_dim());
+        for (Index k = 0; k < like.active_dim(); ++k) ya[k] = y[like.active()[static_cast<size_t>(k)]];
+        const double v = like.value_and_gradient(x, ya, ws, gx, gya);
+        Vector gy = Vector::Zero(y.size());
+        for (Index k = 0; k < like.active_dim(); ++k) gy[like.active()[static_cast<size_t>(k)]] = gya[k];
+        return py::make_tuple(v, gx, gy);
+      },
+      py::arg("model"), py::arg("x"), py::arg("y"),
+      "L_IK(x, y) (method.md section 3) and its gradients (dL/dx [q], dL/dy [D]; 0 for constant columns).");
+
+  py::class_<IkOptions>(m, "IkOptions")
+      .def(py::init<>())
+      .def_readwrite("max_evaluations", &IkOptions::max_evaluations)
+      .def_readwrite("ftol_rel", &IkOptions::ftol_rel)
+      .def_readwrite("xtol_rel", &IkOptions::xtol_rel)
+      .def_readwrite("constraint_tol", &IkOptions::constraint_tol)
+      .def_readwrite("feasible_tol", &IkOptions::feasible_tol)
+      .def_readwrite("max_seconds", &IkOptions::max_seconds)
+      .def_readwrite("restarts", &IkOptions::restarts);
+
+  py::class_<TrajectoryResult>(m, "TrajectoryResult")
+      .def_readonly("X", &TrajectoryResult::X)
+      .def_readonly("Y", &TrajectoryResult::Y)
+      .def_readonly("errors", &TrajectoryResult::errors)
+      .def_readonly("objectives", &TrajectoryResult::objectives)
+      .def_property_readonly("statuses", [](const TrajectoryResult& r) { return status_names(r.statuses); })
+      .def_readonly("iterations", &TrajectoryResult::iterations)
+      .def_readonly("seconds", &TrajectoryResult::seconds);
+
+  py::class_<IkSolver>(m, "IkSolver")
+      .def(py::init<const ScaledGplvm&, const Skeleton&, std::vector<std::string>, IkOptions>(), py::arg("model"),
+           py::arg("skeleton"), py::arg("effectors"), py::arg("options"), py::keep_alive<1, 2>(),
+           py::keep_alive<1, 3>())
+      .def("home_latent", &IkSolver::home_latent)
+      .def("predicted_pose", &IkSolver::predicted_pose, py::arg("x"))
+      .def_property_readonly("scale", &IkSolver::scale)
+      .def(
+          "solve",
+          [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
+             const VectorRef& y0) {
+            IkResult r;
+            {
+              py::gil_scoped_release release;
+              const std::vector<IkGoal> goals = goals_from(targets, weights);
+              IkWorkspace ws(s);
+              r = s.solve(goals, x0, y0, ws);
+            }
+            return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds);
+          },
+          py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"))
+      .def(
+          "solve_trajectory",
+          [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
+             const VectorRef& y0) {
+            py::gil_scoped_release release;
+            IkWorkspace ws(s);
+            return s.solve_trajectory(targets, weights, x0, y0, ws);
+          },
+          py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"))
+      .def("solve_trajectories", &IkSolver::solve_trajectories, py::arg("targets"), py::arg("weights"),
+           py::arg("x0"), py::arg("y0"), py::arg("threads") = 0, py::call_guard<py::gil_scoped_release>());
+
+  py::class_<DlsSolver>(m, "DlsSolver")
+      .def(py::init([](const Skeleton& skel, const VectorRef& home, std::vector<std::string> effectors, double damping,
+                       int max_iterations) {
+             DlsSolver::Options o;
+             o.damping = damping;
+             o.max_iterations = max_iterations;
+             return DlsSolver(skel, home, std::move(effectors), o);
+           }),
+           py::arg("skeleton"), py::arg("home_pose"), py::arg("effectors"), py::arg("damping") = 1e-3,
+           py::arg("max_iterations") = 200, py::keep_alive<1, 2>())
+      .def("solve_trajectory", &DlsSolver::solve_trajectory, py::arg("targets"),
+           py::call_guard<py::gil_scoped_release>());
+}
+
+}  // namespace gplvm_ik::python

@@ -1,0 +1,160 @@
+"""Inverse kinematics with the learned pose prior (method.md sections 3-4),
+a thin layer over the C++ ``gplvm_ik::IkSolver`` (NLopt SLSQP)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from gplvm_ik import _core
+from gplvm_ik._arrays import as_matrix, as_vector
+from gplvm_ik._progress import ProgressBar
+from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.skeleton import Skeleton
+
+
+@dataclass
+class IKResult:
+    """One solved pose: latent point ``x`` [q], pose ``y`` [D], ``error`` (the
+    largest effector distance to its target, file units), ``status``
+    ("converged", "roundoff", "max_iterations" or "infeasible"),
+    ``iterations`` (objective evaluations), ``objective`` (L_IK), ``seconds``."""
+    x: np.ndarray
+    y: np.ndarray
+    error: float
+    status: str
+    iterations: int
+    objective: float
+    seconds: float
+
+
+@dataclass
+class TrajectoryResult:
+    """Solved frames: ``X`` [T, q], ``Y`` [T, D], ``errors`` [T] (largest
+    effector distance per frame), ``statuses`` [T], ``iterations`` [T],
+    ``objectives`` [T] (L_IK; NaN for methods without one), ``ms_per_frame`` [T]."""
+    X: np.ndarray
+    Y: np.ndarray
+    errors: np.ndarray
+    statuses: List[str]
+    iterations: np.ndarray
+    objectives: np.ndarray
+    ms_per_frame: np.ndarray
+
+    @classmethod
+    def _from_core(cls, r) -> "TrajectoryResult":
+        return cls(X=np.asarray(r.X), Y=np.asarray(r.Y), errors=np.asarray(r.errors),
+                   statuses=list(r.statuses), iterations=np.asarray(r.iterations),
+                   objectives=np.asarray(r.objectives), ms_per_frame=np.asarray(r.seconds) * 1e3)
+
+    @classmethod
+    def concatenate(cls, parts: Sequence["TrajectoryResult"]) -> "TrajectoryResult":
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) if f != "statuses"
+                     else sum((p.statuses for p in parts), [])
+                     for f in ("X", "Y", "errors", "statuses", "iterations", "objectives",
+                               "ms_per_frame")))
+
+    @property
+    def converged_fraction(self) -> float:
+        return float(np.mean([s != "infeasible" for s in self.statuses])) if self.statuses else 0.0
+
+
+def _targets(targets, n_effectors: int) -> np.ndarray:
+    """[T, 3] or [T, E, 3] -> [T, 3E] float64."""
+    arr = np.asarray(targets, dtype=float) if not isinstance(targets, np.ndarray) else targets
+    if arr.dtype.kind not in "fiu":
+        raise ValueError(f"targets must hold real numbers; got dtype {arr.dtype}")
+    arr = np.asarray(arr, float)
+    if arr.ndim == 2 and arr.shape[1] == 3 and n_effectors == 1:
+        return np.asfortranarray(arr)
+    if arr.ndim == 3 and arr.shape[1:] == (n_effectors, 3):
+        return np.asfortranarray(arr.reshape(len(arr), 3 * n_effectors))
+    want = "[T, 3]" if n_effectors == 1 else f"[T, {n_effectors}, 3]"
+    raise ValueError(f"targets must be {want} for {n_effectors} effector(s); got shape {arr.shape}")
+
+
+class IKSolver:
+    """Solves for the most likely pose under the model that puts the
+    effectors on their targets.
+
+    ``model`` a fitted ScaledGPLVM, ``skeleton`` the Skeleton whose pose
+    layout the model was trained on (its bone lengths may differ: a test
+    subject's own skeleton), ``effectors`` the goals' effector names.
+    ``weights`` (one per effector, default 0): 0 makes a goal a hard
+    equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
+    that may be out of reach). Each frame starts from the previous answer
+    (method.md section 4) and, unless ``restarts=0`` (the paper's method
+    exactly), also from the ``restarts`` training poses whose effectors lie
+    nearest the targets; the best answer is kept (goals met first, then the
+    lowest L_IK).
+    """
+
+    def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
+                 weights=None, max_evaluations: int = 300, max_seconds: float = 1.0,
+                 restarts: int = 2, home: Optional[np.ndarray] = None):
+        self.model = model
+        self.skeleton = skeleton
+        self.effectors = [str(e) for e in effectors]
+        opts = _core.IkOptions()
+        opts.max_evaluations = int(max_evaluations)
+        opts.max_seconds = float(max_seconds)
+        opts.restarts = int(restarts)
+        self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
+        E = len(self.effectors)
+        self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
+        if self.weights.shape != (E,):
+            raise ValueError(f"weights must have one entry per effector ({E}); got {self.weights.shape}")
+        self.home = self._core.home_latent() if home is None else as_vector("home", home)
+
+    @property
+    def scale(self) -> float:
+        """The length the tolerances are relative to (the effector chain's size)."""
+        return self._core.scale
+
+    def start(self, x0=None, y0=None):
+        """The starting point: by default the home latent point and its predicted pose."""
+        x0 = self.home if x0 is None else as_vector("x0", x0)
+        y0 = self._core.predicted_pose(x0) if y0 is None else as_vector("y0", y0)
+        return x0, y0
+
+    def solve(self, target, x0=None, y0=None) -> IKResult:
+        """One pose for target [3] (one effector) or [E, 3]."""
+        t = np.atleast_2d(as_matrix("target", np.atleast_2d(np.asarray(target, float))))
+        if t.shape != (len(self.effectors), 3):
+            raise ValueError(f"target must be [3] or [{len(self.effectors)}, 3]; got shape {np.shape(target)}")
+        x0, y0 = self.start(x0, y0)
+        x, y, err, obj, status, iters, secs = self._core.solve(t, self.weights, x0, y0)
+        return IKResult(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs))
+
+    def solve_trajectory(self, targets, x0=None, y0=None, progress: bool = False,
+                         chunk: int = 50) -> TrajectoryResult:
+        """Frames of targets [T, 3] (or [T, E, 3]): frame 0 from (x0, y0)
+        (default: home), each next frame warm-started from the previous answer."""
+        t = _targets(targets, len(self.effectors))
+        x, y = self.start(x0, y0)
+        if not progress:
+            return TrajectoryResult._from_core(self._core.solve_trajectory(t, self.weights, x, y))
+        bar = ProgressBar(len(t), label="solving IK")
+        parts = []
+        for a in range(0, len(t), chunk):  # same answers: each chunk continues from the last frame
+            r = TrajectoryResult._from_core(self._core.solve_trajectory(t[a:a + chunk], self.weights, x, y))
+            parts.append(r)
+            x, y = r.X[-1], r.Y[-1]
+            bar.update(min(a + chunk, len(t)), f"max error {np.max(r.errors):.3g}")
+        bar.close()
+        return TrajectoryResult.concatenate(parts)
+
+    def solve_trajectories(self, targets_list, threads: Optional[int] = None) -> List[TrajectoryResult]:
+        """Several trajectories at once on ``threads`` threads (default: all
+        cores), each from home; the same answers as one by one."""
+        ts = [_targets(t, len(self.effectors)) for t in targets_list]
+        x, y = self.start()
+        return [TrajectoryResult._from_core(r)
+                for r in self._core.solve_trajectories(ts, self.weights, x, y, int(threads or 0))]
+
+
+def pose_objective(model: ScaledGPLVM, x, y):
+    """L_IK(x, y) of method.md section 3 and its gradients (dL/dx [q], dL/dy [D])."""
+    return _core.pose_objective(model.core, as_vector("x", x), as_vector("y", y))
