@@ -1,12 +1,20 @@
-// A C++ host of gplvm_ik without Python: loads a model saved from Python and
-// predicts poses at latent points read from a CSV file.
+// A C++ host of gplvm_ik without Python: loads a model and a skeleton saved
+// from Python, and either predicts poses at latent points or streams a
+// trajectory of hand targets through the IK solver, frame by frame, as a
+// real-time program would.
 //
 //   gplvm_ik_consumer predict MODEL X.csv OUT.csv
-//
-// OUT.csv holds one row per latent point: the D predicted pose values, then
-// the predictive variance, printed with 17 significant digits (exact).
+//       OUT.csv: per latent point the D predicted pose values, then the
+//       predictive variance.
+//   gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]
+//       TARGETS.csv: one target (x, y, z) per row for EFFECTOR (default
+//       right_hand). OUT.csv: per frame the latent point, then the pose.
+//       Prints per-frame latency percentiles and effector errors.
+// Numbers are written with 17 significant digits (exact).
 #include <gplvm_ik/gplvm_ik.hpp>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -57,7 +65,52 @@ int main(int argc, char** argv) {
                 << pred.mean.rows() << " poses\n";
       return 0;
     }
-    std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n";
+    if ((args.size() == 5 || args.size() == 6) && args[0] == "ik") {
+      const gplvm_ik::ScaledGplvm model = gplvm_ik::ScaledGplvm::load(args[1]);
+      const gplvm_ik::Skeleton skeleton = gplvm_ik::Skeleton::load(args[2]);
+      const gplvm_ik::Matrix targets = read_csv(args[3]);
+      const std::string effector = args.size() == 6 ? args[5] : "right_hand";
+      if (targets.cols() != 3) throw std::runtime_error("targets must have 3 columns");
+      const gplvm_ik::IkSolver solver(model, skeleton, {effector});
+      gplvm_ik::IkWorkspace workspace(solver);  // allocated once, reused every frame
+      gplvm_ik::Vector x = solver.home_latent(), y = solver.predicted_pose(x);
+      std::vector<gplvm_ik::IkGoal> goals(1);
+      std::vector<double> latency_ms, errors;
+      std::FILE* out = std::fopen(args[4].c_str(), "w");
+      if (!out) throw std::runtime_error("cannot write " + args[4]);
+      int infeasible = 0;
+      for (gplvm_ik::Index t = 0; t < targets.rows(); ++t) {
+        goals[0].target = targets.row(t).transpose();
+        const auto start = std::chrono::steady_clock::now();
+        const gplvm_ik::IkResult r = solver.solve(goals, x, y, workspace);
+        latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        errors.push_back(r.error);
+        infeasible += r.status == gplvm_ik::IkStatus::Infeasible;
+        x = r.x;  // warm start the next frame
+        y = r.y;
+        for (gplvm_ik::Index i = 0; i < x.size(); ++i) std::fprintf(out, "%.17g,", x[i]);
+        for (gplvm_ik::Index i = 0; i < y.size(); ++i) std::fprintf(out, i + 1 < y.size() ? "%.17g," : "%.17g\n", y[i]);
+      }
+      std::fclose(out);
+      std::vector<double> sorted = latency_ms;
+      std::sort(sorted.begin(), sorted.end());
+      auto pct = [&](double p) { return sorted[static_cast<size_t>(p * static_cast<double>(sorted.size() - 1) + 0.5)]; };
+      double mean_err = 0, max_err = 0;
+      for (double e : errors) {
+        mean_err += e / static_cast<double>(errors.size());
+        max_err = std::max(max_err, e);
+      }
+      std::printf("gplvm_ik %s: %lld frames, model N=%lld D=%lld\n", gplvm_ik::kVersion,
+                  static_cast<long long>(targets.rows()), static_cast<long long>(model.num_points()),
+                  static_cast<long long>(model.output_dim()));
+      std::printf("latency per frame (ms): p50 %.3f  p95 %.3f  p99 %.3f  max %.3f\n", pct(0.5), pct(0.95), pct(0.99),
+                  sorted.back());
+      std::printf("effector error (file units): mean %.3g  max %.3g; %d frame(s) out of reach\n", mean_err, max_err,
+                  infeasible);
+      return 0;
+    }
+    std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n"
+                 "       gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";

@@ -1,0 +1,43 @@
+"""How IK results are judged (method.md section 6)."""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+import numpy as np
+
+from gplvm_ik.skeleton import Skeleton
+
+
+def hand_errors(skeleton: Skeleton, Y, targets, effector: str = "right_hand") -> np.ndarray:
+    """|FK_effector(y_t) - p_t| per frame [T], file units."""
+    return np.linalg.norm(skeleton.effector_positions(Y, effector) - np.asarray(targets), axis=1)
+
+
+def pose_errors_deg(skeleton: Skeleton, Y, Y_true) -> np.ndarray:
+    """Per frame [T], the mean over the modelled joints of the geodesic angle
+    (degrees) between the solved and the true joint rotation."""
+    Y, Y_true = np.atleast_2d(Y), np.atleast_2d(Y_true)
+    angles = []
+    for j in skeleton.rotated_joints:
+        s = skeleton.core.rotation_slot(j)
+        a, b = Y[:, s:s + 4], Y_true[:, s:s + 4]
+        cos = np.abs(np.sum(a * b, axis=1)) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        angles.append(2 * np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return np.mean(angles, axis=0)
+
+
+def median_training_step(X, trials: Sequence) -> float:
+    """The median latent step |x_t - x_{t-1}| within the training trials."""
+    steps = [np.linalg.norm(np.diff(X[a:b], axis=0), axis=1) for a, b in trials if b - a > 1]
+    return float(np.median(np.concatenate(steps))) if steps else float("nan")
+
+
+def latent_jump_ratio(X_solved, X_train, trials) -> Optional[float]:
+    """The largest step of a solved latent trajectory relative to the median
+    step of the training trajectories (method.md section 6)."""
+    X_solved = np.asarray(X_solved)
+    if X_solved.shape[1] == 0 or len(X_solved) < 2:
+        return None
+    return float(np.max(np.linalg.norm(np.diff(X_solved, axis=0), axis=1)) /
+                 median_training_step(X_train, trials))

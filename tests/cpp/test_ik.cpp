@@ -1,0 +1,101 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "finite_diff.hpp"
+#include "gplvm_ik/ik.hpp"
+#include "test_util.hpp"
+
+using namespace gplvm_ik;
+
+namespace {
+
+// A 3-joint planar-ish arm and a model on poses along a 1-D family of it.
+struct Fixture {
+  Skeleton skeleton;
+  ScaledGplvm model;
+};
+
+Skeleton arm() {
+  Matrix offsets(3, 3);
+  offsets << 0, 0, 0, 0, 0.3, 0, 0, 0.25, 0;
+  Matrix fixed = Matrix::Zero(3, 4);
+  fixed.col(0).setOnes();
+  return Skeleton({"base", "elbow", "wrist"}, {-1, 0, 1}, offsets, fixed, {0}, {0, 1, 2},
+                  {{"tip", 2, Eigen::Vector3d(0, 0.1, 0)}});
+}
+
+Fixture make_fixture() {
+  Skeleton s = arm();
+  const Index n = 30;
+  Matrix Y(n, s.feature_dim()), X(n, 2);
+  for (Index i = 0; i < n; ++i) {
+    const double t = static_cast<double>(i) / static_cast<double>(n - 1);
+    Y.row(i) << 0.01 * t, 0.0, 0.02 * t * t, std::cos(0.4 * t), std::sin(0.4 * t), 0.05 * t, 0.0,
+        std::cos(0.6 * t), 0.1 * t, 0.0, std::sin(0.6 * t), std::cos(0.2 * t), 0.0, 0.03 * t, std::sin(0.2 * t);
+    X.row(i) << 2 * t - 1, 0.3 * std::sin(3 * t);
+  }
+  Vector w = Vector::Ones(s.feature_dim());
+  return {s, ScaledGplvm(Y, X, {1.0, 500.0, 2.0}, w)};
+}
+
+}  // namespace
+
+TEST(PoseLikelihood, GradientMatchesCentralDifferences) {
+  Fixture f = make_fixture();
+  const PoseLikelihood like(f.model);
+  PoseLikelihood::Workspace ws(like);
+  std::mt19937_64 rng(21);
+  const Index q = like.latent_dim(), da = like.active_dim();
+  for (int trial = 0; trial < 10; ++trial) {
+    Vector z(q + da);
+    z.head(q) = test::random_matrix(q, 1, rng, 0.7);
+    const Index i = trial * 3;
+    for (Index k = 0; k < da; ++k) z[q + k] = f.model.Y()(i, like.active()[static_cast<size_t>(k)]);
+    z.tail(da) += test::random_matrix(da, 1, rng, 0.05);
+    Vector gx(q), gy(da);
+    like.value_and_gradient(z.head(q), z.tail(da), ws, gx, gy);
+    Vector analytic(q + da);
+    analytic << gx, gy;
+    const Vector numeric = test::central_gradient(
+        [&](const Vector& v) { return like.value(v.head(q), v.tail(da), ws); }, z, 1e-6);
+    EXPECT_LT(test::relative_error(analytic, numeric), 1e-6) << "trial " << trial;
+  }
+}
+
+TEST(PoseLikelihood, MatchesThePredictiveDensity) {
+  Fixture f = make_fixture();
+  const PoseLikelihood like(f.model);
+  PoseLikelihood::Workspace ws(like);
+  const Matrix Xn = (Matrix(1, 2) << 0.1, -0.2).finished();
+  const Prediction p = f.model.predict(Xn);
+  const auto& act = like.active();
+  Vector y(like.active_dim());
+  for (Index k = 0; k < like.active_dim(); ++k) y[k] = p.mean(0, act[static_cast<size_t>(k)]) + 0.01;
+  // |W (y - f)|^2 / (2 s2) + Da/2 ln s2 + |x|^2 / 2 with W = I here.
+  const double s2 = p.variance[0];
+  const double da = static_cast<double>(like.active_dim());
+  const double expected = da * 1e-4 / (2 * s2) + 0.5 * da * std::log(s2) +
+                          0.5 * Xn.squaredNorm();
+  EXPECT_NEAR(like.value(Xn.row(0).transpose(), y, ws), expected, 1e-9 * std::abs(expected));
+}
+
+TEST(IkSolver, MeetsReachableTargetsAndFlagsUnreachableOnes) {
+  Fixture f = make_fixture();
+  IkSolver solver(f.model, f.skeleton, {"tip"});
+  IkWorkspace ws(solver);
+  const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+  const Eigen::Vector3d reachable = f.skeleton.effector_positions(f.model.Y().row(12), 0).row(0).transpose();
+  IkResult r = solver.solve({{reachable, 0.0}}, x0, y0, ws);
+  EXPECT_NE(r.status, IkStatus::Infeasible);
+  EXPECT_LT(r.error, 1e-6);
+  r = solver.solve({{Eigen::Vector3d(5.0, 0, 0), 0.0}}, x0, y0, ws);
+  EXPECT_EQ(r.status, IkStatus::Infeasible);
+  EXPECT_GT(r.error, 4.0);
+  EXPECT_TRUE(r.y.allFinite());
+  // A soft goal pulls toward the target without an equality.
+  r = solver.solve({{Eigen::Vector3d(5.0, 0, 0), 10.0}}, x0, y0, ws);
+  EXPECT_NE(r.status, IkStatus::Infeasible);
+  EXPECT_THROW(solver.solve({{Eigen::Vector3d(NAN, 0, 0), 0.0}}, x0, y0, ws), std::invalid_argument);
+  EXPECT_THROW(solver.solve({}, x0, y0, ws), std::invalid_argument);
+}

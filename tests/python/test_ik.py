@@ -1,0 +1,156 @@
+"""Inverse kinematics: L_IK, SLSQP solves, trajectories, the DLS baseline."""
+
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+import gplvm_ik
+from gplvm_ik import datasets, evaluation
+from gplvm_ik.baselines import DLSSolver
+from finite_diff import central_gradient, relative_error
+
+
+@pytest.fixture(scope="module")
+def catch_model():
+    data = datasets.synthetic_catches(n_trials=6, seed=1)
+    model = gplvm_ik.ScaledGPLVM(2).fit(data.poses, max_iters=200, progress=False)
+    return data, model
+
+
+def test_pose_objective_gradient_through_binding(catch_model):
+    data, fitted = catch_model
+    # The fitted model's noise is tiny (L_IK is stiff and sigma^2 = kxx -
+    # k^T K^-1 k cancels to ~1e-7 relative); the same latent points with a
+    # moderate beta let central differences resolve 1e-6.
+    model = gplvm_ik.ScaledGPLVM.from_parameters(data.poses.Y, fitted.X, fitted.alpha, 50.0, fitted.gamma,
+                                                 fitted.w)
+    rng = np.random.default_rng(2)
+    for i in [3, 40, 101]:
+        x = model.X[i] + rng.normal(scale=0.1, size=2)
+        y = model.predict(x)[0][0] + rng.normal(scale=0.3, size=data.poses.Y.shape[1]) / model.w
+        value, gx, gy = gplvm_ik.pose_objective(model, x, y)
+        mean, var = model.predict(x)
+        active = model.core.active_columns
+        r = (y - mean[0])[active] * model.w[active]
+        assert value == pytest.approx(r @ r / (2 * var[0]) + len(active) / 2 * np.log(var[0]) + x @ x / 2,
+                                      rel=1e-7)
+        fx = central_gradient(lambda v: gplvm_ik.pose_objective(model, v, y)[0], x, h=1e-5)
+        fy = central_gradient(lambda v: gplvm_ik.pose_objective(model, x, v)[0], y, h=1e-5)
+        assert relative_error(gx, fx) < 1e-6
+        assert relative_error(gy, fy) < 1e-6
+
+
+def test_training_trajectory_meets_every_target_with_training_like_poses(catch_model):
+    data, model = catch_model
+    solver = gplvm_ik.IKSolver(model, data.skeleton)
+    a, b = data.trials[2]
+    truth = data.poses.Y[a:b]
+    targets = data.skeleton.effector_positions(truth)
+    result = solver.solve_trajectory(targets)
+    assert result.X.shape == (b - a, 2) and result.Y.shape == truth.shape
+    assert result.errors.shape == (b - a,) and len(result.statuses) == b - a
+    assert np.all(result.errors < 1e-3)  # metres: below 1 mm on every frame
+    np.testing.assert_allclose(result.errors, evaluation.hand_errors(data.skeleton, result.Y, targets),
+                               atol=1e-12)
+    assert all(s != "infeasible" for s in result.statuses)
+    pose_err = evaluation.pose_errors_deg(data.skeleton, result.Y, truth)
+    dls = DLSSolver(data.skeleton, data.home_pose).solve_trajectory(targets)
+    dls_err = evaluation.pose_errors_deg(data.skeleton, dls.Y, truth)
+    assert np.mean(pose_err) < 2.0, np.mean(pose_err)
+    assert np.mean(pose_err) < 0.5 * np.mean(dls_err)  # the learned prior beats no prior
+    assert np.all(result.ms_per_frame > 0)
+
+
+def test_unreachable_target_gives_best_effort_not_an_exception(catch_model):
+    data, model = catch_model
+    solver = gplvm_ik.IKSolver(model, data.skeleton)
+    t0 = time.perf_counter()
+    r = solver.solve([5.0, 1.0, 0.0])
+    assert time.perf_counter() - t0 < 5
+    assert r.status == "infeasible" and r.error > 3.0 and np.all(np.isfinite(r.y))
+    soft = gplvm_ik.IKSolver(model, data.skeleton, weights=[100.0]).solve([5.0, 1.0, 0.0])
+    assert soft.status != "infeasible"
+    reach = data.skeleton.effector_positions(data.poses.Y[10])
+    assert soft.error > gplvm_ik.IKSolver(model, data.skeleton).solve(reach).error
+
+
+@pytest.mark.parametrize("bad, message", [
+    (np.array([np.nan, 0.0, 0.0]), "finite"),
+    (np.zeros(4), "target must be"),
+    (np.zeros((2, 3)), "target must be"),
+])
+def test_bad_targets(catch_model, bad, message):
+    data, model = catch_model
+    with pytest.raises(ValueError, match=message):
+        gplvm_ik.IKSolver(model, data.skeleton).solve(bad)
+
+
+def test_bad_trajectory_input(catch_model):
+    data, model = catch_model
+    solver = gplvm_ik.IKSolver(model, data.skeleton)
+    with pytest.raises(ValueError, match="targets must be"):
+        solver.solve_trajectory(np.zeros((5, 4)))
+    with pytest.raises(ValueError, match="finite"):
+        solver.solve_trajectory(np.full((3, 3), np.inf))
+    with pytest.raises(ValueError, match="unknown effector 'left_hand'"):
+        gplvm_ik.IKSolver(model, data.skeleton, effectors=["left_hand"])
+    other = gplvm_ik.Skeleton(["a"], [-1], [[0, 0, 0]], None, [0], [0], [("right_hand", 0, [0, 1, 0])])
+    with pytest.raises(ValueError, match="do not describe the same features"):
+        gplvm_ik.IKSolver(model, other)
+
+
+def test_parallel_trajectories_equal_serial_ones(catch_model):
+    data, model = catch_model
+    solver = gplvm_ik.IKSolver(model, data.skeleton)
+    paths = [data.skeleton.effector_positions(data.poses.Y[a:b]) for a, b in data.trials[:4]]
+    parallel = solver.solve_trajectories(paths, threads=2)
+    for path, par in zip(paths, parallel):
+        serial = solver.solve_trajectory(path)
+        np.testing.assert_array_equal(par.Y, serial.Y)
+        np.testing.assert_array_equal(par.X, serial.X)
+        assert par.statuses == serial.statuses
+
+
+def test_progress_chunks_give_the_same_answers(catch_model, capsys):
+    data, model = catch_model
+    solver = gplvm_ik.IKSolver(model, data.skeleton)
+    a, b = data.trials[0]
+    targets = data.skeleton.effector_positions(data.poses.Y[a:b])
+    plain = solver.solve_trajectory(targets)
+    chunked = solver.solve_trajectory(targets, progress=True, chunk=7)
+    np.testing.assert_array_equal(plain.Y, chunked.Y)
+    assert "solving IK" in capsys.readouterr().err
+
+
+def test_dls_baseline_is_least_change_from_home(catch_model):
+    data, _ = catch_model
+    dls = DLSSolver(data.skeleton, data.home_pose)
+    home_hand = data.skeleton.effector_positions(data.home_pose)
+    r = dls.solve_trajectory(np.tile(home_hand, (3, 1)))
+    np.testing.assert_allclose(r.Y, np.tile(data.home_pose, (3, 1)), atol=1e-9)
+    targets = data.skeleton.effector_positions(data.poses.Y[20:30])
+    r = dls.solve_trajectory(targets)
+    assert np.all(r.errors < 1e-6) and r.X.shape == (10, 0)
+    # Any other pose meeting the same target changes the pose more.
+    far = np.linalg.norm(data.poses.Y[20:30] - data.home_pose, axis=1)
+    near = np.linalg.norm(r.Y - data.home_pose, axis=1)
+    assert np.all(near <= far + 1e-9)
+
+
+def test_cpp_host_gives_pythons_answers(catch_model, tmp_path, consumer_binary):
+    data, model = catch_model
+    model.save(tmp_path / "model.gplvm")
+    data.skeleton.save(tmp_path / "skeleton.skel")
+    a, b = data.trials[1]
+    targets = data.skeleton.effector_positions(data.poses.Y[a:b])
+    np.savetxt(tmp_path / "targets.csv", targets, delimiter=",", fmt="%.17g")
+    out = subprocess.run([consumer_binary, "ik", str(tmp_path / "model.gplvm"), str(tmp_path / "skeleton.skel"),
+                          str(tmp_path / "targets.csv"), str(tmp_path / "poses.csv")],
+                         check=True, capture_output=True, text=True).stdout
+    assert "latency" in out and "p95" in out
+    poses = np.loadtxt(tmp_path / "poses.csv", delimiter=",", ndmin=2)
+    expected = gplvm_ik.IKSolver(model, data.skeleton).solve_trajectory(targets)
+    np.testing.assert_array_equal(poses[:, :2], expected.X)
+    np.testing.assert_array_equal(poses[:, 2:], expected.Y)
