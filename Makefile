@@ -24,6 +24,7 @@ bench: install
 	cmake --build $(BUILD)/bench -j2
 	$(PY) bench/bench_objective.py
 	$(PY) bench/bench_kinematics.py --cpp-bench $(BUILD)/bench/bench/gplvm_ik_bench_cpp
+	$(PY) bench/bench_ik.py
 
 system:
 	bash tools/system_deps.sh
