@@ -1,79 +1,447 @@
-"""The ``gplvm-ik`` command (also ``python -m gplvm_ik``)."""
+"""The ``gplvm-ik`` command (also ``python -m gplvm_ik``): the paper's
+experiment end to end. ``gplvm-ik SUBCOMMAND --help`` describes each."""
 
 from __future__ import annotations
 
 import argparse
+import html
+import json
+import os
 import pathlib
+import re
 import sys
 import time
+from dataclasses import dataclass
+from typing import List, Optional
 
 import numpy as np
 
+from gplvm_ik import datasets, evaluation
+from gplvm_ik.baselines import DLSSolver
+from gplvm_ik.ik import IKSolver, TrajectoryResult
+from gplvm_ik.mocap import PoseData, load_bvh
 from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.skeleton import Skeleton
+
+METHODS = ("sgplvm", "dls")
+ADULT_HEIGHT_MM = 1550.0  # head to toe along the skeleton, an adult of about 1.7 m
+KNOWN_UNITS = {"millimetres": 1.0, "centimetres": 10.0, "inches": 25.4, "CMU ASF units": 1000 * 2.54 / 45.0,
+               "metres": 1000.0}
 
 
 class CommandError(Exception):
     """A problem with the command line or its inputs: one line, exit 2."""
 
 
-def _generated_poses(n_trials: int = 6, frames: int = 40, seed: int = 0):
-    """A small generated pose set: each trial sweeps a smooth 1-D family of
-    poses (a 270-degree arc with harmonics in 8 feature dimensions) at its own
-    speed and offset, plus sensor noise. Returns (Y, trial ranges, phase)."""
-    rng = np.random.default_rng(seed)
-    Ys, phases, ranges, start = [], [], [], 0
-    for _ in range(n_trials):
-        t = np.clip(np.linspace(0, 1, frames) ** rng.uniform(0.7, 1.4), 0, 1)
-        a = 1.5 * np.pi * t
-        Y = np.column_stack([np.cos(a), np.sin(a), 0.3 * np.cos(2 * a), 0.3 * np.sin(2 * a),
-                             0.2 * np.sin(3 * a), 0.5 * t, 0.1 * np.cos(4 * a), 0.2 * t ** 2])
-        Y += rng.normal(scale=0.01, size=Y.shape) + rng.normal(scale=0.02, size=(1, Y.shape[1]))
-        Ys.append(Y)
-        phases.append(t)
-        ranges.append((start, start + frames))
-        start += frames
-    return np.vstack(Ys), ranges, np.concatenate(phases)
+# -- inputs ---------------------------------------------------------------------
+
+@dataclass
+class FileSpec:
+    path: str
+    start: Optional[int] = None
+    stop: Optional[int] = None
+
+    @property
+    def label(self) -> str:
+        name = os.path.basename(self.path)
+        return name if self.start is None else f"{name}:{self.start}-{self.stop}"
+
+
+def parse_spec(text: str) -> FileSpec:
+    """``path.bvh`` or ``path.bvh:START-END`` (frames at 25 Hz, END exclusive)."""
+    m = re.match(r"^(.*\.bvh):(\d+)-(\d+)$", text, re.IGNORECASE)
+    if m:
+        start, stop = int(m.group(2)), int(m.group(3))
+        if stop <= start:
+            raise CommandError(f"bad frame range in '{text}': END must be greater than START")
+        spec = FileSpec(m.group(1), start, stop)
+    elif re.search(r":[^/\\]*$", text) and not os.path.exists(text):
+        raise CommandError(f"bad frame range in '{text}': use path.bvh:START-END with whole numbers")
+    else:
+        spec = FileSpec(text)
+    if not os.path.isfile(spec.path):
+        raise CommandError(f"no such file: {spec.path}")
+    return spec
+
+
+def load_spec(spec: FileSpec, fps: float = 25.0) -> PoseData:
+    data = load_bvh(spec.path).to_features(fps=fps)
+    if spec.start is not None:
+        n = len(data.Y)
+        if spec.start >= n or spec.stop > n:
+            raise CommandError(f"frame range {spec.start}-{spec.stop} is outside {spec.path} "
+                               f"({n} frames at {fps:g} Hz)")
+        data.Y = data.Y[spec.start:spec.stop]
+        data.trials = [(0, spec.stop - spec.start)]
+    data.sources = [spec.label]
+    return data
+
+
+def infer_mm_per_unit(skeleton: Skeleton):
+    """Millimetres per file unit from the skeleton's size: the longest bone
+    path from the head (head to toe) is taken as an adult's 1.55 m, then
+    snapped to a common unit when one is within 25%."""
+    names = [n.lower() for n in skeleton.joint_names]
+    parents = skeleton.parents
+    lengths = np.linalg.norm(skeleton.offsets, axis=1)
+    head = next((j for j, n in enumerate(names) if n.split(":")[-1].endswith("head")), None)
+    adj = {j: [] for j in range(len(names))}
+    for j, p in enumerate(parents):
+        if p >= 0:
+            adj[j].append((p, lengths[j]))
+            adj[p].append((j, lengths[j]))
+    start = head if head is not None else 0
+    dist = {start: 0.0}
+    stack = [start]
+    while stack:
+        j = stack.pop()
+        for k, w in adj[j]:
+            if k not in dist:
+                dist[k] = dist[j] + w
+                stack.append(k)
+    span = max(dist.values())
+    if span <= 0:
+        raise CommandError("cannot infer the length unit from a skeleton of zero size; pass --mm-per-unit")
+    raw = ADULT_HEIGHT_MM / span
+    for name, mm in KNOWN_UNITS.items():
+        if abs(np.log(raw / mm)) < np.log(1.25):
+            return mm, name
+    return raw, "a scale inferred from the skeleton's size"
+
+
+def _check_same_layout(train: PoseData, test: PoseData, label: str):
+    if test.modelled_joints != train.modelled_joints:
+        raise CommandError(f"{label} does not share the modelled joints of the training data "
+                           f"({test.modelled_joints} vs {train.modelled_joints})")
+    if test.skeleton.feature_dim != train.skeleton.feature_dim:
+        raise CommandError(f"{label} has a different pose layout from the training data")
+
+
+def _subsample(data: PoseData, max_frames: Optional[int]) -> PoseData:
+    if not max_frames or len(data.Y) <= max_frames:
+        return data
+    idx = np.linspace(0, len(data.Y) - 1, max_frames).round().astype(int)
+    starts = sorted({int(np.searchsorted(idx, a)) for a, _ in data.trials if np.searchsorted(idx, a) < len(idx)})
+    starts = starts if starts and starts[0] == 0 else [0] + starts
+    trials = [(s, e) for s, e in zip(starts, starts[1:] + [len(idx)]) if e > s]
+    return PoseData(Y=data.Y[idx], skeleton=data.skeleton, fps=data.fps, trials=trials, rig=data.rig,
+                    sources=data.sources)
+
+
+def _home_pose(data: PoseData) -> np.ndarray:
+    """The mean of the trials' first poses, quaternions renormalised."""
+    y = np.mean([data.Y[a] for a, _ in data.trials], axis=0)
+    s = 3 * len(data.skeleton.translated_joints)
+    q = y[s:].reshape(-1, 4)
+    y[s:] = (q / np.linalg.norm(q, axis=1, keepdims=True)).ravel()
+    return y
+
+
+# -- the experiment -------------------------------------------------------------
+
+def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True):
+    t0 = time.perf_counter()
+    model = ScaledGPLVM(latent_dim=latent_dim).fit(data, max_iters=max_iters, seed=seed, progress=progress)
+    return model, time.perf_counter() - t0
+
+
+def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False):
+    """Solves the right-hand-tip path of ``test`` with its own skeleton;
+    returns (result, targets)."""
+    targets = test.skeleton.effector_positions(test.Y, "right_hand")
+    if method == "sgplvm":
+        solver = IKSolver(model, test.skeleton)
+        return solver.solve_trajectory(targets, progress=progress), targets
+    return DLSSolver(test.skeleton, _home_pose(train)).solve_trajectory(targets), targets
+
+
+def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, mm_per_unit: float,
+                 model=None, train: Optional[PoseData] = None) -> dict:
+    pose_err = evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y)
+    jump = None
+    if method == "sgplvm":
+        jump = evaluation.latent_jump_ratio(result.X, model.X, train.trials)
+    hand = result.errors * mm_per_unit
+    return {
+        "file": label,
+        "frames": int(len(test.Y)),
+        "hand_err_mm": {"mean": float(np.mean(hand)), "max": float(np.max(hand))},
+        "pose_err_deg": {"mean": float(np.mean(pose_err)), "max": float(np.max(pose_err))},
+        "latent_jump_ratio": jump,
+        "ms_per_frame": {"median": float(np.median(result.ms_per_frame)),
+                         "p95": float(np.percentile(result.ms_per_frame, 95))},
+        "converged_fraction": result.converged_fraction,
+    }
+
+
+# -- subcommands ----------------------------------------------------------------
+
+def cmd_evaluate(args) -> int:
+    if args.method not in METHODS:
+        raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(METHODS)}")
+    train_specs = [parse_spec(s) for s in args.train]
+    test_specs = [parse_spec(s) for s in args.test]
+    train = PoseData.concatenate([load_spec(s) for s in train_specs])
+    train = _subsample(train, args.max_train_frames)
+    tests = [(s, load_spec(s)) for s in test_specs]
+    for s, data in tests:
+        _check_same_layout(train, data, s.label)
+    if args.mm_per_unit is not None:
+        if not args.mm_per_unit > 0:
+            raise CommandError("--mm-per-unit must be > 0")
+        mm, how = args.mm_per_unit, "given"
+    else:
+        mm, unit = infer_mm_per_unit(train.skeleton)
+        how = f"inferred: {unit}"
+        print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({unit}); pass --mm-per-unit to set it",
+              file=sys.stderr)
+    model, seconds = None, 0.0
+    if args.method == "sgplvm":
+        model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet)
+    out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
+           "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
+    for spec, data in tests:
+        result, _ = solve_test(args.method, model, train, data, progress=not args.quiet)
+        out["tests"].append(test_metrics(args.method, result, data, spec.label, mm, model, train))
+    _write_json(args.json, out)
+    for t in out["tests"]:
+        print(f"{t['file']}: hand error {t['hand_err_mm']['mean']:.3g} mm mean / {t['hand_err_mm']['max']:.3g} max, "
+              f"pose error {t['pose_err_deg']['mean']:.3g} deg mean, {t['ms_per_frame']['median']:.3g} ms/frame "
+              f"({how} units)")
+    return 0
+
+
+def cmd_train(args) -> int:
+    if args.bvh:
+        data = PoseData.concatenate([load_spec(parse_spec(s)) for s in args.bvh])
+    else:
+        data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
+    data = _subsample(data, args.max_train_frames)
+    model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(out)
+    skel = out.with_suffix(".skel")
+    data.skeleton.save(skel)
+    print(f"trained on {len(data.Y)} frames in {seconds:.1f} s ({model.fit_status}); L_GP = {model.objective():.6g}")
+    print(f"model: {out}  skeleton: {skel}")
+    return 0
+
+
+def cmd_solve(args) -> int:
+    model = ScaledGPLVM.load(args.model)
+    skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
+    if not os.path.isfile(skel_path):
+        raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
+    skeleton = Skeleton.load(skel_path)
+    truth = None
+    if args.targets:
+        if not os.path.isfile(args.targets):
+            raise CommandError(f"no such file: {args.targets}")
+        targets = np.loadtxt(args.targets, delimiter=",", ndmin=2)
+        if targets.shape[1] != 3:
+            raise CommandError(f"{args.targets} must have 3 columns (x, y, z); it has {targets.shape[1]}")
+    elif args.bvh:
+        truth = load_spec(parse_spec(args.bvh))
+        skeleton = truth.skeleton
+        targets = skeleton.effector_positions(truth.Y, "right_hand")
+    else:
+        raise CommandError("give --targets CSV or --bvh FILE")
+    result = IKSolver(model, skeleton).solve_trajectory(targets, progress=not args.quiet)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
+               header=",".join([f"x{i}" for i in range(result.X.shape[1])] + skeleton.feature_names()),
+               comments="")
+    from gplvm_ik.mocap import write_bvh
+    write_bvh(out.with_suffix(".bvh"), skeleton, result.Y, 1.0 / 25.0)
+    print(f"solved {len(targets)} frames: hand error max {result.errors.max():.3g} (file units), "
+          f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {out.with_suffix('.csv')} and "
+          f"{out.with_suffix('.bvh')}")
+    return 0
+
+
+def _demo_data(args):
+    if args.bvh:
+        specs = [parse_spec(s) for s in args.bvh]
+        loaded = [load_spec(s) for s in specs]
+        if len(loaded) >= 2:
+            return PoseData.concatenate(loaded[:-1]), loaded[-1], specs[-1].label, "real motion capture"
+        data = loaded[0]
+        cut = int(0.7 * len(data.Y))
+        train = PoseData(Y=data.Y[:cut], skeleton=data.skeleton, fps=data.fps, trials=[(0, cut)],
+                         rig=data.rig, sources=data.sources)
+        test = PoseData(Y=data.Y[cut:], skeleton=data.skeleton, fps=data.fps, trials=[(0, len(data.Y) - cut)],
+                        rig=data.rig, sources=data.sources)
+        return train, test, f"{specs[0].label} (last 30%)", "real motion capture"
+    d = datasets.synthetic_catches(n_trials=args.trials + 1, seed=args.seed)
+    train = PoseData(Y=d.poses.Y[: d.trials[-1][0]], skeleton=d.skeleton, fps=d.poses.fps,
+                     trials=d.trials[:-1], rig=d.poses.rig, sources=d.poses.sources[:-1])
+    return train, d.poses.trial(len(d.trials) - 1), "held-out synthetic catch", "the built-in synthetic catches"
 
 
 def cmd_demo(args) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    Y, trials, phase = _generated_poses(seed=args.seed)
-    print(f"gplvm_ik demo: {len(trials)} generated trials, Y is {Y.shape[0]} x {Y.shape[1]}")
-    t0 = time.perf_counter()
-    model = ScaledGPLVM(latent_dim=args.latent_dim).fit(
-        Y, max_iters=args.max_iters, seed=args.seed, progress=True)
-    seconds = time.perf_counter() - t0
-    mean, var = model.predict(model.X)
-    rms = float(np.sqrt(np.mean((mean - Y) ** 2)))
-    from scipy.stats import spearmanr
+    train, test, test_label, what = _demo_data(args)
+    print(f"gplvm-ik demo on {what}: {len(train.trials)} training trial(s), {len(train.Y)} frames, "
+          f"D = {train.Y.shape[1]}; held out: {test_label} ({len(test.Y)} frames)")
+    if args.bvh:
+        for s, data in [("held-out", test)]:
+            _check_same_layout(train, data, s)
+    mm, unit = infer_mm_per_unit(train.skeleton)
+    model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=True)
+    print(f"trained in {seconds:.1f} s: {model.fit_iterations} SCG iterations ({model.fit_status}), "
+          f"L_GP = {model.objective():.6g}, alpha = {model.alpha:.4g}, beta = {model.beta:.4g}, "
+          f"gamma = {model.gamma:.4g}")
+    model.save(out / "model.gplvm")
+    train.skeleton.save(out / "model.skel")
 
-    rho = max(abs(spearmanr(model.X[:, k], phase)[0]) for k in range(model.latent_dim))
-    print(f"trained in {seconds:.2f} s: {model.fit_iterations} SCG iterations "
-          f"({model.fit_status}), {model.fit_evaluations} objective evaluations")
-    print(f"  L_GP = {model.objective():.6g}")
-    print(f"  alpha = {model.alpha:.6g}, beta = {model.beta:.6g} (noise std "
-          f"{model.beta ** -0.5:.3g}), gamma = {model.gamma:.6g}")
-    print(f"  w = {np.array2string(model.w, precision=3)}")
-    print(f"  reconstruction RMS at the training points: {rms:.4g} "
-          f"(data std {Y.std():.3g}); mean predictive variance {var.mean():.3g}")
-    print(f"  best rank correlation of a latent coordinate with the motion phase: {rho:.3f}")
-    path = out / "model.gplvm"
-    model.save(path)
-    print(f"  model saved to {path}")
+    train_trial = train.trial(0)
+    runs = {}
+    for name, data, label in [("train", train_trial, "training trial 0"), ("test", test, test_label)]:
+        ours, targets = solve_test("sgplvm", model, train, data, progress=True)
+        dls, _ = solve_test("dls", model, train, data)
+        runs[name] = (data, label, targets, ours, dls)
+        data.to_bvh(out / f"{name}_truth.bvh")
+        data.to_bvh(out / f"{name}_ik.bvh", ours.Y)
+        data.to_bvh(out / f"{name}_dls.bvh", dls.Y)
+
+    from gplvm_ik import plots
+    plots.latent_space(out / "fig1_latent.png", model, train.trials,
+                       solved={"IK, training trial": runs["train"][3].X, "IK, held-out test": runs["test"][3].X})
+    metrics = {"data": what, "mm_per_unit": mm, "unit": unit, "train_frames": int(len(train.Y)),
+               "train_seconds": seconds, "latent_dim": args.latent_dim, "results": {}}
+    units = "m" if unit == "metres" else "file units"
+    for fig, name in [("fig2_train_ik.png", "train"), ("fig3_test_ik.png", "test")]:
+        data, label, targets, ours, dls = runs[name]
+        e_ours = evaluation.pose_errors_deg(data.skeleton, ours.Y, data.Y)
+        e_dls = evaluation.pose_errors_deg(data.skeleton, dls.Y, data.Y)
+        plots.ik_result(out / fig, data.fps, targets, data.skeleton.effector_positions(ours.Y), e_ours,
+                        f"IK on {label}", data.skeleton.effector_positions(dls.Y), e_dls, units=units)
+        metrics["results"][name] = {
+            "label": label,
+            "sgplvm": test_metrics("sgplvm", ours, data, label, mm, model, train),
+            "dls": test_metrics("dls", dls, data, label, mm),
+        }
+    _write_json(out / "metrics.json", metrics)
+    _write_report(out / "report.html", metrics, what)
+    for name in ("train", "test"):
+        r = metrics["results"][name]
+        s, d = r["sgplvm"], r["dls"]
+        print(f"{r['label']}: scaled GPLVM IK hand error max {s['hand_err_mm']['max']:.3g} mm, pose error "
+              f"{s['pose_err_deg']['mean']:.3g} deg mean, latent jump ratio {s['latent_jump_ratio']:.3g}, "
+              f"{s['ms_per_frame']['median']:.3g} ms/frame; DLS pose error {d['pose_err_deg']['mean']:.3g} deg")
+    print(f"wrote {out}/: fig1_latent.png fig2_train_ik.png fig3_test_ik.png metrics.json model.gplvm "
+          f"model.skel *_ik.bvh *_dls.bvh *_truth.bvh report.html")
     return 0
 
 
+def _write_json(path, obj):
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def _write_report(path, metrics, what):
+    rows = []
+    for name in ("train", "test"):
+        r = metrics["results"][name]
+        for method in ("sgplvm", "dls"):
+            m = r[method]
+            jump = "-" if m["latent_jump_ratio"] is None else f"{m['latent_jump_ratio']:.3g}"
+            rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{'scaled GPLVM IK' if method == 'sgplvm' else 'DLS, no prior'}</td>"
+                        f"<td>{m['hand_err_mm']['mean']:.3g} / {m['hand_err_mm']['max']:.3g}</td>"
+                        f"<td>{m['pose_err_deg']['mean']:.3g} / {m['pose_err_deg']['max']:.3g}</td>"
+                        f"<td>{jump}</td><td>{m['ms_per_frame']['median']:.3g}</td>"
+                        f"<td>{m['converged_fraction']:.2f}</td></tr>")
+    page = f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>gplvm_ik: scaled GPLVM inverse kinematics</title>
+<style>body{{font-family:sans-serif;max-width:980px;margin:2em auto;line-height:1.45}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:4px 8px;text-align:right}}
+td:first-child,td:nth-child(2){{text-align:left}}img{{max-width:100%}}</style></head><body>
+<h1>Scaled GPLVM inverse kinematics</h1>
+<p>A scaled Gaussian Process Latent Variable Model (q = {metrics['latent_dim']}) was trained on
+{metrics['train_frames']} frames of {html.escape(what)} in {metrics['train_seconds']:.1f} s. Inverse kinematics
+then asks, frame by frame, for the most likely pose under the model whose right hand tip lies exactly on the
+target (NLopt SLSQP, each frame warm-started from the previous answer). The targets are the hand paths of a
+training trial and of a held-out trial; the true poses are known, so the pose error says how close the answer
+is to what was really done. DLS is classical IK without a learned prior (least change from the home pose).</p>
+<table><tr><th>trajectory</th><th>method</th><th>hand error mm (mean / max)</th><th>pose error deg (mean / max)</th>
+<th>latent jump ratio</th><th>ms per frame</th><th>goals met</th></tr>
+{''.join(rows)}</table>
+<p>Latent jump ratio: the largest step of the solved latent path over the median step of the training paths
+(large values: the path jumps around the latent space, the paper's failure on new trajectories).</p>
+<h2>Figure 1: the learned latent space</h2><img src="fig1_latent.png" alt="latent space">
+<p>Background: the model's predictive precision (lighter = more certain). Coloured lines: the training trials;
+red crosses: training points; cyan and yellow: the latent paths IK chose for the training and held-out
+trajectories.</p>
+<h2>Figure 2: IK on a training trajectory</h2><img src="fig2_train_ik.png" alt="training trajectory">
+<h2>Figure 3: IK on a held-out trajectory</h2><img src="fig3_test_ik.png" alt="held-out trajectory">
+<p>The solved motions are in <code>train_ik.bvh</code> and <code>test_ik.bvh</code> (the truth in
+<code>*_truth.bvh</code>, the baseline in <code>*_dls.bvh</code>) for any BVH viewer; the model is
+<code>model.gplvm</code> with its skeleton <code>model.skel</code>.</p>
+</body></html>
+"""
+    pathlib.Path(path).write_text(page)
+
+
+# -- the parser -----------------------------------------------------------------
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="gplvm-ik", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="fit a scaled GPLVM on generated poses and report it")
+    p = _Parser(prog="gplvm-ik", description="Scaled GPLVM inverse kinematics: the paper's experiment.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    demo = sub.add_parser("demo", help="train, solve a training and a held-out trajectory, write figures and a report")
     demo.add_argument("--out", default="out", help="output directory (default: out/)")
+    demo.add_argument("--bvh", nargs="+", metavar="FILE", help="real mocap files (the last one is held out)")
+    demo.add_argument("--trials", type=int, default=11, help="synthetic training trials (default 11)")
     demo.add_argument("--latent-dim", type=int, default=2)
-    demo.add_argument("--max-iters", type=int, default=300)
+    demo.add_argument("--max-iters", type=int, default=300, help="SCG iterations (default 300)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=cmd_demo)
-    return parser
+
+    train = sub.add_parser("train", help="fit a model on BVH files or the synthetic catches")
+    train.add_argument("--bvh", nargs="+", metavar="FILE", help="BVH files (path.bvh or path.bvh:START-END)")
+    train.add_argument("--synthetic", type=int, default=11, metavar="N", help="else: N synthetic catch trials")
+    train.add_argument("--out", default="model.gplvm", help="model file (the skeleton goes beside it, .skel)")
+    train.add_argument("--latent-dim", type=int, default=2)
+    train.add_argument("--max-iters", type=int, default=300)
+    train.add_argument("--max-train-frames", type=int, default=None)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--quiet", action="store_true")
+    train.set_defaults(func=cmd_train)
+
+    solve = sub.add_parser("solve", help="solve IK for hand targets (CSV) or a BVH's hand path")
+    solve.add_argument("--model", required=True)
+    solve.add_argument("--skeleton", help="skeleton file (default: the model's .skel)")
+    solve.add_argument("--targets", help="CSV of x, y, z hand targets, one frame per row")
+    solve.add_argument("--bvh", help="take the hand path (and skeleton) of this BVH file")
+    solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
+    solve.add_argument("--quiet", action="store_true")
+    solve.set_defaults(func=cmd_solve)
+
+    ev = sub.add_parser("evaluate", help="train on some files, solve the hand paths of others, write JSON metrics")
+    ev.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
+    ev.add_argument("--test", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
+    ev.add_argument("--method", required=True, help="sgplvm or dls")
+    ev.add_argument("--latent-dim", type=int, default=2)
+    ev.add_argument("--max-train-frames", type=int, default=None, metavar="M")
+    ev.add_argument("--max-iters", type=int, default=300)
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
+    ev.add_argument("--json", required=True, metavar="OUT")
+    ev.add_argument("--quiet", action="store_true")
+    ev.set_defaults(func=cmd_evaluate)
+    return p
 
 
 def main(argv=None) -> int:
@@ -81,8 +449,12 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except (CommandError, ValueError, OSError) as exc:
-        print(f"gplvm-ik {args.command}: error: {exc}", file=sys.stderr)
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"gplvm-ik {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"gplvm-ik {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -28,13 +28,13 @@ _JOINTS = [
     ("neck", "torso", (0.0, 0.50, 0.0)),
     ("head", "neck", (0.0, 0.12, 0.03)),
     ("right_clavicle", "torso", (-0.03, 0.46, 0.0)),
-    ("right_shoulder", "right_clavicle", (-0.17, 0.02, 0.0)),
-    ("right_elbow", "right_shoulder", (-0.29, 0.0, 0.0)),
-    ("right_wrist", "right_elbow", (-0.25, 0.0, 0.0)),
+    ("right_upper_arm", "right_clavicle", (-0.17, 0.02, 0.0)),
+    ("right_forearm", "right_upper_arm", (-0.29, 0.0, 0.0)),
+    ("right_hand", "right_forearm", (-0.25, 0.0, 0.0)),
     ("left_clavicle", "torso", (0.03, 0.46, 0.0)),
-    ("left_shoulder", "left_clavicle", (0.17, 0.02, 0.0)),
-    ("left_elbow", "left_shoulder", (0.29, 0.0, 0.0)),
-    ("left_wrist", "left_elbow", (0.25, 0.0, 0.0)),
+    ("left_upper_arm", "left_clavicle", (0.17, 0.02, 0.0)),
+    ("left_forearm", "left_upper_arm", (0.29, 0.0, 0.0)),
+    ("left_hand", "left_forearm", (0.25, 0.0, 0.0)),
     ("right_hip", "torso", (-0.10, -0.08, 0.0)),
     ("right_knee", "right_hip", (0.0, -0.45, 0.0)),
     ("right_ankle", "right_knee", (0.0, -0.45, 0.0)),
@@ -43,7 +43,7 @@ _JOINTS = [
     ("left_ankle", "left_knee", (0.0, -0.45, 0.0)),
 ]
 HAND_TIP = np.array([-0.09, 0.0, 0.0])  # knuckles, in the wrist's frame
-MODELLED = ["torso", "neck", "right_clavicle", "right_shoulder", "right_elbow", "right_wrist"]
+MODELLED = ["torso", "neck", "right_clavicle", "right_upper_arm", "right_forearm", "right_hand"]
 
 # Local rotation of each modelled joint: intrinsic Euler angles (radians) in
 # the given order, and human ranges. Signs: torso X leans forward, Z leans to
@@ -53,28 +53,28 @@ JOINT_RANGES: Dict[str, Tuple[str, Tuple[float, float, float], Tuple[float, floa
     "torso": ("XZY", (-0.20, -0.35, -0.60), (0.60, 0.35, 0.60)),
     "neck": ("YXZ", (-1.20, -0.60, -0.40), (1.20, 0.80, 0.40)),
     "right_clavicle": ("ZYX", (-0.45, -0.30, -0.20), (0.15, 0.30, 0.20)),
-    "right_shoulder": ("YZX", (-0.60, -1.00, -1.20), (1.60, 1.55, 1.20)),
-    "right_elbow": ("YXZ", (0.05, -0.80, -0.15), (2.50, 0.80, 0.15)),
-    "right_wrist": ("ZYX", (-1.00, -0.40, -0.30), (1.00, 0.50, 0.30)),
+    "right_upper_arm": ("YZX", (-0.60, -1.00, -1.20), (1.60, 1.55, 1.20)),
+    "right_forearm": ("YXZ", (0.05, -0.80, -0.15), (2.50, 0.80, 0.15)),
+    "right_hand": ("ZYX", (-1.00, -0.40, -0.30), (1.00, 0.50, 0.30)),
 }
 HOME_ANGLES = {
     "torso": (0.05, 0.0, 0.0),
     "neck": (0.0, 0.15, 0.0),
     "right_clavicle": (0.05, 0.0, 0.0),
-    "right_shoulder": (0.30, 1.35, 0.10),
-    "right_elbow": (1.30, 0.20, 0.05),
-    "right_wrist": (0.10, 0.0, 0.0),
+    "right_upper_arm": (0.30, 1.35, 0.10),
+    "right_forearm": (1.30, 0.20, 0.05),
+    "right_hand": (0.10, 0.0, 0.0),
 }
 # Fixed joints: the left arm rests on the lap, the legs are seated.
 _FIXED_ANGLES = {
-    "left_shoulder": ("YZX", (-0.3, -1.35, 0.0)),
-    "left_elbow": ("YXZ", (-1.3, 0.0, 0.0)),
+    "left_upper_arm": ("YZX", (-0.3, -1.35, 0.0)),
+    "left_forearm": ("YXZ", (-1.3, 0.0, 0.0)),
     "right_hip": ("XYZ", (-1.5, 0.0, 0.0)),
     "right_knee": ("XYZ", (1.5, 0.0, 0.0)),
     "left_hip": ("XYZ", (-1.5, 0.0, 0.0)),
     "left_knee": ("XYZ", (1.5, 0.0, 0.0)),
 }
-ARM = ["torso", "right_clavicle", "right_shoulder", "right_elbow", "right_wrist"]
+ARM = ["torso", "right_clavicle", "right_upper_arm", "right_forearm", "right_hand"]
 
 
 def catch_skeleton() -> Skeleton:
@@ -88,7 +88,7 @@ def catch_skeleton() -> Skeleton:
         fixed[names.index(name)] = rotations.from_euler(order, angles)
     modelled = [names.index(n) for n in MODELLED]
     return Skeleton(names, parents, offsets, fixed, [0], modelled,
-                    [("right_hand", names.index("right_wrist"), HAND_TIP)])
+                    [("right_hand", names.index("right_hand"), HAND_TIP)])
 
 
 def angles_to_pose(root_t, angles: Dict[str, np.ndarray]) -> np.ndarray:
@@ -217,7 +217,7 @@ def synthetic_catches(n_trials: int = 11, seed: int = 0) -> CatchDataset:
     home_theta = np.concatenate([HOME_ANGLES[n] for n in ARM])
     home_neck = np.array(HOME_ANGLES["neck"])
     home_pose = ik.pose(home_theta, home_neck)
-    shoulder = skeleton.joint_positions(home_pose)[skeleton.joint_index("right_shoulder")]
+    shoulder = skeleton.joint_positions(home_pose)[skeleton.joint_index("right_upper_arm")]
 
     poses, balls, angle_rows, trials, catch_frames, styles = [], [], [], [], [], []
     start = 0

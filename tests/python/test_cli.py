@@ -1,0 +1,129 @@
+"""The gplvm-ik command: evaluate's JSON, the demo's files, bad input."""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gplvm_ik import cli, datasets
+
+CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
+KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "tests"}
+TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "latent_jump_ratio", "ms_per_frame",
+             "converged_fraction"}
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "gplvm_ik", *map(str, args)], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def catch_files(tmp_path_factory):
+    """Four synthetic catch trials written as BVH files (metres)."""
+    d = tmp_path_factory.mktemp("catches")
+    data = datasets.synthetic_catches(n_trials=4, seed=5)
+    paths = []
+    for i in range(4):
+        p = d / f"catch{i}.bvh"
+        data.poses.trial(i).to_bvh(p)
+        paths.append(p)
+    return paths
+
+
+def check_schema(out):
+    assert set(out) == KEYS
+    for t in out["tests"]:
+        assert set(t) == TEST_KEYS
+        assert set(t["hand_err_mm"]) == {"mean", "max"} and set(t["pose_err_deg"]) == {"mean", "max"}
+        assert set(t["ms_per_frame"]) == {"median", "p95"}
+
+
+@pytest.mark.parametrize("method", ["sgplvm", "dls"])
+def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, method):
+    args = ["evaluate", "--train", *catch_files[:3], "--test", catch_files[3], f"{catch_files[0]}:5-25",
+            "--method", method, "--max-iters", "60", "--json", tmp_path / "out.json", "--quiet"]
+    r = run(*args)
+    assert r.returncode == 0, r.stderr
+    assert "assuming 1000 mm per file unit (metres)" in r.stderr
+    out = json.loads((tmp_path / "out.json").read_text())
+    check_schema(out)
+    assert out["method"] == method and out["mm_per_unit"] == 1000.0 and len(out["tests"]) == 2
+    assert out["tests"][1]["file"] == "catch0.bvh:5-25" and out["tests"][1]["frames"] == 20
+    for t in out["tests"]:
+        assert t["hand_err_mm"]["max"] < 1.0
+        assert t["converged_fraction"] == 1.0
+        assert (t["latent_jump_ratio"] is None) == (method == "dls")
+    # A rerun with the same seed gives the same numbers (timings aside).
+    r2 = run(*args[:-3], "--json", tmp_path / "again.json", "--quiet")
+    again = json.loads((tmp_path / "again.json").read_text())
+    for a, b in zip(out["tests"], again["tests"]):
+        assert a["pose_err_deg"] == b["pose_err_deg"] and a["hand_err_mm"] == b["hand_err_mm"]
+        assert a["latent_jump_ratio"] == b["latent_jump_ratio"]
+    assert r2.returncode == 0
+
+
+@pytest.mark.skipif(not CMU.is_dir(), reason="../shared/data/cmu is not present")
+def test_evaluate_on_real_cmu_trials(tmp_path):
+    r = run("evaluate", "--train", CMU / "006_02.bvh", CMU / "006_10.bvh", "--test", CMU / "006_14.bvh",
+            "--method", "sgplvm", "--max-train-frames", "200", "--max-iters", "40", "--json",
+            tmp_path / "cmu.json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "(centimetres)" in r.stderr
+    out = json.loads((tmp_path / "cmu.json").read_text())
+    check_schema(out)
+    assert out["mm_per_unit"] == 10.0 and out["train_frames"] == 200
+    assert out["tests"][0]["frames"] == 100
+
+
+def test_mm_per_unit_inference_on_real_rigs():
+    if not CMU.is_dir():
+        pytest.skip("../shared/data/cmu is not present")
+    from gplvm_ik import load_bvh
+    assert cli.infer_mm_per_unit(load_bvh(CMU / "002_05.bvh").skeleton)[0] == 10.0
+    assert cli.infer_mm_per_unit(load_bvh(CMU / "143_20_30fps.bvh").skeleton)[1] == "CMU ASF units"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["evaluate", "--train", "missing.bvh", "--test", "missing.bvh", "--method", "dls", "--json", "o.json"],
+     "no such file: missing.bvh"),
+    (["evaluate", "--train", "{f}:9-3", "--test", "{f}", "--method", "dls", "--json", "o.json"], "bad frame range"),
+    (["evaluate", "--train", "{f}:0-9999", "--test", "{f}", "--method", "dls", "--json", "o.json"],
+     "outside"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "magic", "--json", "o.json"],
+     "unknown method 'magic'"),
+    (["evaluate", "--train", "{f}"], "required"),
+])
+def test_bad_command_lines_give_one_line_errors(catch_files, tmp_path, args, message):
+    args = [a.replace("{f}", str(catch_files[0])) for a in args]
+    r = subprocess.run([sys.executable, "-m", "gplvm_ik", *args], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode != 0
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_demo_writes_every_file(tmp_path):
+    r = run("demo", "--out", tmp_path / "demo", "--trials", "3", "--max-iters", "40")
+    assert r.returncode == 0, r.stderr
+    names = {p.name for p in (tmp_path / "demo").iterdir()}
+    assert {"fig1_latent.png", "fig2_train_ik.png", "fig3_test_ik.png", "metrics.json", "model.gplvm",
+            "model.skel", "train_ik.bvh", "test_ik.bvh", "report.html"} <= names
+    metrics = json.loads((tmp_path / "demo" / "metrics.json").read_text())
+    assert metrics["results"]["train"]["sgplvm"]["hand_err_mm"]["max"] < 1.0
+    assert (tmp_path / "demo" / "fig1_latent.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_train_and_solve(catch_files, tmp_path):
+    r = run("train", "--bvh", *catch_files[:3], "--out", tmp_path / "m.gplvm", "--max-iters", "30", "--quiet")
+    assert r.returncode == 0, r.stderr
+    targets = np.array([[-0.2, 0.9, 0.35], [-0.22, 0.92, 0.36]])
+    np.savetxt(tmp_path / "t.csv", targets, delimiter=",")
+    r = run("solve", "--model", tmp_path / "m.gplvm", "--targets", tmp_path / "t.csv", "--out",
+            tmp_path / "solved", "--quiet")
+    assert r.returncode == 0, r.stderr
+    solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert solved.shape[0] == 2 and (tmp_path / "solved.bvh").exists()
+    r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet")
+    assert r.returncode == 0, r.stderr
