@@ -4,10 +4,12 @@ At N = 250, 500 and 1000 training frames (real CMU trials on the Character
 Creator rig, D = 47, when ../shared is present; else the synthetic catches,
 D = 27), a 50-frame hand path of a training trial is solved frame by frame,
 each frame warm-started from the previous answer, by:
-  ours (paper)   gplvm_ik.IKSolver with restarts=0: SLSQP in C++ (the paper's method)
-  ours (default) gplvm_ik.IKSolver with its default restarts
-  scipy          scipy.optimize.minimize(method="SLSQP") over a numpy L_IK with
-                 analytic gradients, the same variables, tolerances and warm starts
+  joint          IKSolver(formulation="joint", restarts=0): SLSQP in C++ over (x, y) with
+                 the hand as an equality constraint (method.md section 4 as written)
+  reduced        IKSolver(restarts=0): SLSQP over x, the pose the exact minimiser over y
+  default        IKSolver(): reduced, plus 2 restarts from nearby training poses
+  scipy          scipy.optimize.minimize(method="SLSQP") over a numpy L_IK with analytic
+                 gradients: the joint problem, same variables, tolerances and warm starts
 It prints median and p95 ms per frame, objective evaluations per frame, and
 where the time goes (one L_IK + gradient evaluation versus the rest).
 
@@ -122,8 +124,9 @@ def main():
     data, what = training_data()
     print(f"IK benchmark on {what}: D = {data.Y.shape[1]}, {args.frames}-frame hand path of a training trial, "
           "warm-started; ms per frame")
-    print(f"{'N':>6} | {'paper med':>9} {'p95':>7} {'evals':>6} | {'default med':>11} {'p95':>7} {'evals':>6} | "
-          f"{'scipy med':>9} {'p95':>7} {'evals':>6} | {'scipy/paper':>11} | {'L_IK eval':>9}")
+    print(f"{'N':>6} | {'joint med':>9} {'p95':>7} {'evals':>5} | {'reduced':>7} {'p95':>7} {'evals':>5} | "
+          f"{'default':>7} {'p95':>7} {'evals':>5} | {'scipy med':>9} {'p95':>7} {'evals':>5} | "
+          f"{'scipy/joint':>11} {'scipy/default':>13}")
     rows = []
     for N in args.sizes:
         idx = np.linspace(0, len(data.Y) - 1, min(N, len(data.Y))).round().astype(int)
@@ -133,16 +136,23 @@ def main():
         train_s = time.perf_counter() - t0
         start = len(Y) // 3
         targets = data.skeleton.effector_positions(Y[start:start + args.frames])
-        paper = gplvm_ik.IKSolver(model, data.skeleton, restarts=0)
+        paper = gplvm_ik.IKSolver(model, data.skeleton, restarts=0, formulation="joint")
+        reduced = gplvm_ik.IKSolver(model, data.skeleton, restarts=0)
         default = gplvm_ik.IKSolver(model, data.skeleton)
         x0, y0 = model.X[start], Y[start]
+        time.sleep(0.3)  # let OpenBLAS threads from training go idle
         rp = paper.solve_trajectory(targets, x0=x0, y0=y0)
         rp = paper.solve_trajectory(targets, x0=x0, y0=y0)  # second run: warm caches
+        rr = reduced.solve_trajectory(targets, x0=x0, y0=y0)
         rd = default.solve_trajectory(targets, x0=x0, y0=y0)
         ref = NumpyIK(model, data.skeleton, paper)
+        # The numpy objective is ours: same value and gradient as the C++ L_IK.
         z = np.concatenate([x0 * ref.rx, (y0[ref.act] - ref.mu) * ref.w]) + 0.01
-        from scipy.optimize import check_grad
-        assert check_grad(lambda v: ref.fun(v)[0], lambda v: ref.fun(v)[1], z) < 1e-4 * np.linalg.norm(ref.fun(z)[1]) + 1e-6
+        v_np, g_np = ref.fun(z)
+        v_c, gx_c, gy_c = gplvm_ik.pose_objective(model, z[:ref.q] / ref.rx, ref.y_full(z))
+        g_c = ref.c * np.concatenate([gx_c / ref.rx, gy_c[ref.act] / ref.w])
+        assert abs(v_np - ref.c * v_c) <= 1e-6 * abs(v_np) + 1e-9, (v_np, ref.c * v_c)
+        assert np.linalg.norm(g_np - g_c) <= 1e-5 * np.linalg.norm(g_c), (g_np, g_c)
         ms, evals, errs = ref.solve_trajectory(targets, x0, y0)
         # One L_IK + gradient evaluation from Python, to split the time.
         n_rep = 200
@@ -153,20 +163,25 @@ def main():
         row = dict(N=len(Y), train_seconds=train_s,
                    paper_ms=dict(median=float(np.median(rp.ms_per_frame)), p95=float(np.percentile(rp.ms_per_frame, 95)),
                                  evals=float(np.median(rp.iterations)), max_err=float(rp.errors.max())),
+                   reduced_ms=dict(median=float(np.median(rr.ms_per_frame)), p95=float(np.percentile(rr.ms_per_frame, 95)),
+                                   evals=float(np.median(rr.iterations)), max_err=float(rr.errors.max())),
                    default_ms=dict(median=float(np.median(rd.ms_per_frame)), p95=float(np.percentile(rd.ms_per_frame, 95)),
                                    evals=float(np.median(rd.iterations)), max_err=float(rd.errors.max())),
                    scipy_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)),
                                  evals=float(np.median(evals)), max_err=float(errs.max())),
                    eval_us_from_python=eval_us)
         rows.append(row)
-        p, d, s = row["paper_ms"], row["default_ms"], row["scipy_ms"]
-        print(f"{len(Y):6d} | {p['median']:9.3f} {p['p95']:7.3f} {p['evals']:6.0f} | {d['median']:11.3f} "
-              f"{d['p95']:7.3f} {d['evals']:6.0f} | {s['median']:9.3f} {s['p95']:7.3f} {s['evals']:6.0f} | "
-              f"{s['median'] / p['median']:11.1f} | {eval_us:7.1f}us")
-        print(f"       where the time goes (paper): {p['evals']:.0f} evaluations x ~{eval_us:.0f} us "
-              f"(L_IK+gradient, one N^2 K^-1 k product; from Python, so an upper bound) of "
-              f"{p['median'] * 1e3:.0f} us; the rest is SLSQP's own work and the FK constraint. "
-              f"Max hand error: paper {p['max_err']:.2g}, default {d['max_err']:.2g}, scipy {s['max_err']:.2g}")
+        p, r, d, s = row["paper_ms"], row["reduced_ms"], row["default_ms"], row["scipy_ms"]
+        print(f"{len(Y):6d} | {p['median']:9.3f} {p['p95']:7.3f} {p['evals']:5.0f} | {r['median']:7.3f} "
+              f"{r['p95']:7.3f} {r['evals']:5.0f} | {d['median']:7.3f} {d['p95']:7.3f} {d['evals']:5.0f} | "
+              f"{s['median']:9.3f} {s['p95']:7.3f} {s['evals']:5.0f} | {s['median'] / p['median']:11.1f} "
+              f"{s['median'] / d['median']:13.1f}")
+        print(f"       where the time goes: one L_IK + gradient (an N^2 product K^-1 k) takes ~{eval_us:.0f} us "
+              f"from Python (less in C++). joint: {p['evals']:.0f} evaluations of {p['median'] * 1e3:.0f} us, the "
+              f"rest is SLSQP's work on q + D variables; reduced: {r['evals']:.0f} evaluations of "
+              f"{r['median'] * 1e3:.0f} us, each with a Gauss-Newton projection of f(x) onto the goal (FK + "
+              f"Jacobian a few times). Max hand error: joint {p['max_err']:.2g}, reduced {r['max_err']:.2g}, "
+              f"default {d['max_err']:.2g}, scipy {s['max_err']:.2g} (file units)")
     pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     with open(args.json, "w") as f:
         json.dump(rows, f, indent=2)

@@ -69,6 +69,15 @@ double PoseLikelihood::predict(const VectorRef& x, Workspace& ws) const {
 double PoseLikelihood::core(const VectorRef& x, const VectorRef& ya, Workspace& ws, bool gradient,
                             Eigen::Ref<Vector> gx, Eigen::Ref<Vector> gya) const {
   const double s2 = predict(x, ws);
+  if (gradient) return finish(x, ya, ws, s2, gx, gya);
+  ws.d = ya - ws.f;
+  const double s = ws.d.dot(w2_.cwiseProduct(ws.d));
+  return s / (2 * s2) + 0.5 * static_cast<double>(active_dim()) * std::log(s2) + 0.5 * x.squaredNorm();
+}
+
+double PoseLikelihood::finish(const VectorRef& x, const VectorRef& ya, Workspace& ws, double s2,
+                              Eigen::Ref<Vector> gx, Eigen::Ref<Vector> gya) const {
+  const bool gradient = true;
   const double da = static_cast<double>(active_dim());
   ws.d = ya - ws.f;
   ws.r = w2_.cwiseProduct(ws.d);  // r = W^2 (y - f)
@@ -115,7 +124,24 @@ struct IkWorkspace::Impl {
         x(s.likelihood().latent_dim()),
         z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
         best_z(z.size()),
-        distance(static_cast<size_t>(s.model().num_points())) {}
+        distance(static_cast<size_t>(s.model().num_points())) {
+    const Index da = s.likelihood().active_dim(), e3 = 3 * static_cast<Index>(s.effectors().size());
+    Jh.resize(e3, da);
+    Js.resize(e3, da);
+    B.resize(da, e3);
+    ch.resize(e3);
+    rs.resize(e3);
+    omega.resize(e3);
+    P.resize(da);
+    g.resize(da);
+    dfree.resize(da);
+    step.resize(da);
+    tmp.resize(e3);
+    best_ya.resize(da);
+    col.resize(da);
+    S.resize(e3, e3);
+    C.resize(e3, e3);
+  }
   PoseLikelihood::Workspace likelihood;
   SkeletonWorkspace skeleton;
   Vector y_full;  // [D]
@@ -123,6 +149,11 @@ struct IkWorkspace::Impl {
   Vector gx, gy, ya, x;
   std::vector<double> z, best_z;
   std::vector<std::pair<double, Index>> distance;  // restart candidates
+  // Reduced formulation: the projection of f(x) onto the goals.
+  Matrix Jh, Js, B;       // [3H, Da], [3S, Da], [Da, 3H]
+  Vector ch, rs, omega, P, g, dfree, step, tmp, best_ya, col;  // goal residuals, weights, H^-1 pieces
+  Matrix S, C;            // [3S, 3S], [3H, 3H]
+  double last_hard = 0, last_soft = 0;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
   const std::vector<IkGoal>* goals = nullptr;
@@ -239,9 +270,164 @@ void constraints(unsigned m, double* result, unsigned n, const double* z, double
   }
 }
 
+// H^-1 v for H = M / s2 + 2 Js^T Omega Js (M = W^2 diagonal), by Woodbury:
+// H^-1 = P - P Js^T (Omega^-1 / 2 + Js P Js^T)^-1 Js P with P = s2 M^-1.
+void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Eigen::Ref<Matrix>>* soft, const Vector& v, Eigen::Ref<Vector> out) {
+  out = w.P.cwiseProduct(v);
+  if (ns == 0) return;
+  auto t = w.tmp.head(ns);
+  t.noalias() = w.Js.topRows(ns) * out;
+  t = soft->solve(t);
+  out -= w.P.cwiseProduct(w.Js.topRows(ns).transpose() * t);
+}
+
+// The pose that minimises L_IK(x, y) over y for the goals, starting from
+// f(x): Gauss-Newton on the KKT conditions M (y - f) / s2 + (soft terms) =
+// Jh^T lambda, Jh-constraints met. Fixed points are exact KKT points.
+// Leaves the pose (varying entries) in w.ya and returns the largest hard
+// goal residual; w.last_soft holds the soft penalty.
+double project(const IkSolver& s, Impl& w, double s2) {
+  const auto& goals = *w.goals;
+  const auto& active = s.likelihood().active();
+  const Index da = s.likelihood().active_dim();
+  const Vector& w2 = s.likelihood().weights_squared();
+  const double scale = s.scale();
+  Index nh = 0, ns = 0;
+  for (const IkGoal& g : goals) (g.weight > 0 ? ns : nh) += 3;
+  // Poses stay inside the solver's box (the data's range, widened).
+  w.ya = w.likelihood.f.cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
+  double best_hard = std::numeric_limits<double>::infinity(), best_phi = 0;
+  w.best_ya = w.ya;
+  for (int it = 0; it < 60; ++it) {
+    for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
+    Index ih = 0, is = 0;
+    double hard = 0, soft = 0;
+    for (size_t e = 0; e < goals.size(); ++e) {
+      const Eigen::Vector3d p = s.skeleton().effector_jacobian(w.y_full, s.effectors()[e], w.skeleton, w.J);
+      const Eigen::Vector3d r = p - goals[e].target;
+      for (int a = 0; a < 3; ++a) {
+        if (goals[e].weight > 0) {
+          for (Index k = 0; k < da; ++k) w.Js(is, k) = w.J(a, active[static_cast<size_t>(k)]);
+          w.rs[is] = r[a];
+          w.omega[is++] = goals[e].weight;
+        } else {
+          for (Index k = 0; k < da; ++k) w.Jh(ih, k) = w.J(a, active[static_cast<size_t>(k)]);
+          w.ch[ih++] = -r[a];
+        }
+      }
+      if (goals[e].weight > 0) soft += goals[e].weight * r.squaredNorm();
+      else hard = std::max(hard, r.norm());
+    }
+    const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
+    if (hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi < best_phi)) {
+      best_hard = hard;
+      best_phi = phi;
+      w.best_ya = w.ya;
+      w.last_soft = soft;
+    }
+    // g = M (y - f) / s2 + 2 Js^T Omega rs.
+    w.g = w2.cwiseProduct(w.ya - w.likelihood.f) / s2;
+    if (ns > 0) w.g.noalias() += 2.0 * w.Js.topRows(ns).transpose() * w.omega.head(ns).cwiseProduct(w.rs.head(ns));
+    // Entries at a bound whose step points outward are held this iteration
+    // (P_k = 0 removes them from H^-1); the step is then solved again.
+    w.P = s2 * w2.cwiseInverse();
+    for (int pass = 0; pass < 2; ++pass) {
+      Eigen::Ref<Matrix> Sref = w.S.topLeftCorner(ns, ns);
+      if (ns > 0) {
+        Sref.noalias() = w.Js.topRows(ns) * w.P.asDiagonal() * w.Js.topRows(ns).transpose();
+        Sref.diagonal() += (0.5 * w.omega.head(ns).cwiseInverse());
+      }
+      Eigen::LDLT<Eigen::Ref<Matrix>> soft_ldlt(Sref);
+      apply_h_inverse(w, ns, ns > 0 ? &soft_ldlt : nullptr, -w.g, w.dfree);
+      w.step = w.dfree;
+      if (nh > 0) {
+        for (Index c = 0; c < nh; ++c) {
+          w.col = w.Jh.row(c).transpose();
+          apply_h_inverse(w, ns, ns > 0 ? &soft_ldlt : nullptr, w.col, w.B.col(c));
+        }
+        Eigen::Ref<Matrix> Cref = w.C.topLeftCorner(nh, nh);
+        Cref.noalias() = w.Jh.topRows(nh) * w.B.leftCols(nh);
+        // A little damping keeps unreachable goals (a singular arm) finite.
+        Cref.diagonal().array() += 1e-12 * Cref.diagonal().cwiseAbs().maxCoeff() + 1e-300;
+        auto rhs = w.tmp.head(nh);
+        rhs = w.ch.head(nh) - w.Jh.topRows(nh) * w.dfree;
+        rhs = Cref.ldlt().solve(rhs);
+        w.step.noalias() += w.B.leftCols(nh) * rhs;
+      }
+      bool held = false;
+      for (Index k = 0; k < da; ++k) {
+        const bool low = w.ya[k] <= s.pose_lower()[k] && w.step[k] < 0, high = w.ya[k] >= s.pose_upper()[k] && w.step[k] > 0;
+        if ((low || high) && w.P[k] != 0.0) {
+          w.P[k] = 0.0;
+          held = true;
+        }
+      }
+      if (!held) break;
+    }
+    // Full Gauss-Newton steps (the box keeps them in range).
+    const double size = std::sqrt(w.step.dot(w2.cwiseProduct(w.step)) / s2);
+    w.ya += w.step;
+    for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], s.pose_lower()[k], s.pose_upper()[k]);
+    const bool met = nh == 0 || hard <= 1e-11 * scale;
+    if (met && size <= 1e-10 * (1.0 + std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2))) break;
+  }
+  // The final iterate's goals were not measured yet: measure once more.
+  for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
+  double hard = 0, soft = 0;
+  for (size_t e = 0; e < goals.size(); ++e) {
+    const Eigen::Vector3d r = s.skeleton().effector_position(w.y_full, s.effectors()[e], w.skeleton) - goals[e].target;
+    if (goals[e].weight > 0) soft += goals[e].weight * r.squaredNorm();
+    else hard = std::max(hard, r.norm());
+  }
+  const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
+  if (hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi <= best_phi)) {
+    best_hard = hard;
+    w.last_soft = soft;
+  } else {
+    w.ya = w.best_ya;
+  }
+  for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
+  w.last_hard = best_hard;
+  return best_hard;
+}
+
+// The reduced objective: L_IK(x, y*(x)) (+ soft penalties), scaled, over
+// z = sqrt(gamma) x; its gradient is dL_IK/dx at (x, y*) (envelope theorem).
+double reduced_objective(unsigned n, const double* z, double* grad, void* data) {
+  auto* w = static_cast<Impl*>(data);
+  try {
+    const IkSolver& s = *w->solver;
+    const Index q = static_cast<Index>(n);
+    const double rx = s.latent_scale(), c = s.objective_scale();
+    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
+    ++w->evaluations;
+    const double s2 = s.likelihood().predict(w->x, w->likelihood);
+    const double hard = project(s, *w, s2);
+    const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft;
+    if (grad)
+      for (Index a = 0; a < q; ++a) grad[a] = c * w->gx[a] / rx;
+    if (hard < w->best_violation) {
+      w->best_violation = hard;
+      std::copy(z, z + n, w->best_z.begin());
+    }
+    // Where the projection cannot meet a hard goal, L(x, y*) is not on the
+    // feasible set and would look falsely good: a steep penalty keeps the
+    // line search away from such x.
+    const double excess = hard / s.scale() - s.options().constraint_tol;
+    return c * value + (excess > 0 ? 1e6 * excess * (1.0 + std::abs(c * value)) : 0.0);
+  } catch (...) {
+    w->error = std::current_exception();
+    nlopt_force_stop(w->opt);
+    return 0.0;
+  }
+}
+
+// The reach of an effector chain: its bone lengths from the root (the
+// root's own offset, its place in the world, is not part of it).
 double chain_length(const Skeleton& s, Index joint) {
   double len = 0;
-  for (Index j = joint; j >= 0; j = s.parents()[static_cast<size_t>(j)]) len += s.offsets().row(j).norm();
+  for (Index j = joint; s.parents()[static_cast<size_t>(j)] >= 0; j = s.parents()[static_cast<size_t>(j)])
+    len += s.offsets().row(j).norm();
   return len;
 }
 
@@ -284,6 +470,13 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
   }
   // sigma^2 >= 1/beta: scaling L_IK by 1/beta keeps its curvature near 1.
   objective_scale_ = 1.0 / model.kernel().beta;
+  pose_lower_.resize(da);
+  pose_upper_.resize(da);
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    pose_lower_[k] = model.mean()[col] + lower_[q + k] / model.w()[col];
+    pose_upper_[k] = model.mean()[col] + upper_[q + k] / model.w()[col];
+  }
   if (options_.restarts < 0) detail::fail("restarts must be >= 0");
   const Index E = static_cast<Index>(effectors_.size());
   train_effectors_.resize(model.num_points(), 3 * E);
@@ -347,6 +540,13 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       if (better(r, best, goals)) best = std::move(r);
     }
   }
+  if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced) {
+    // The projection of f(x) onto the goals is Gauss-Newton and can stall
+    // (a near-singular arm, a bound); the joint problem then decides.
+    IkResult r = solve_joint(goals, x0, y0, workspace);
+    evaluations += r.iterations;
+    if (better(r, best, goals)) best = std::move(r);
+  }
   best.iterations = evaluations;
   best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return best;
@@ -360,6 +560,58 @@ bool IkSolver::better(const IkResult& a, const IkResult& b, const std::vector<Ik
   return a.objective < b.objective;
 }
 
+IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& workspace) const {
+  const Index q = likelihood_.latent_dim();
+  Impl& w = *workspace.impl_;
+  w.solver = this;
+  w.goals = &goals;
+  w.evaluations = 0;
+  w.best_violation = std::numeric_limits<double>::infinity();
+  w.error = nullptr;
+  double z[16];  // q is small (the model's latent dimension)
+  if (q > 16) detail::fail("the reduced IK formulation supports latent dimensions up to 16");
+  for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
+  std::copy(z, z + q, w.best_z.begin());
+  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(q));
+  if (!opt) throw std::bad_alloc();
+  w.opt = opt;
+  nlopt_set_min_objective(opt, reduced_objective, &w);
+  nlopt_set_lower_bounds(opt, lower_.data());
+  nlopt_set_upper_bounds(opt, upper_.data());
+  nlopt_set_ftol_rel(opt, options_.ftol_rel);
+  nlopt_set_xtol_rel(opt, options_.xtol_rel);
+  nlopt_set_maxeval(opt, options_.max_evaluations);
+  nlopt_set_maxtime(opt, options_.max_seconds);
+  double fmin = 0;
+  const nlopt_result code = nlopt_optimize(opt, z, &fmin);
+  nlopt_destroy(opt);
+  w.opt = nullptr;
+  if (w.error) std::rethrow_exception(w.error);
+  // The pose at the answer; an infeasible end falls back to the closest point seen.
+  const int evaluations = w.evaluations;
+  reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
+  if (w.last_hard > options_.feasible_tol * scale_) {
+    const double here = w.last_hard;
+    std::vector<double> best(w.best_z.begin(), w.best_z.begin() + q);
+    reduced_objective(static_cast<unsigned>(q), best.data(), nullptr, &w);
+    if (w.last_hard < here) std::copy(best.begin(), best.end(), z);
+    else reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
+  }
+  IkResult r;
+  r.x = Eigen::Map<const Vector>(z, q) / latent_scale_;
+  r.y = w.y_full;
+  r.error = 0;
+  for (size_t e = 0; e < goals.size(); ++e)
+    r.error = std::max(r.error, (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).norm());
+  if (w.last_hard > options_.feasible_tol * scale_) r.status = IkStatus::Infeasible;
+  else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
+  else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
+  else r.status = IkStatus::Converged;
+  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + w.last_soft;
+  r.iterations = evaluations;
+  return r;
+}
+
 IkResult IkSolver::solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                               IkWorkspace& workspace) const {
   const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
@@ -370,6 +622,14 @@ IkResult IkSolver::solve_from(const std::vector<IkGoal>& goals, const VectorRef&
   detail::require_finite("y0", y0);
   Impl& w = *workspace.impl_;
   if (static_cast<Index>(w.z.size()) != n) detail::fail("the workspace belongs to another solver");
+  if (options_.formulation == IkFormulation::Reduced) return solve_reduced(goals, x0, workspace);
+  return solve_joint(goals, x0, y0, workspace);
+}
+
+IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                               IkWorkspace& workspace) const {
+  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
+  Impl& w = *workspace.impl_;
   w.solver = this;
   w.goals = &goals;
   w.evaluations = 0;

@@ -54,7 +54,14 @@ void bind_ik(py::module_& m) {
       .def_readwrite("constraint_tol", &IkOptions::constraint_tol)
       .def_readwrite("feasible_tol", &IkOptions::feasible_tol)
       .def_readwrite("max_seconds", &IkOptions::max_seconds)
-      .def_readwrite("restarts", &IkOptions::restarts);
+      .def_readwrite("restarts", &IkOptions::restarts)
+      .def_property(
+          "formulation", [](const IkOptions& o) { return o.formulation == IkFormulation::Reduced ? "reduced" : "joint"; },
+          [](IkOptions& o, const std::string& f) {
+            if (f == "reduced") o.formulation = IkFormulation::Reduced;
+            else if (f == "joint") o.formulation = IkFormulation::Joint;
+            else throw std::invalid_argument("formulation must be 'reduced' or 'joint'; got '" + f + "'");
+          });
 
   py::class_<TrajectoryResult>(m, "TrajectoryResult")
       .def_readonly("X", &TrajectoryResult::X)

@@ -88,12 +88,16 @@ class IKSolver:
     (method.md section 4) and, unless ``restarts=0`` (the paper's method
     exactly), also from the ``restarts`` training poses whose effectors lie
     nearest the targets; the best answer is kept (goals met first, then the
-    lowest L_IK).
+    lowest L_IK). ``formulation="reduced"`` (default) runs SLSQP over the
+    latent point, the pose for each x being the exact minimiser of L_IK over y
+    under the goals; ``"joint"`` runs SLSQP over (x, y) with the goals as
+    equality constraints (method.md section 4 as written). Both seek the same
+    optimum; the reduced problem is far smaller.
     """
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
                  weights=None, max_evaluations: int = 300, max_seconds: float = 1.0,
-                 restarts: int = 2, home: Optional[np.ndarray] = None):
+                 restarts: int = 2, formulation: str = "reduced", home: Optional[np.ndarray] = None):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -101,6 +105,7 @@ class IKSolver:
         opts.max_evaluations = int(max_evaluations)
         opts.max_seconds = float(max_seconds)
         opts.restarts = int(restarts)
+        opts.formulation = str(formulation)
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)

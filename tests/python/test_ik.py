@@ -154,3 +154,25 @@ def test_cpp_host_gives_pythons_answers(catch_model, tmp_path, consumer_binary):
     expected = gplvm_ik.IKSolver(model, data.skeleton).solve_trajectory(targets)
     np.testing.assert_array_equal(poses[:, :2], expected.X)
     np.testing.assert_array_equal(poses[:, 2:], expected.Y)
+
+
+def test_reduced_and_joint_formulations_agree(catch_model):
+    data, model = catch_model
+    a, b = data.trials[3]
+    truth = data.poses.Y[a:b]
+    targets = data.skeleton.effector_positions(truth)
+    reduced = gplvm_ik.IKSolver(model, data.skeleton, restarts=0)
+    joint = gplvm_ik.IKSolver(model, data.skeleton, restarts=0, formulation="joint")
+    for t in range(0, b - a, 7):
+        x0, y0 = model.X[a + t], truth[t]
+        r, j = reduced.solve(targets[t], x0=x0, y0=y0), joint.solve(targets[t], x0=x0, y0=y0)
+        assert r.error < 1e-6 and j.error < 1e-6
+        # The reduced answer is a KKT point: dL/dy lies in the span of the goal Jacobian rows.
+        _, gx, gy = gplvm_ik.pose_objective(model, r.x, r.y)
+        J = data.skeleton.effector_jacobian(r.y)
+        act = model.core.active_columns
+        lam, *_ = np.linalg.lstsq(J[:, act].T, gy[act], rcond=None)
+        assert np.linalg.norm(J[:, act].T @ lam - gy[act]) <= 1e-6 * np.linalg.norm(gy[act]) + 1e-9
+        assert r.objective <= j.objective + 1e-6 * abs(j.objective) + 1e-6
+    with pytest.raises(ValueError, match="formulation"):
+        gplvm_ik.IKSolver(model, data.skeleton, formulation="magic")

@@ -44,6 +44,11 @@ class PoseLikelihood {
   // Predictive mean of the varying entries and variance at x.
   double predict(const VectorRef& x, Workspace& ws) const;  // fills ws.f, returns sigma^2
 
+  // L_IK and its gradient after predict(x, ws) returned s2 (no second N^2 pass).
+  double finish(const VectorRef& x, const VectorRef& ya, Workspace& ws, double s2, Eigen::Ref<Vector> gx,
+                Eigen::Ref<Vector> gya) const;
+  const Vector& weights_squared() const { return w2_; }
+
   Index latent_dim() const { return X_.cols(); }
   Index active_dim() const { return static_cast<Index>(active_.size()); }
   const std::vector<Index>& active() const { return active_; }
@@ -59,9 +64,23 @@ class PoseLikelihood {
   double alpha_, gamma_, kxx_;
 };
 
+enum class IkFormulation {
+  // SLSQP over the latent point only; for each x the pose is the exact
+  // weighted projection of f(x) onto the goals (the minimiser of L_IK over
+  // y, by Gauss-Newton on its KKT conditions), and dL/dx follows by the
+  // envelope theorem. The same optimum as Joint, on q variables instead of
+  // q + D: much less SLSQP work per frame. A start whose answer misses a
+  // hard goal is solved again with Joint.
+  Reduced,
+  // SLSQP over (x, y) with the goals as equality constraints, as written in
+  // method.md section 4.
+  Joint,
+};
+
 struct IkOptions {
+  IkFormulation formulation = IkFormulation::Reduced;
   int max_evaluations = 300;      // objective evaluations per solve (SLSQP iterations are fewer)
-  double ftol_rel = 1e-9;
+  double ftol_rel = 1e-8;
   double xtol_rel = 1e-10;
   double constraint_tol = 1e-7;   // relative to the skeleton's size (see IkSolver::scale)
   double feasible_tol = 1e-5;     // relative: a goal within this counts as met
@@ -147,6 +166,9 @@ class IkSolver {
   const ScaledGplvm& model() const { return *model_; }
   double objective_scale() const { return objective_scale_; }
   double latent_scale() const { return latent_scale_; }
+  // Bounds on the varying pose entries: the training range widened by itself.
+  const Vector& pose_lower() const { return pose_lower_; }
+  const Vector& pose_upper() const { return pose_upper_; }
   const Skeleton& skeleton() const { return *skeleton_; }
   const std::vector<Index>& effectors() const { return effectors_; }
   const IkOptions& options() const { return options_; }
@@ -158,6 +180,10 @@ class IkSolver {
   void check_goals(const std::vector<IkGoal>& goals) const;
   IkResult solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                       IkWorkspace& ws) const;
+  IkResult solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& ws) const;
+  IkResult solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                       IkWorkspace& ws) const;
+  IkResult finish_result(const std::vector<IkGoal>& goals, IkWorkspace& ws, int code) const;
   bool better(const IkResult& a, const IkResult& b, const std::vector<IkGoal>& goals) const;
   Matrix train_effectors_;   // [N, 3E] effector positions of the training poses
 
@@ -171,6 +197,7 @@ class IkSolver {
   double scale_ = 1.0;
   double objective_scale_ = 1.0;
   double latent_scale_ = 1.0;
+  Vector pose_lower_, pose_upper_;
 };
 
 // Classical IK without a learned prior (method.md section 6): the pose
