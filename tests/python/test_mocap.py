@@ -253,3 +253,69 @@ def test_unknown_joints_and_rigs_name_what_exists(tmp_path):
     data = m.to_features(joints=["Hips", "Spine"], hand="Spine")
     assert data.skeleton.effectors == ["right_hand"]
     np.testing.assert_allclose(data.skeleton.effector("right_hand")[1], [0, 1, 0])
+
+
+def _bvh_text(joints, frames=3):
+    """A BVH file for joints [(name, parent index, offset)], every channel 0
+    except a little motion, so the rig detection can be tested on names."""
+    children = {i: [] for i in range(len(joints))}
+    for i, (_, p, _) in enumerate(joints):
+        if p >= 0:
+            children[p].append(i)
+    lines = ["HIERARCHY"]
+
+    def emit(i, depth):
+        name, p, off = joints[i]
+        pad = "  " * depth
+        lines.append(f"{pad}{'ROOT' if p < 0 else 'JOINT'} {name}")
+        lines.append(pad + "{")
+        lines.append(f"{pad}  OFFSET {off[0]} {off[1]} {off[2]}")
+        lines.append(f"{pad}  CHANNELS " + ("6 Xposition Yposition Zposition " if p < 0 else "3 ")
+                     + "Zrotation Xrotation Yrotation")
+        for c in children[i]:
+            emit(c, depth + 1)
+        if not children[i]:
+            lines.extend([pad + "  End Site", pad + "  {", pad + "    OFFSET 0 1 0", pad + "  }"])
+        lines.append(pad + "}")
+
+    emit(0, 0)
+    n_channels = 6 + 3 * (len(joints) - 1)
+    lines += ["MOTION", f"Frames: {frames}", "Frame Time: 0.04"]
+    rng = np.random.default_rng(0)
+    for _ in range(frames):
+        lines.append(" ".join(f"{v:.4f}" for v in rng.normal(scale=5.0, size=n_channels)))
+    return "\n".join(lines) + "\n"
+
+
+def _humanoid(names):
+    """names: root, spine, chest, neck, head, r_clavicle, r_upper, r_fore, r_hand, r_tip, l_clavicle, r_thigh."""
+    root, spine, chest, neck, head, rc, ru, rf, rh, tip, lc, rt = names
+    return [(root, -1, (0, 100, 0)), (spine, 0, (0, 10, 0)), (chest, 1, (0, 15, 0)), (neck, 2, (0, 20, 0)),
+            (head, 3, (0, 10, 0)), (rc, 2, (-3, 18, 0)), (ru, 5, (-15, 0, 0)), (rf, 6, (-28, 0, 0)),
+            (rh, 7, (-25, 0, 0)), (tip, 8, (-9, 0, 0)), (lc, 2, (3, 18, 0)), (rt, 0, (-10, -5, 0))]
+
+
+@pytest.mark.parametrize("rig, names, expected_tip", [
+    ("mixamo", ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Neck", "mixamorig:Head",
+                "mixamorig:RightShoulder", "mixamorig:RightArm", "mixamorig:RightForeArm", "mixamorig:RightHand",
+                "mixamorig:RightHandMiddle1", "mixamorig:LeftShoulder", "mixamorig:RightUpLeg"],
+     "mixamorig:RightHandMiddle1"),
+    ("cmu_asf", ["root", "lowerback", "thorax", "lowerneck", "head", "rclavicle", "rhumerus", "rradius",
+                 "rwrist", "rfingers", "lclavicle", "rfemur"], "rfingers"),
+    ("cmu_bvh", ["Hips", "LowerBack", "Spine1", "Neck", "Head", "RightShoulder", "RightArm", "RightForeArm",
+                 "RightHand", "RightHandIndex1", "LeftShoulder", "RightUpLeg"], "RightHandIndex1"),
+])
+def test_rig_detection_by_naming_convention(tmp_path, rig, names, expected_tip):
+    (tmp_path / "rig.bvh").write_text(_bvh_text(_humanoid(names)))
+    motion = gplvm_ik.load_bvh(tmp_path / "rig.bvh")
+    data = motion.to_features()
+    assert data.rig == rig
+    # The paper's set: torso chain, neck and head, right clavicle, shoulder, elbow, wrist; no legs or left arm.
+    assert data.modelled_joints == [names[i] for i in (0, 1, 2, 3, 4, 5, 6, 7, 8)]
+    joint, offset = data.skeleton.effector("right_hand")
+    assert joint == names[8]
+    np.testing.assert_allclose(offset, [-9, 0, 0], atol=1e-12)
+    # The effector is the tip joint's position.
+    P = motion.joint_positions()
+    tip_index = motion.joint_names.index(expected_tip)
+    np.testing.assert_allclose(motion.skeleton.effector_positions(motion.features()), P[:, tip_index], atol=1e-9)
