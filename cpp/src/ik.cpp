@@ -125,7 +125,8 @@ struct IkWorkspace::Impl {
         z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
         best_z(z.size()),
         distance(static_cast<size_t>(s.model().num_points())) {
-    const Index da = s.likelihood().active_dim(), e3 = 3 * static_cast<Index>(s.effectors().size());
+    // Up to 6 rows per effector: its position and its orientation.
+    const Index da = s.likelihood().active_dim(), e3 = 6 * static_cast<Index>(s.effectors().size());
     Jh.resize(e3, da);
     Js.resize(e3, da);
     B.resize(da, e3);
@@ -139,6 +140,8 @@ struct IkWorkspace::Impl {
     tmp.resize(e3);
     best_ya.resize(da);
     col.resize(da);
+    Jw.resize(3, s.skeleton().feature_dim());
+    Jo.resize(3, s.skeleton().feature_dim());
     S.resize(e3, e3);
     C.resize(e3, e3);
   }
@@ -153,6 +156,7 @@ struct IkWorkspace::Impl {
   Matrix Jh, Js, B;       // [3H, Da], [3S, Da], [Da, 3H]
   Vector ch, rs, omega, P, g, dfree, step, tmp, best_ya, col;  // goal residuals, weights, H^-1 pieces
   Matrix S, C;            // [3S, 3S], [3H, 3H]
+  Matrix Jw, Jo;          // [3, D] angular and orientation-residual Jacobians
   double last_hard = 0, last_soft = 0;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
@@ -186,6 +190,76 @@ void scatter(const IkSolver& s, const double* z, Vector& y_full) {
   }
 }
 
+struct GoalEval {
+  Index nh = 0, ns = 0;       // hard and soft rows filled
+  double hard = 0;            // largest hard residual, relative: distance / scale, or angle
+  double soft = 0;            // sum of weight * |residual|^2 over soft goals
+  double position_error = 0;  // largest effector distance (file units), all goals
+  double orientation_error = 0;  // largest angle to an orientation goal (radians)
+};
+
+// The orientation residual of a goal and its Jacobian (3 x D into w.Jo);
+// needs w.skeleton filled for the effector. Returns the angle.
+double orientation_rows(const IkSolver& s, Impl& w, Index e, const IkGoal& g, Eigen::Vector3d& c, bool jacobian) {
+  const Effector& eff = s.skeleton().effectors()[static_cast<size_t>(e)];
+  const Eigen::Matrix3d& R = w.skeleton.rotation[static_cast<size_t>(eff.joint)];
+  const Eigen::Quaterniond qr = g.orientation.conjugate() * Eigen::Quaterniond(R);
+  const double sign = qr.w() < 0 ? -1.0 : 1.0;
+  c = sign * qr.vec();
+  if (jacobian) {
+    s.skeleton().effector_angular_jacobian(w.y_full, e, w.skeleton, w.Jw);
+    Eigen::Matrix3d Rv;
+    Rv << 0, -qr.z(), qr.y(), qr.z(), 0, -qr.x(), -qr.y(), qr.x(), 0;
+    // d vec(q_t^-1 q_e) = 1/2 (w_r I - [v_r]x) R_t^T omega.
+    w.Jo.noalias() = (sign * 0.5) * (qr.w() * Eigen::Matrix3d::Identity() - Rv) *
+                     g.orientation.toRotationMatrix().transpose() * w.Jw;
+  }
+  return 2.0 * std::atan2(qr.vec().norm(), std::abs(qr.w()));
+}
+
+// Evaluates every goal at the pose in w.y_full. With jacobians, fills the
+// hard rows (w.Jh over the varying entries, w.ch = -residual) and the soft
+// rows (w.Js, w.rs = residual, w.omega = weight).
+GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians) {
+  const auto& goals = *w.goals;
+  const auto& active = s.likelihood().active();
+  const Index da = s.likelihood().active_dim();
+  GoalEval out;
+  auto add_rows = [&](const auto& J, const Eigen::Vector3d& r, double weight) {
+    for (int a = 0; a < 3; ++a) {
+      if (weight > 0) {
+        if (jacobians)
+          for (Index k = 0; k < da; ++k) w.Js(out.ns, k) = J(a, active[static_cast<size_t>(k)]);
+        w.rs[out.ns] = r[a];
+        w.omega[out.ns++] = weight;
+      } else {
+        if (jacobians)
+          for (Index k = 0; k < da; ++k) w.Jh(out.nh, k) = J(a, active[static_cast<size_t>(k)]);
+        w.ch[out.nh++] = -r[a];
+      }
+    }
+    if (weight > 0) out.soft += weight * r.squaredNorm();
+  };
+  for (size_t e = 0; e < goals.size(); ++e) {
+    const IkGoal& g = goals[e];
+    const Index eff = s.effectors()[e];
+    const Eigen::Vector3d p = jacobians ? s.skeleton().effector_jacobian(w.y_full, eff, w.skeleton, w.J)
+                                        : s.skeleton().effector_position(w.y_full, eff, w.skeleton);
+    const Eigen::Vector3d r = p - g.target;
+    add_rows(w.J, r, g.weight);
+    out.position_error = std::max(out.position_error, r.norm());
+    if (g.weight <= 0) out.hard = std::max(out.hard, r.norm() / s.scale());
+    if (g.has_orientation) {
+      Eigen::Vector3d c;
+      const double angle = orientation_rows(s, w, eff, g, c, jacobians);
+      add_rows(w.Jo, c, g.orientation_weight);
+      out.orientation_error = std::max(out.orientation_error, angle);
+      if (g.orientation_weight <= 0) out.hard = std::max(out.hard, angle);
+    }
+  }
+  return out;
+}
+
 double objective(unsigned n, const double* z, double* grad, void* data) {
   auto* w = static_cast<Impl*>(data);
   try {
@@ -209,20 +283,16 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
       Eigen::Map<Vector>(grad, q) = (c / rx) * w->gx;
       for (Index k = 0; k < da; ++k) grad[q + k] = c * w->gy[k] / wk[active[static_cast<size_t>(k)]];
     }
-    // Soft goals: weight * |p_e(y) - target|^2.
+    // Soft goals: weight * |residual|^2 (positions and orientations).
     bool any_soft = false;
-    for (const IkGoal& g : *w->goals) any_soft = any_soft || g.weight > 0;
+    for (const IkGoal& g : *w->goals) any_soft = any_soft || g.weight > 0 || (g.has_orientation && g.orientation_weight > 0);
     if (any_soft) {
-      for (size_t e = 0; e < w->goals->size(); ++e) {
-        const IkGoal& g = (*w->goals)[e];
-        if (g.weight <= 0) continue;
-        const Eigen::Vector3d p = s.skeleton().effector_jacobian(w->y_full, s.effectors()[e], w->skeleton, w->J);
-        const Eigen::Vector3d diff = p - g.target;
-        value += c * g.weight * diff.squaredNorm();
-        if (grad)
-          for (size_t k = 0; k < active.size(); ++k)
-            grad[q + static_cast<Index>(k)] += c * 2 * g.weight * w->J.col(active[k]).dot(diff) / wk[active[k]];
-      }
+      const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
+      value += c * ev.soft;
+      if (grad)
+        for (Index k = 0; k < da; ++k)
+          grad[q + k] += c * 2 * w->Js.col(k).head(ev.ns).dot(w->omega.head(ev.ns).cwiseProduct(w->rs.head(ev.ns))) /
+                         wk[active[static_cast<size_t>(k)]];
     }
     (void)n;
     return value;
@@ -233,7 +303,7 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
   }
 }
 
-// Hard goals: p_e(y) - target = 0, three rows per goal.
+// Hard goals: residual = 0, three rows per position or orientation goal.
 void constraints(unsigned m, double* result, unsigned n, const double* z, double* grad, void* data) {
   auto* w = static_cast<Impl*>(data);
   try {
@@ -242,25 +312,18 @@ void constraints(unsigned m, double* result, unsigned n, const double* z, double
     const auto& active = s.likelihood().active();
     const Vector& wk = s.model().w();
     scatter(s, z, w->y_full);
-    unsigned row = 0;
-    double violation = 0;
-    for (size_t e = 0; e < w->goals->size(); ++e) {
-      const IkGoal& g = (*w->goals)[e];
-      if (g.weight > 0) continue;
-      const Eigen::Vector3d p = s.skeleton().effector_jacobian(w->y_full, s.effectors()[e], w->skeleton, w->J);
-      const Eigen::Vector3d diff = p - g.target;
-      violation = std::max(violation, diff.norm());
-      for (int a = 0; a < 3; ++a, ++row) {
-        result[row] = diff[a];
-        if (grad) {
-          double* gr = grad + static_cast<size_t>(row) * n;
-          std::fill(gr, gr + q, 0.0);
-          for (size_t k = 0; k < active.size(); ++k) gr[q + static_cast<Index>(k)] = w->J(a, active[k]) / wk[active[k]];
-        }
+    const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
+    for (Index row = 0; row < ev.nh; ++row) {
+      result[row] = -w->ch[row];
+      if (grad) {
+        double* gr = grad + static_cast<size_t>(row) * n;
+        std::fill(gr, gr + q, 0.0);
+        for (size_t k = 0; k < active.size(); ++k)
+          gr[q + static_cast<Index>(k)] = w->Jh(row, static_cast<Index>(k)) / wk[active[k]];
       }
     }
-    if (violation < w->best_violation) {
-      w->best_violation = violation;
+    if (ev.hard < w->best_violation) {
+      w->best_violation = ev.hard;
       std::copy(z, z + n, w->best_z.begin());
     }
     (void)m;
@@ -287,37 +350,18 @@ void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Eigen::Ref<Matrix>>* s
 // Leaves the pose (varying entries) in w.ya and returns the largest hard
 // goal residual; w.last_soft holds the soft penalty.
 double project(const IkSolver& s, Impl& w, double s2) {
-  const auto& goals = *w.goals;
   const auto& active = s.likelihood().active();
   const Index da = s.likelihood().active_dim();
   const Vector& w2 = s.likelihood().weights_squared();
-  const double scale = s.scale();
-  Index nh = 0, ns = 0;
-  for (const IkGoal& g : goals) (g.weight > 0 ? ns : nh) += 3;
   // Poses stay inside the solver's box (the data's range, widened).
   w.ya = w.likelihood.f.cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
   double best_hard = std::numeric_limits<double>::infinity(), best_phi = 0;
   w.best_ya = w.ya;
   for (int it = 0; it < 60; ++it) {
     for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
-    Index ih = 0, is = 0;
-    double hard = 0, soft = 0;
-    for (size_t e = 0; e < goals.size(); ++e) {
-      const Eigen::Vector3d p = s.skeleton().effector_jacobian(w.y_full, s.effectors()[e], w.skeleton, w.J);
-      const Eigen::Vector3d r = p - goals[e].target;
-      for (int a = 0; a < 3; ++a) {
-        if (goals[e].weight > 0) {
-          for (Index k = 0; k < da; ++k) w.Js(is, k) = w.J(a, active[static_cast<size_t>(k)]);
-          w.rs[is] = r[a];
-          w.omega[is++] = goals[e].weight;
-        } else {
-          for (Index k = 0; k < da; ++k) w.Jh(ih, k) = w.J(a, active[static_cast<size_t>(k)]);
-          w.ch[ih++] = -r[a];
-        }
-      }
-      if (goals[e].weight > 0) soft += goals[e].weight * r.squaredNorm();
-      else hard = std::max(hard, r.norm());
-    }
+    const GoalEval ev = evaluate_goals(s, w, true);
+    const Index nh = ev.nh, ns = ev.ns;
+    const double hard = ev.hard, soft = ev.soft;
     const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
     if (hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi < best_phi)) {
       best_hard = hard;
@@ -368,17 +412,13 @@ double project(const IkSolver& s, Impl& w, double s2) {
     const double size = std::sqrt(w.step.dot(w2.cwiseProduct(w.step)) / s2);
     w.ya += w.step;
     for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], s.pose_lower()[k], s.pose_upper()[k]);
-    const bool met = nh == 0 || hard <= 1e-11 * scale;
+    const bool met = nh == 0 || hard <= 1e-11;
     if (met && size <= 1e-10 * (1.0 + std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2))) break;
   }
   // The final iterate's goals were not measured yet: measure once more.
   for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
-  double hard = 0, soft = 0;
-  for (size_t e = 0; e < goals.size(); ++e) {
-    const Eigen::Vector3d r = s.skeleton().effector_position(w.y_full, s.effectors()[e], w.skeleton) - goals[e].target;
-    if (goals[e].weight > 0) soft += goals[e].weight * r.squaredNorm();
-    else hard = std::max(hard, r.norm());
-  }
+  const GoalEval last = evaluate_goals(s, w, false);
+  const double hard = last.hard, soft = last.soft;
   const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
   if (hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi <= best_phi)) {
     best_hard = hard;
@@ -413,7 +453,7 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     // Where the projection cannot meet a hard goal, L(x, y*) is not on the
     // feasible set and would look falsely good: a steep penalty keeps the
     // line search away from such x.
-    const double excess = hard / s.scale() - s.options().constraint_tol;
+    const double excess = hard - s.options().constraint_tol;
     return c * value + (excess > 0 ? 1e6 * excess * (1.0 + std::abs(c * value)) : 0.0);
   } catch (...) {
     w->error = std::current_exception();
@@ -507,6 +547,12 @@ void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
   for (const IkGoal& g : goals) {
     if (!g.target.allFinite()) detail::fail("IK targets must be finite");
     if (!(std::isfinite(g.weight) && g.weight >= 0)) detail::fail("goal weights must be finite and >= 0");
+    if (g.has_orientation) {
+      if (!g.orientation.coeffs().allFinite() || !(std::abs(g.orientation.norm() - 1.0) < 1e-6))
+        detail::fail("orientation goals must be finite unit quaternions (w, x, y, z)");
+      if (!(std::isfinite(g.orientation_weight) && g.orientation_weight >= 0))
+        detail::fail("orientation weights must be finite and >= 0");
+    }
   }
 }
 
@@ -590,7 +636,7 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   // The pose at the answer; an infeasible end falls back to the closest point seen.
   const int evaluations = w.evaluations;
   reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
-  if (w.last_hard > options_.feasible_tol * scale_) {
+  if (w.last_hard > options_.feasible_tol) {
     const double here = w.last_hard;
     std::vector<double> best(w.best_z.begin(), w.best_z.begin() + q);
     reduced_objective(static_cast<unsigned>(q), best.data(), nullptr, &w);
@@ -600,10 +646,10 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   IkResult r;
   r.x = Eigen::Map<const Vector>(z, q) / latent_scale_;
   r.y = w.y_full;
-  r.error = 0;
-  for (size_t e = 0; e < goals.size(); ++e)
-    r.error = std::max(r.error, (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).norm());
-  if (w.last_hard > options_.feasible_tol * scale_) r.status = IkStatus::Infeasible;
+  const GoalEval ev = evaluate_goals(*this, w, false);
+  r.error = ev.position_error;
+  r.orientation_error = ev.orientation_error;
+  if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
   else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
   else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
   else r.status = IkStatus::Converged;
@@ -645,7 +691,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   w.best_z = w.z;
 
   unsigned hard = 0;
-  for (const IkGoal& g : goals) hard += g.weight > 0 ? 0 : 3;
+  for (const IkGoal& g : goals) hard += (g.weight > 0 ? 0 : 3) + (g.has_orientation && g.orientation_weight <= 0 ? 3 : 0);
   nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(n));
   if (!opt) throw std::bad_alloc();
   w.opt = opt;
@@ -653,7 +699,12 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   nlopt_set_lower_bounds(opt, lower_.data());
   nlopt_set_upper_bounds(opt, upper_.data());
   if (hard > 0) {
-    std::vector<double> tol(hard, options_.constraint_tol * scale_);
+    // Position rows in file units, orientation rows in (half-angle) radians.
+    std::vector<double> tol;
+    for (const IkGoal& g : goals) {
+      if (g.weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol * scale_);
+      if (g.has_orientation && g.orientation_weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol);
+    }
     nlopt_add_equality_mconstraint(opt, hard, constraints, &w, tol.data());
   }
   nlopt_set_ftol_rel(opt, options_.ftol_rel);
@@ -667,48 +718,39 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   if (w.error) std::rethrow_exception(w.error);
 
   // Measure the answer; an infeasible end falls back to the closest point seen.
-  auto error_at = [&](const std::vector<double>& z) {
+  auto hard_at = [&](const std::vector<double>& z) {
     scatter(*this, z.data(), w.y_full);
-    double err = 0;
-    for (size_t e = 0; e < goals.size(); ++e)
-      err = std::max(err, (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).norm());
-    return err;
+    return evaluate_goals(*this, w, false).hard;
   };
-  double hard_error = 0;
-  auto hard_error_at = [&](const std::vector<double>& z) {
-    scatter(*this, z.data(), w.y_full);
-    double err = 0;
-    for (size_t e = 0; e < goals.size(); ++e)
-      if (goals[e].weight <= 0)
-        err = std::max(err, (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).norm());
-    return err;
-  };
-  hard_error = hard_error_at(w.z);
-  const double feasible = options_.feasible_tol * scale_;
   IkResult r;
-  if (hard_error > feasible && hard_error_at(w.best_z) < hard_error) w.z = w.best_z;
-  hard_error = hard_error_at(w.z);
-  if (hard_error > feasible) r.status = IkStatus::Infeasible;
+  if (hard_at(w.z) > options_.feasible_tol && hard_at(w.best_z) < hard_at(w.z)) w.z = w.best_z;
+  scatter(*this, w.z.data(), w.y_full);
+  const GoalEval ev = evaluate_goals(*this, w, false);
+  if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
   else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
   else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
   else r.status = IkStatus::Converged;
-  r.error = error_at(w.z);
+  r.error = ev.position_error;
+  r.orientation_error = ev.orientation_error;
   r.x = Eigen::Map<const Vector>(w.z.data(), q) / latent_scale_;
-  scatter(*this, w.z.data(), w.y_full);
   r.y = w.y_full;
   for (Index k = 0; k < da; ++k) w.ya[k] = w.y_full[likelihood_.active()[static_cast<size_t>(k)]];
-  r.objective = likelihood_.value(r.x, w.ya, w.likelihood);
-  for (size_t e = 0; e < goals.size(); ++e)
-    if (goals[e].weight > 0)
-      r.objective += goals[e].weight *
-                     (skeleton_->effector_position(w.y_full, effectors_[e], w.skeleton) - goals[e].target).squaredNorm();
+  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + ev.soft;
   r.iterations = w.evaluations;
   return r;
 }
 
 TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
-                                            const VectorRef& y0, IkWorkspace& ws) const {
+                                            const VectorRef& y0, IkWorkspace& ws, const MatrixRef& orientations,
+                                            const VectorRef& orientation_weights) const {
   const Index E = static_cast<Index>(effectors_.size());
+  const bool oriented = orientations.size() > 0;
+  if (oriented && (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)) {
+    std::ostringstream s;
+    s << "orientations must be [T, 4 E] = [" << targets.rows() << ", " << 4 * E << "]; got " << detail::shape_of(orientations);
+    detail::fail(s.str());
+  }
+  if (oriented && orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
   if (targets.cols() != 3 * E) {
     std::ostringstream s;
     s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
@@ -721,16 +763,28 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
   out.X.resize(T, q);
   out.Y.resize(T, D);
   out.errors.resize(T);
+  out.orientation_errors.resize(T);
   out.objectives.resize(T);
   out.seconds.resize(T);
   std::vector<IkGoal> goals(static_cast<size_t>(E));
   Vector x = x0, y = y0;
   for (Index t = 0; t < T; ++t) {
-    for (Index e = 0; e < E; ++e) goals[static_cast<size_t>(e)] = {targets.row(t).segment<3>(3 * e).transpose(), weights[e]};
+    for (Index e = 0; e < E; ++e) {
+      IkGoal& g = goals[static_cast<size_t>(e)];
+      g.target = targets.row(t).segment<3>(3 * e).transpose();
+      g.weight = weights[e];
+      if (oriented) {
+        const auto o = orientations.row(t).segment<4>(4 * e);
+        g.has_orientation = true;
+        g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
+        g.orientation_weight = orientation_weights[e];
+      }
+    }
     const IkResult r = solve(goals, x, y, ws);
     out.X.row(t) = r.x.transpose();
     out.Y.row(t) = r.y.transpose();
     out.errors[t] = r.error;
+    out.orientation_errors[t] = r.orientation_error;
     out.objectives[t] = r.objective;
     out.statuses.push_back(r.status);
     out.iterations.push_back(r.iterations);
@@ -843,6 +897,7 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
   out.X.resize(T, 0);
   out.Y.resize(T, D);
   out.errors.resize(T);
+  out.orientation_errors = Vector::Zero(T);
   out.objectives = Vector::Constant(T, std::numeric_limits<double>::quiet_NaN());
   out.seconds.resize(T);
   SkeletonWorkspace ws(*skeleton_);

@@ -197,6 +197,30 @@ Eigen::Vector3d Skeleton::effector_jacobian(const VectorRef& y, Index e, Skeleto
   return tip;
 }
 
+void Skeleton::effector_angular_jacobian(const VectorRef& y, Index e, const SkeletonWorkspace& ws,
+                                         Eigen::Ref<Matrix> Jw) const {
+  if (Jw.rows() != 3 || Jw.cols() != feature_dim_)
+    detail::fail("the angular Jacobian must be [3, D] = [3, " + std::to_string(feature_dim_) + "]; got " +
+                 detail::shape_of(Jw));
+  Jw.setZero();
+  for (Index j : chains_[static_cast<size_t>(e)]) {
+    const size_t u = static_cast<size_t>(j);
+    if (rot_slot_[u] < 0) continue;
+    const Index p = parents_[u];
+    const Eigen::Matrix3d R_parent = p < 0 ? Eigen::Matrix3d::Identity() : ws.rotation[static_cast<size_t>(p)];
+    // q' = (1/2) omega (x) q for the rotation in the parent's frame:
+    // omega = 2 [-u | w I + [u]x] dq, through the normalisation of q.
+    const auto q = y.segment<4>(rot_slot_[u]);
+    const double n = q.norm();
+    const Eigen::Vector4d qh = q / n;
+    Eigen::Matrix<double, 3, 4> G;
+    G.col(0) = -2 * qh.tail<3>();
+    G.rightCols<3>() = 2 * (qh[0] * Eigen::Matrix3d::Identity() + skew(qh.tail<3>()));
+    const Eigen::Matrix4d proj = (Eigen::Matrix4d::Identity() - qh * qh.transpose()) / n;
+    Jw.block<3, 4>(0, rot_slot_[u]) = R_parent * G * proj;
+  }
+}
+
 Matrix Skeleton::joint_positions(const VectorRef& y) const {
   SkeletonWorkspace ws(*this);
   forward(y, ws);

@@ -12,11 +12,27 @@ namespace gplvm_ik::python {
 
 namespace {
 
-std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weights) {
+std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+                               const VectorRef& orientation_weights) {
   if (targets.cols() != 3) throw std::invalid_argument("targets must be [E, 3]");
   if (weights.size() != targets.rows()) throw std::invalid_argument("weights must have one entry per target");
+  const bool oriented = orientations.size() > 0;
+  if (oriented && (orientations.rows() != targets.rows() || orientations.cols() != 4))
+    throw std::invalid_argument("orientations must be [E, 4] quaternions (w, x, y, z)");
+  if (oriented && orientation_weights.size() != targets.rows())
+    throw std::invalid_argument("orientation_weights must have one entry per target");
   std::vector<IkGoal> goals;
-  for (Index e = 0; e < targets.rows(); ++e) goals.push_back({targets.row(e).transpose(), weights[e]});
+  for (Index e = 0; e < targets.rows(); ++e) {
+    IkGoal g;
+    g.target = targets.row(e).transpose();
+    g.weight = weights[e];
+    if (oriented) {
+      g.has_orientation = true;
+      g.orientation = Eigen::Quaterniond(orientations(e, 0), orientations(e, 1), orientations(e, 2), orientations(e, 3));
+      g.orientation_weight = orientation_weights[e];
+    }
+    goals.push_back(g);
+  }
   return goals;
 }
 
@@ -67,6 +83,7 @@ void bind_ik(py::module_& m) {
       .def_readonly("X", &TrajectoryResult::X)
       .def_readonly("Y", &TrajectoryResult::Y)
       .def_readonly("errors", &TrajectoryResult::errors)
+      .def_readonly("orientation_errors", &TrajectoryResult::orientation_errors)
       .def_readonly("objectives", &TrajectoryResult::objectives)
       .def_property_readonly("statuses", [](const TrajectoryResult& r) { return status_names(r.statuses); })
       .def_readonly("iterations", &TrajectoryResult::iterations)
@@ -82,26 +99,29 @@ void bind_ik(py::module_& m) {
       .def(
           "solve",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
-             const VectorRef& y0) {
+             const VectorRef& y0, const MatrixRef& orientations, const VectorRef& orientation_weights) {
             IkResult r;
             {
               py::gil_scoped_release release;
-              const std::vector<IkGoal> goals = goals_from(targets, weights);
+              const std::vector<IkGoal> goals = goals_from(targets, weights, orientations, orientation_weights);
               IkWorkspace ws(s);
               r = s.solve(goals, x0, y0, ws);
             }
-            return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds);
+            return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
+                                  r.orientation_error);
           },
-          py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"))
+          py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"), py::arg("orientations"),
+          py::arg("orientation_weights"))
       .def(
           "solve_trajectory",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
-             const VectorRef& y0) {
+             const VectorRef& y0, const MatrixRef& orientations, const VectorRef& orientation_weights) {
             py::gil_scoped_release release;
             IkWorkspace ws(s);
-            return s.solve_trajectory(targets, weights, x0, y0, ws);
+            return s.solve_trajectory(targets, weights, x0, y0, ws, orientations, orientation_weights);
           },
-          py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"))
+          py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"), py::arg("orientations"),
+          py::arg("orientation_weights"))
       .def("solve_trajectories", &IkSolver::solve_trajectories, py::arg("targets"), py::arg("weights"),
            py::arg("x0"), py::arg("y0"), py::arg("threads") = 0, py::call_guard<py::gil_scoped_release>());
 

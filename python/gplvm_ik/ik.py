@@ -20,7 +20,8 @@ class IKResult:
     """One solved pose: latent point ``x`` [q], pose ``y`` [D], ``error`` (the
     largest effector distance to its target, file units), ``status``
     ("converged", "roundoff", "max_iterations" or "infeasible"),
-    ``iterations`` (objective evaluations), ``objective`` (L_IK), ``seconds``."""
+    ``iterations`` (objective evaluations), ``objective`` (L_IK), ``seconds``,
+    ``orientation_error`` (largest angle to an orientation goal, radians)."""
     x: np.ndarray
     y: np.ndarray
     error: float
@@ -28,6 +29,7 @@ class IKResult:
     iterations: int
     objective: float
     seconds: float
+    orientation_error: float = 0.0
 
 
 @dataclass
@@ -42,19 +44,21 @@ class TrajectoryResult:
     iterations: np.ndarray
     objectives: np.ndarray
     ms_per_frame: np.ndarray
+    orientation_errors: Optional[np.ndarray] = None
 
     @classmethod
     def _from_core(cls, r) -> "TrajectoryResult":
         return cls(X=np.asarray(r.X), Y=np.asarray(r.Y), errors=np.asarray(r.errors),
                    statuses=list(r.statuses), iterations=np.asarray(r.iterations),
-                   objectives=np.asarray(r.objectives), ms_per_frame=np.asarray(r.seconds) * 1e3)
+                   objectives=np.asarray(r.objectives), ms_per_frame=np.asarray(r.seconds) * 1e3,
+                   orientation_errors=np.asarray(r.orientation_errors))
 
     @classmethod
     def concatenate(cls, parts: Sequence["TrajectoryResult"]) -> "TrajectoryResult":
         return cls(*(np.concatenate([getattr(p, f) for p in parts]) if f != "statuses"
                      else sum((p.statuses for p in parts), [])
                      for f in ("X", "Y", "errors", "statuses", "iterations", "objectives",
-                               "ms_per_frame")))
+                               "ms_per_frame", "orientation_errors")))
 
     @property
     def converged_fraction(self) -> float:
@@ -97,7 +101,8 @@ class IKSolver:
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
                  weights=None, max_evaluations: int = 300, max_seconds: float = 1.0,
-                 restarts: int = 2, formulation: str = "reduced", home: Optional[np.ndarray] = None):
+                 restarts: int = 2, formulation: str = "reduced", orientation_weights=None,
+                 home: Optional[np.ndarray] = None):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -111,6 +116,10 @@ class IKSolver:
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
         if self.weights.shape != (E,):
             raise ValueError(f"weights must have one entry per effector ({E}); got {self.weights.shape}")
+        self.orientation_weights = (np.zeros(E) if orientation_weights is None
+                                    else as_vector("orientation_weights", orientation_weights))
+        if self.orientation_weights.shape != (E,):
+            raise ValueError(f"orientation_weights must have one entry per effector ({E})")
         self.home = self._core.home_latent() if home is None else as_vector("home", home)
 
     @property
@@ -124,27 +133,45 @@ class IKSolver:
         y0 = self._core.predicted_pose(x0) if y0 is None else as_vector("y0", y0)
         return x0, y0
 
-    def solve(self, target, x0=None, y0=None) -> IKResult:
-        """One pose for target [3] (one effector) or [E, 3]."""
+    def solve(self, target, x0=None, y0=None, orientation=None) -> IKResult:
+        """One pose for target [3] (one effector) or [E, 3]; ``orientation`` an
+        optional world orientation [4] or [E, 4] (w, x, y, z) of each
+        effector's frame, met exactly unless ``orientation_weights`` soften it."""
         t = np.atleast_2d(as_matrix("target", np.atleast_2d(np.asarray(target, float))))
         if t.shape != (len(self.effectors), 3):
             raise ValueError(f"target must be [3] or [{len(self.effectors)}, 3]; got shape {np.shape(target)}")
+        o = np.zeros((0, 0), order="F")
+        if orientation is not None:
+            o = np.asfortranarray(np.asarray(orientation, float).reshape(len(self.effectors), -1))
+            if o.shape[1] != 4:
+                raise ValueError(f"orientation must be [4] or [E, 4] (w, x, y, z); got shape {np.shape(orientation)}")
         x0, y0 = self.start(x0, y0)
-        x, y, err, obj, status, iters, secs = self._core.solve(t, self.weights, x0, y0)
-        return IKResult(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs))
+        x, y, err, obj, status, iters, secs, oerr = self._core.solve(t, self.weights, x0, y0, o,
+                                                                     self.orientation_weights)
+        return IKResult(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs),
+                        float(oerr))
 
     def solve_trajectory(self, targets, x0=None, y0=None, progress: bool = False,
-                         chunk: int = 50) -> TrajectoryResult:
+                         chunk: int = 50, orientations=None) -> TrajectoryResult:
         """Frames of targets [T, 3] (or [T, E, 3]): frame 0 from (x0, y0)
-        (default: home), each next frame warm-started from the previous answer."""
+        (default: home), each next frame warm-started from the previous answer.
+        ``orientations`` [T, 4] (or [T, E, 4]) optionally adds orientation goals."""
         t = _targets(targets, len(self.effectors))
+        o = np.zeros((0, 0), order="F")
+        if orientations is not None:
+            o = np.asarray(orientations, float).reshape(len(t), -1)
+            if o.shape[1] != 4 * len(self.effectors):
+                raise ValueError(f"orientations must be [T, 4] or [T, E, 4]; got shape {np.shape(orientations)}")
+            o = np.asfortranarray(o)
         x, y = self.start(x0, y0)
         if not progress:
-            return TrajectoryResult._from_core(self._core.solve_trajectory(t, self.weights, x, y))
+            return TrajectoryResult._from_core(self._core.solve_trajectory(t, self.weights, x, y, o,
+                                                                           self.orientation_weights))
         bar = ProgressBar(len(t), label="solving IK")
         parts = []
         for a in range(0, len(t), chunk):  # same answers: each chunk continues from the last frame
-            r = TrajectoryResult._from_core(self._core.solve_trajectory(t[a:a + chunk], self.weights, x, y))
+            r = TrajectoryResult._from_core(self._core.solve_trajectory(
+                t[a:a + chunk], self.weights, x, y, o[a:a + chunk] if o.size else o, self.orientation_weights))
             parts.append(r)
             x, y = r.X[-1], r.Y[-1]
             bar.update(min(a + chunk, len(t)), f"max error {np.max(r.errors):.3g}")

@@ -99,3 +99,32 @@ TEST(IkSolver, MeetsReachableTargetsAndFlagsUnreachableOnes) {
   EXPECT_THROW(solver.solve({{Eigen::Vector3d(NAN, 0, 0), 0.0}}, x0, y0, ws), std::invalid_argument);
   EXPECT_THROW(solver.solve({}, x0, y0, ws), std::invalid_argument);
 }
+
+TEST(IkSolver, MeetsOrientationGoalsInBothFormulations) {
+  Fixture f = make_fixture();
+  for (IkFormulation form : {IkFormulation::Reduced, IkFormulation::Joint}) {
+    IkOptions o;
+    o.formulation = form;
+    o.restarts = 0;
+    IkSolver solver(f.model, f.skeleton, {"tip"}, o);
+    IkWorkspace ws(solver);
+    // Position and orientation of a training pose's hand: reachable together.
+    const Vector y_true = f.model.Y().row(17).transpose();
+    SkeletonWorkspace sw(f.skeleton);
+    IkGoal g;
+    g.target = f.skeleton.effector_position(y_true, 0, sw);
+    g.has_orientation = true;
+    g.orientation = Eigen::Quaterniond(sw.rotation[2]);
+    const Vector x0 = f.model.X().row(12).transpose(), y0 = f.model.Y().row(12).transpose();
+    const IkResult r = solver.solve({g}, x0, y0, ws);
+    EXPECT_NE(r.status, IkStatus::Infeasible) << static_cast<int>(form);
+    EXPECT_LT(r.error, 1e-6);
+    EXPECT_LT(r.orientation_error, 1e-5);
+    // Without the orientation goal the hand is free to turn.
+    IkGoal p = g;
+    p.has_orientation = false;
+    const IkResult free = solver.solve({p}, x0, y0, ws);
+    EXPECT_LT(free.error, 1e-6);
+    EXPECT_LE(free.objective, r.objective + 1e-6 * std::abs(r.objective) + 1e-6);  // fewer goals: no worse
+  }
+}

@@ -160,3 +160,30 @@ TEST(Skeleton, RejectsBadInput) {
   EXPECT_THROW(Skeleton({"a", "b"}, {-1, 0}, off, rot, {0}, {1, 1}), std::invalid_argument);  // rotated twice
   EXPECT_THROW(Skeleton({"a", "b"}, {-1, 0}, Matrix::Zero(2, 2), rot, {}, {}), std::invalid_argument);
 }
+
+TEST(Skeleton, AngularJacobianMatchesFiniteRotations) {
+  const Skeleton s = test_skeleton();
+  std::mt19937_64 rng(15);
+  SkeletonWorkspace ws(s);
+  Matrix J(3, s.feature_dim()), Jw(3, s.feature_dim());
+  for (int trial = 0; trial < 10; ++trial) {
+    const Vector y = random_pose(s, rng);
+    s.effector_jacobian(y, 0, ws, J);
+    s.effector_angular_jacobian(y, 0, ws, Jw);
+    const Eigen::Matrix3d R0 = ws.rotation[6];
+    // omega_i from central differences: vee(dR R^T) of the joint's world rotation.
+    Matrix numeric(3, s.feature_dim());
+    for (Index i = 0; i < s.feature_dim(); ++i) {
+      const double h = 1e-6 * std::max(1.0, std::abs(y[i]));
+      Vector yp = y, ym = y;
+      yp[i] += h;
+      ym[i] -= h;
+      SkeletonWorkspace wp(s), wm(s);
+      s.forward(yp, wp);
+      s.forward(ym, wm);
+      const Eigen::Matrix3d W = (wp.rotation[6] - wm.rotation[6]) / (2 * h) * R0.transpose();
+      numeric.col(i) << 0.5 * (W(2, 1) - W(1, 2)), 0.5 * (W(0, 2) - W(2, 0)), 0.5 * (W(1, 0) - W(0, 1));
+    }
+    EXPECT_LT(test::relative_error(Jw, numeric), 1e-7) << "trial " << trial;
+  }
+}

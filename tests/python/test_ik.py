@@ -176,3 +176,33 @@ def test_reduced_and_joint_formulations_agree(catch_model):
         assert r.objective <= j.objective + 1e-6 * abs(j.objective) + 1e-6
     with pytest.raises(ValueError, match="formulation"):
         gplvm_ik.IKSolver(model, data.skeleton, formulation="magic")
+
+
+def test_orientation_goals(catch_model):
+    data, model = catch_model
+    skel = data.skeleton
+    from gplvm_ik import rotations
+    y_true = data.poses.Y[60]
+    target = skel.effector_positions(y_true)
+    # The hand frame's world orientation in the true pose, from FK of the chain.
+    wrist = skel.joint_index(skel.effector("right_hand")[0])
+    R = np.eye(3)
+    chain, j = [], wrist
+    while j >= 0:
+        chain.append(j)
+        j = skel.parents[j]
+    for j in reversed(chain):
+        s = skel.core.rotation_slot(j)
+        q = y_true[s:s + 4] if s >= 0 else skel.fixed_rotations[j]
+        R = R @ rotations.to_matrix(q)
+    from scipy.spatial.transform import Rotation
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    solver = gplvm_ik.IKSolver(model, skel)
+    r = solver.solve(target, orientation=[w, x, y, z])
+    assert r.error < 1e-6 and r.orientation_error < 1e-5 and r.status != "infeasible"
+    traj = solver.solve_trajectory(np.tile(target, (3, 1)), orientations=np.tile([w, x, y, z], (3, 1)))
+    assert np.all(traj.orientation_errors < 1e-5)
+    with pytest.raises(ValueError, match="unit quaternions"):
+        solver.solve(target, orientation=[2.0, 0, 0, 0])
+    with pytest.raises(ValueError, match="orientation must be"):
+        solver.solve(target, orientation=[1.0, 0, 0])

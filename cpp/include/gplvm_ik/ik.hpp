@@ -97,11 +97,18 @@ struct IkOptions {
 struct IkGoal {
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   double weight = 0.0;
+  // Optionally the world orientation of the effector frame (its joint's
+  // frame): the residual is the vector part of q_target^-1 q_effector (sign
+  // chosen so that w >= 0), hard (0) or soft with its own weight.
+  bool has_orientation = false;
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  double orientation_weight = 0.0;
 };
 
 struct IkResult {
   Vector x, y;          // latent point [q], full pose [D]
   double error = 0;     // largest effector distance to its target (file units)
+  double orientation_error = 0;  // largest angle to an orientation goal (radians)
   double objective = 0; // L_IK at (x, y)
   IkStatus status = IkStatus::Converged;
   int iterations = 0;   // objective evaluations (all starts)
@@ -128,6 +135,7 @@ class IkWorkspace {
 struct TrajectoryResult {
   Matrix X, Y;                     // [T, q], [T, D]
   Vector errors;                   // [T] largest effector distance per frame
+  Vector orientation_errors;       // [T] largest angle to an orientation goal (radians; 0 without)
   Vector objectives;               // [T] L_IK
   std::vector<IkStatus> statuses;  // [T]
   std::vector<int> iterations;     // [T]
@@ -148,8 +156,11 @@ class IkSolver {
   // Targets[T, 3E] (frame t: effector e at columns 3e..3e+2), weights[E]
   // (0 = hard). Frame 0 starts from (x0, y0), each next frame from the
   // previous answer (temporal coherence, method.md section 4).
+  // Optional orientations[T, 4E] (w, x, y, z per effector; empty: none) with
+  // orientation_weights[E] (0 = hard).
   TrajectoryResult solve_trajectory(const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
-                                    const VectorRef& y0, IkWorkspace& ws) const;
+                                    const VectorRef& y0, IkWorkspace& ws, const MatrixRef& orientations = Matrix(),
+                                    const VectorRef& orientation_weights = Vector()) const;
 
   // Several trajectories on up to `threads` threads (0: hardware threads),
   // one workspace each; the same answers as solving them one by one.

@@ -76,6 +76,12 @@ class Skeleton {
   Eigen::Vector3d effector_jacobian(const VectorRef& y, Index e, SkeletonWorkspace& ws,
                                     Eigen::Ref<Matrix> J) const;
 
+  // Jw[3, D]: the effector frame's world angular velocity per dy
+  // (omega = Jw dy), analytic; the effector frame is its joint's frame.
+  // Call after effector_position / effector_jacobian filled ws for e.
+  void effector_angular_jacobian(const VectorRef& y, Index e, const SkeletonWorkspace& ws,
+                                 Eigen::Ref<Matrix> Jw) const;
+
   // Allocating conveniences.
   Matrix joint_positions(const VectorRef& y) const;          // [J, 3]
   Matrix joint_positions_batch(const MatrixRef& Y) const;    // [T, 3 J], joint j in columns 3j..3j+2
