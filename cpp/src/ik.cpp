@@ -143,6 +143,8 @@ struct IkWorkspace::Impl {
     Jw.resize(3, s.skeleton().feature_dim());
     Jo.resize(3, s.skeleton().feature_dim());
     S.resize(e3, e3);
+    soft_ldlt = Eigen::LDLT<Matrix>(e3);
+    hard_ldlt = Eigen::LDLT<Matrix>(e3);
     C.resize(e3, e3);
   }
   PoseLikelihood::Workspace likelihood;
@@ -157,6 +159,7 @@ struct IkWorkspace::Impl {
   Vector ch, rs, omega, P, g, dfree, step, tmp, best_ya, col;  // goal residuals, weights, H^-1 pieces
   Matrix S, C;            // [3S, 3S], [3H, 3H]
   Matrix Jw, Jo;          // [3, D] angular and orientation-residual Jacobians
+  Eigen::LDLT<Matrix> soft_ldlt, hard_ldlt;
   double last_hard = 0, last_soft = 0;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
@@ -335,7 +338,7 @@ void constraints(unsigned m, double* result, unsigned n, const double* z, double
 
 // H^-1 v for H = M / s2 + 2 Js^T Omega Js (M = W^2 diagonal), by Woodbury:
 // H^-1 = P - P Js^T (Omega^-1 / 2 + Js P Js^T)^-1 Js P with P = s2 M^-1.
-void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Eigen::Ref<Matrix>>* soft, const Vector& v, Eigen::Ref<Vector> out) {
+void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Matrix>* soft, const Vector& v, Eigen::Ref<Vector> out) {
   out = w.P.cwiseProduct(v);
   if (ns == 0) return;
   auto t = w.tmp.head(ns);
@@ -376,26 +379,33 @@ double project(const IkSolver& s, Impl& w, double s2) {
     // (P_k = 0 removes them from H^-1); the step is then solved again.
     w.P = s2 * w2.cwiseInverse();
     for (int pass = 0; pass < 2; ++pass) {
-      Eigen::Ref<Matrix> Sref = w.S.topLeftCorner(ns, ns);
+      // The factorisations reuse the workspace's storage (no allocation once
+      // the goal count is fixed).
       if (ns > 0) {
+        auto Sref = w.S.topLeftCorner(ns, ns);
         Sref.noalias() = w.Js.topRows(ns) * w.P.asDiagonal() * w.Js.topRows(ns).transpose();
         Sref.diagonal() += (0.5 * w.omega.head(ns).cwiseInverse());
+        w.soft_ldlt.compute(Sref);
       }
-      Eigen::LDLT<Eigen::Ref<Matrix>> soft_ldlt(Sref);
-      apply_h_inverse(w, ns, ns > 0 ? &soft_ldlt : nullptr, -w.g, w.dfree);
+      const Eigen::LDLT<Matrix>* soft_ldlt = ns > 0 ? &w.soft_ldlt : nullptr;
+      w.dfree = -w.g;
+      w.col = w.dfree;
+      apply_h_inverse(w, ns, soft_ldlt, w.col, w.dfree);
       w.step = w.dfree;
       if (nh > 0) {
         for (Index c = 0; c < nh; ++c) {
           w.col = w.Jh.row(c).transpose();
-          apply_h_inverse(w, ns, ns > 0 ? &soft_ldlt : nullptr, w.col, w.B.col(c));
+          apply_h_inverse(w, ns, soft_ldlt, w.col, w.B.col(c));
         }
-        Eigen::Ref<Matrix> Cref = w.C.topLeftCorner(nh, nh);
+        auto Cref = w.C.topLeftCorner(nh, nh);
         Cref.noalias() = w.Jh.topRows(nh) * w.B.leftCols(nh);
         // A little damping keeps unreachable goals (a singular arm) finite.
         Cref.diagonal().array() += 1e-12 * Cref.diagonal().cwiseAbs().maxCoeff() + 1e-300;
+        w.hard_ldlt.compute(Cref);
         auto rhs = w.tmp.head(nh);
-        rhs = w.ch.head(nh) - w.Jh.topRows(nh) * w.dfree;
-        rhs = Cref.ldlt().solve(rhs);
+        rhs = w.ch.head(nh);
+        rhs.noalias() -= w.Jh.topRows(nh) * w.dfree;
+        rhs = w.hard_ldlt.solve(rhs);
         w.step.noalias() += w.B.leftCols(nh) * rhs;
       }
       bool held = false;
@@ -460,6 +470,41 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     nlopt_force_stop(w->opt);
     return 0.0;
   }
+}
+
+// Per-solve state of the workspace, before each solve.
+void reset(Impl& w, const IkSolver& solver, const std::vector<IkGoal>& goals) {
+  w.solver = &solver;
+  w.goals = &goals;
+  w.evaluations = 0;
+  w.best_violation = std::numeric_limits<double>::infinity();
+  w.error = nullptr;
+}
+
+// NLopt's SLSQP on n variables with bounds and the stopping rules; run()
+// then optimises z in place, destroys it, and rethrows what a callback threw.
+nlopt_opt make_slsqp(unsigned n, nlopt_func f, Impl& w, const double* lower, const double* upper,
+                     const IkOptions& o) {
+  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, n);
+  if (!opt) throw std::bad_alloc();
+  w.opt = opt;
+  nlopt_set_min_objective(opt, f, &w);
+  nlopt_set_lower_bounds(opt, lower);
+  nlopt_set_upper_bounds(opt, upper);
+  nlopt_set_ftol_rel(opt, o.ftol_rel);
+  nlopt_set_xtol_rel(opt, o.xtol_rel);
+  nlopt_set_maxeval(opt, o.max_evaluations);
+  nlopt_set_maxtime(opt, o.max_seconds);
+  return opt;
+}
+
+nlopt_result run(nlopt_opt opt, double* z, Impl& w) {
+  double fmin = 0;
+  const nlopt_result code = nlopt_optimize(opt, z, &fmin);
+  nlopt_destroy(opt);
+  w.opt = nullptr;
+  if (w.error) std::rethrow_exception(w.error);
+  return code;
 }
 
 // The reach of an effector chain: its bone lengths from the root (the
@@ -609,30 +654,13 @@ bool IkSolver::better(const IkResult& a, const IkResult& b, const std::vector<Ik
 IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& workspace) const {
   const Index q = likelihood_.latent_dim();
   Impl& w = *workspace.impl_;
-  w.solver = this;
-  w.goals = &goals;
-  w.evaluations = 0;
-  w.best_violation = std::numeric_limits<double>::infinity();
-  w.error = nullptr;
+  reset(w, *this, goals);
   double z[16];  // q is small (the model's latent dimension)
   if (q > 16) detail::fail("the reduced IK formulation supports latent dimensions up to 16");
   for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
   std::copy(z, z + q, w.best_z.begin());
-  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(q));
-  if (!opt) throw std::bad_alloc();
-  w.opt = opt;
-  nlopt_set_min_objective(opt, reduced_objective, &w);
-  nlopt_set_lower_bounds(opt, lower_.data());
-  nlopt_set_upper_bounds(opt, upper_.data());
-  nlopt_set_ftol_rel(opt, options_.ftol_rel);
-  nlopt_set_xtol_rel(opt, options_.xtol_rel);
-  nlopt_set_maxeval(opt, options_.max_evaluations);
-  nlopt_set_maxtime(opt, options_.max_seconds);
-  double fmin = 0;
-  const nlopt_result code = nlopt_optimize(opt, z, &fmin);
-  nlopt_destroy(opt);
-  w.opt = nullptr;
-  if (w.error) std::rethrow_exception(w.error);
+  const nlopt_result code =
+      run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, lower_.data(), upper_.data(), options_), z, w);
   // The pose at the answer; an infeasible end falls back to the closest point seen.
   const int evaluations = w.evaluations;
   reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
@@ -676,11 +704,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
                                IkWorkspace& workspace) const {
   const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
   Impl& w = *workspace.impl_;
-  w.solver = this;
-  w.goals = &goals;
-  w.evaluations = 0;
-  w.best_violation = std::numeric_limits<double>::infinity();
-  w.error = nullptr;
+  reset(w, *this, goals);
   for (Index c = 0; c < q; ++c)
     w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
   for (Index k = 0; k < da; ++k) {
@@ -692,12 +716,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
 
   unsigned hard = 0;
   for (const IkGoal& g : goals) hard += (g.weight > 0 ? 0 : 3) + (g.has_orientation && g.orientation_weight <= 0 ? 3 : 0);
-  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(n));
-  if (!opt) throw std::bad_alloc();
-  w.opt = opt;
-  nlopt_set_min_objective(opt, objective, &w);
-  nlopt_set_lower_bounds(opt, lower_.data());
-  nlopt_set_upper_bounds(opt, upper_.data());
+  nlopt_opt opt = make_slsqp(static_cast<unsigned>(n), objective, w, lower_.data(), upper_.data(), options_);
   if (hard > 0) {
     // Position rows in file units, orientation rows in (half-angle) radians.
     std::vector<double> tol;
@@ -707,15 +726,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
     }
     nlopt_add_equality_mconstraint(opt, hard, constraints, &w, tol.data());
   }
-  nlopt_set_ftol_rel(opt, options_.ftol_rel);
-  nlopt_set_xtol_rel(opt, options_.xtol_rel);
-  nlopt_set_maxeval(opt, options_.max_evaluations);
-  nlopt_set_maxtime(opt, options_.max_seconds);
-  double fmin = 0;
-  const nlopt_result code = nlopt_optimize(opt, w.z.data(), &fmin);
-  nlopt_destroy(opt);
-  w.opt = nullptr;
-  if (w.error) std::rethrow_exception(w.error);
+  const nlopt_result code = run(opt, w.z.data(), w);
 
   // Measure the answer; an infeasible end falls back to the closest point seen.
   auto hard_at = [&](const std::vector<double>& z) {
