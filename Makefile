@@ -13,6 +13,7 @@ demo: install
 	$(PY) -m gplvm_ik demo --out out
 
 test: install cpp consumer
+	$(PY) -m ruff check python tests bench
 	cd $(BUILD)/cpp && ctest --output-on-failure -j2
 	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) $(PY) -m pytest tests/python
 
@@ -32,7 +33,7 @@ system:
 $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" numpy scipy nlopt pytest matplotlib
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" numpy scipy nlopt pytest matplotlib ruff
 	touch $@
 
 venv: $(VENV)/.deps

@@ -115,6 +115,12 @@ class NumpyIK:
         return np.array(times) * 1e3, np.array(evals), np.array(errs)
 
 
+def summary(ms, evals, errors):
+    """Median and p95 ms per frame, median evaluations, largest hand error."""
+    return dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), evals=float(np.median(evals)),
+                max_err=float(np.max(errors)))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000])
@@ -160,15 +166,10 @@ def main():
         for _ in range(n_rep):
             gplvm_ik.pose_objective(model, x0, y0)
         eval_us = (time.perf_counter() - t1) / n_rep * 1e6
-        row = dict(N=len(Y), train_seconds=train_s,
-                   paper_ms=dict(median=float(np.median(rp.ms_per_frame)), p95=float(np.percentile(rp.ms_per_frame, 95)),
-                                 evals=float(np.median(rp.iterations)), max_err=float(rp.errors.max())),
-                   reduced_ms=dict(median=float(np.median(rr.ms_per_frame)), p95=float(np.percentile(rr.ms_per_frame, 95)),
-                                   evals=float(np.median(rr.iterations)), max_err=float(rr.errors.max())),
-                   default_ms=dict(median=float(np.median(rd.ms_per_frame)), p95=float(np.percentile(rd.ms_per_frame, 95)),
-                                   evals=float(np.median(rd.iterations)), max_err=float(rd.errors.max())),
-                   scipy_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)),
-                                 evals=float(np.median(evals)), max_err=float(errs.max())),
+        row = dict(N=len(Y), train_seconds=train_s, paper_ms=summary(rp.ms_per_frame, rp.iterations, rp.errors),
+                   reduced_ms=summary(rr.ms_per_frame, rr.iterations, rr.errors),
+                   default_ms=summary(rd.ms_per_frame, rd.iterations, rd.errors),
+                   scipy_ms=summary(ms, evals, errs),
                    eval_us_from_python=eval_us)
         rows.append(row)
         p, r, d, s = row["paper_ms"], row["reduced_ms"], row["default_ms"], row["scipy_ms"]

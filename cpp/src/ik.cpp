@@ -77,13 +77,11 @@ double PoseLikelihood::core(const VectorRef& x, const VectorRef& ya, Workspace& 
 
 double PoseLikelihood::finish(const VectorRef& x, const VectorRef& ya, Workspace& ws, double s2,
                               Eigen::Ref<Vector> gx, Eigen::Ref<Vector> gya) const {
-  const bool gradient = true;
   const double da = static_cast<double>(active_dim());
   ws.d = ya - ws.f;
   ws.r = w2_.cwiseProduct(ws.d);  // r = W^2 (y - f)
   const double s = ws.d.dot(ws.r);
   const double value = s / (2 * s2) + 0.5 * da * std::log(s2) + 0.5 * x.squaredNorm();
-  if (!gradient) return value;
   gya = ws.r / s2;
   const double dL_ds2 = -s / (2 * s2 * s2) + da / (2 * s2);
   // dk_i/dx = -gamma k_i (x - x_i), so (dk/dx)^T u = -gamma (sum(k.u) x - X^T (k.u)).
@@ -628,7 +626,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       if (gamma * (model_->X().row(i).transpose() - best.x).squaredNorm() < 1.0) continue;
       IkResult r = solve_from(goals, model_->X().row(i).transpose(), model_->Y().row(i).transpose(), workspace);
       evaluations += r.iterations;
-      if (better(r, best, goals)) best = std::move(r);
+      if (better(r, best)) best = std::move(r);
     }
   }
   if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced) {
@@ -636,18 +634,17 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     // (a near-singular arm, a bound); the joint problem then decides.
     IkResult r = solve_joint(goals, x0, y0, workspace);
     evaluations += r.iterations;
-    if (better(r, best, goals)) best = std::move(r);
+    if (better(r, best)) best = std::move(r);
   }
   best.iterations = evaluations;
   best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return best;
 }
 
-bool IkSolver::better(const IkResult& a, const IkResult& b, const std::vector<IkGoal>& goals) const {
+bool IkSolver::better(const IkResult& a, const IkResult& b) {
   const bool fa = a.status != IkStatus::Infeasible, fb = b.status != IkStatus::Infeasible;
   if (fa != fb) return fa;
   if (!fa) return a.error < b.error;
-  (void)goals;
   return a.objective < b.objective;
 }
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 from gplvm_ik import _core
 from gplvm_ik._arrays import as_vector

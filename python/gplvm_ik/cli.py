@@ -12,7 +12,7 @@ import re
 import sys
 import time
 from dataclasses import dataclass
-from typing import List, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -352,7 +352,8 @@ def _write_report(path, metrics, what):
         for method in ("sgplvm", "dls"):
             m = r[method]
             jump = "-" if m["latent_jump_ratio"] is None else f"{m['latent_jump_ratio']:.3g}"
-            rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{'scaled GPLVM IK' if method == 'sgplvm' else 'DLS, no prior'}</td>"
+            name = "scaled GPLVM IK" if method == "sgplvm" else "DLS, no prior"
+            rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{name}</td>"
                         f"<td>{m['hand_err_mm']['mean']:.3g} / {m['hand_err_mm']['max']:.3g}</td>"
                         f"<td>{m['pose_err_deg']['mean']:.3g} / {m['pose_err_deg']['max']:.3g}</td>"
                         f"<td>{jump}</td><td>{m['ms_per_frame']['median']:.3g}</td>"

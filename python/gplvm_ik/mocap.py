@@ -273,7 +273,8 @@ class Motion:
         for j, (names, cols) in enumerate(zip(self.channels, self._columns)):
             for name, col in zip(names, cols):
                 if name.endswith("rotation"):
-                    q[:, j] = rotations.multiply(q[:, j], rotations.axis_angle(name[0], np.radians(self.values[:, col])))
+                    turn = rotations.axis_angle(name[0], np.radians(self.values[:, col]))
+                    q[:, j] = rotations.multiply(q[:, j], turn)
         return q
 
     def local_translations(self) -> np.ndarray:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from typing import Callable, Optional
 
 import numpy as np
@@ -80,7 +81,7 @@ class ScaledGPLVM:
         Yf = as_matrix("Y", Y, shape_hint="[N, D]")
         starts = [0] if trials is None else sorted({int(a) for a, _ in trials})
         if progress is None:
-            progress = hasattr(os.sys.stderr, "isatty") and os.sys.stderr.isatty()
+            progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
         bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
 
         def on_iteration(info):

@@ -87,7 +87,8 @@ def make_continuous(q, reference=None):
     first frame is put in the hemisphere of ``reference`` (default: w >= 0).
     q is [T, ..., 4]; returns a new array."""
     q = np.array(q, float, copy=True)
-    ref = np.zeros(q.shape[1:]); ref[..., 0] = 1.0
+    ref = np.zeros(q.shape[1:])
+    ref[..., 0] = 1.0
     if reference is not None:
         ref = np.broadcast_to(np.asarray(reference, float), q.shape[1:])
     flip = np.sum(q[0] * ref, axis=-1) < 0

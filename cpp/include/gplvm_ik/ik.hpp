@@ -195,7 +195,8 @@ class IkSolver {
   IkResult solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                        IkWorkspace& ws) const;
   IkResult finish_result(const std::vector<IkGoal>& goals, IkWorkspace& ws, int code) const;
-  bool better(const IkResult& a, const IkResult& b, const std::vector<IkGoal>& goals) const;
+  // Goals met first, then the lower objective (or, both unmet, the smaller error).
+  static bool better(const IkResult& a, const IkResult& b);
   Matrix train_effectors_;   // [N, 3E] effector positions of the training poses
 
   const ScaledGplvm* model_;
