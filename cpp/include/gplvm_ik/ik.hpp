@@ -80,8 +80,8 @@ enum class IkFormulation {
 struct IkOptions {
   IkFormulation formulation = IkFormulation::Reduced;
   int max_evaluations = 300;      // objective evaluations per solve (SLSQP iterations are fewer)
-  double ftol_rel = 1e-8;
-  double xtol_rel = 1e-10;
+  double ftol_rel = 1e-7;
+  double xtol_rel = 1e-8;
   double constraint_tol = 1e-7;   // relative to the skeleton's size (see IkSolver::scale)
   double feasible_tol = 1e-5;     // relative: a goal within this counts as met
   double max_seconds = 1.0;       // per solve, a guard against pathological inputs
