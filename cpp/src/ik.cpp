@@ -624,16 +624,6 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       const Index i = w.distance[c].second;
       // A seed within one kernel length of the answer so far adds nothing.
       if (gamma * (model_->X().row(i).transpose() - best.x).squaredNorm() < 1.0) continue;
-      if (options_.formulation == IkFormulation::Reduced && best.status != IkStatus::Infeasible) {
-        // One evaluation tells whether the seed starts below the answer so
-        // far; SLSQP only descends from there, so a worse start is skipped.
-        double z[16];
-        for (Index a = 0; a < likelihood_.latent_dim(); ++a) z[a] = model_->X()(i, a) * latent_scale_;
-        reset(w, *this, goals);
-        const double start_value = reduced_objective(static_cast<unsigned>(likelihood_.latent_dim()), z, nullptr, &w);
-        evaluations += w.evaluations;
-        if (start_value >= objective_scale_ * best.objective) continue;
-      }
       IkResult r = solve_from(goals, model_->X().row(i).transpose(), model_->Y().row(i).transpose(), workspace);
       evaluations += r.iterations;
       if (better(r, best)) best = std::move(r);

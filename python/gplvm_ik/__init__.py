@@ -10,8 +10,12 @@ from gplvm_ik.ik import IKResult, IKSolver, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
 from gplvm_ik.model import ScaledGPLVM, sgplvm_objective
 from gplvm_ik.skeleton import Skeleton
+from gplvm_ik import baselines, datasets, evaluation  # submodules reachable as gplvm_ik.NAME
 
 __all__ = [
+    "baselines",
+    "datasets",
+    "evaluation",
     "BvhError",
     "FileFormatError",
     "IKResult",
