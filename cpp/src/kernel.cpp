@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "detail/rbf.hpp"
 #include "detail/validate.hpp"
 
 namespace gplvm_ik {
@@ -25,7 +26,9 @@ Matrix cross_kernel(const MatrixRef& A, const MatrixRef& B, const KernelParams& 
   for (Index j = 0; j < B.rows(); ++j)
     for (Index i = 0; i < A.rows(); ++i) {
       const double d2 = (A.row(i) - B.row(j)).squaredNorm();
-      out(i, j) = params.alpha * std::exp(-0.5 * params.gamma * d2);
+      // The same exponential as the training and IK kernels, so every path
+      // computes the same k(x, x').
+      out(i, j) = params.alpha * detail::exp_nonpositive(-0.5 * params.gamma * d2);
     }
   return out;
 }

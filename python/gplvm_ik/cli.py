@@ -287,8 +287,7 @@ def cmd_demo(args) -> int:
     print(f"gplvm-ik demo on {what}: {len(train.trials)} training trial(s), {len(train.Y)} frames, "
           f"D = {train.Y.shape[1]}; held out: {test_label} ({len(test.Y)} frames)")
     if args.bvh:
-        for s, data in [("held-out", test)]:
-            _check_same_layout(train, data, s)
+        _check_same_layout(train, test, test_label)
     mm, unit = infer_mm_per_unit(train.skeleton)
     model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=True)
     print(f"trained in {seconds:.1f} s: {model.fit_iterations} SCG iterations ({model.fit_status}), "
