@@ -45,6 +45,7 @@ add_library(gplvm_ik
   cpp/src/skeleton.cpp
   cpp/src/ik.cpp
   cpp/src/detail/rbf.cpp
+  cpp/src/detail/packed_symmetric.cpp
 )
 add_library(gplvm_ik::gplvm_ik ALIAS gplvm_ik)
 # The kernel fill's selects only vectorise when comparisons may not trap

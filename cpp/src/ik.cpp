@@ -10,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include "detail/packed_symmetric.hpp"
 #include "detail/rbf.hpp"
 #include "detail/validate.hpp"
 
@@ -42,12 +43,13 @@ PoseLikelihood::PoseLikelihood(const ScaledGplvm& model)
   alpha_ = model.kernel().alpha;
   gamma_ = model.kernel().gamma;
   kxx_ = alpha_ + 1.0 / model.kernel().beta;
+  kinv_ = std::make_shared<const detail::PackedSymmetric>(model.kernel_inverse());
 }
 
 PoseLikelihood::Workspace::Workspace(const PoseLikelihood& p) {
   const Index n = p.X_.rows(), da = p.active_dim();
-  k.resize(n);
-  v.resize(n);
+  k = Vector::Zero(p.kinv_->padded_size());
+  v = Vector::Zero(p.kinv_->padded_size());
   c.resize(n);
   Ar.resize(n);
   f.resize(da);
@@ -59,9 +61,9 @@ double PoseLikelihood::predict(const VectorRef& x, Workspace& ws) const {
   const Index n = X_.rows();
   for (Index i = 0; i < n; ++i) ws.k[i] = (X_.row(i).transpose() - x).squaredNorm();
   for (Index i = 0; i < n; ++i) ws.k[i] = alpha_ * detail::exp_nonpositive(-0.5 * gamma_ * ws.k[i]);
-  ws.v.noalias() = model_->kernel_inverse() * ws.k;  // K^-1 k(x): N^2
+  kinv_->multiply(ws.k.data(), ws.v.data());  // K^-1 k(x): N^2 / 2 reads
   ws.f = mean_;
-  ws.f.noalias() += A_.transpose() * ws.k;          // f(x) = mu + A^T k(x)
+  ws.f.noalias() += A_.transpose() * ws.k.head(n);  // f(x) = mu + A^T k(x)
   // sigma^2 >= 1/beta in exact arithmetic; guard the rounding.
   return std::max(kxx_ - ws.k.dot(ws.v), 1e-12 * kxx_);
 }
@@ -86,9 +88,10 @@ double PoseLikelihood::finish(const VectorRef& x, const VectorRef& ya, Workspace
   const double dL_ds2 = -s / (2 * s2 * s2) + da / (2 * s2);
   // dk_i/dx = -gamma k_i (x - x_i), so (dk/dx)^T u = -gamma (sum(k.u) x - X^T (k.u)).
   ws.Ar.noalias() = A_ * ws.r;
-  ws.c = ws.k.cwiseProduct(ws.Ar);
+  const Index n = X_.rows();
+  ws.c = ws.k.head(n).cwiseProduct(ws.Ar);
   const Vector dfx_r = -gamma_ * (ws.c.sum() * x - X_.transpose() * ws.c);  // (df/dx)^T r
-  ws.c = ws.k.cwiseProduct(ws.v);
+  ws.c = ws.k.head(n).cwiseProduct(ws.v.head(n));
   const Vector ds2 = 2.0 * gamma_ * (ws.c.sum() * x - X_.transpose() * ws.c);  // -2 (dk/dx)^T K^-1 k
   gx = -dfx_r / s2 + dL_ds2 * ds2 + x;
   return value;

@@ -4,6 +4,7 @@
 #include <limits>
 #include <random>
 
+#include "detail/packed_symmetric.hpp"
 #include "detail/rbf.hpp"
 #include "gplvm_ik/kernel.hpp"
 #include "test_util.hpp"
@@ -66,5 +67,34 @@ TEST(Kernel, VectorisedFillMatchesKernelMatrix) {
     detail::rbf_lower(X, 0.8, E.data(), E.outerStride(), scratch.data());
     const Matrix K = cross_kernel(X, X, {1.0, 1.0, 0.8});
     EXPECT_LT((E.triangularView<Eigen::Lower>().toDenseMatrix() - Matrix(K.triangularView<Eigen::Lower>())).cwiseAbs().maxCoeff(), 1e-15);
+  }
+}
+
+// The tiled symmetric product of IK's K^-1 k: both code paths against a
+// plain dense product, for sizes with every remainder modulo the tile (4),
+// and with an upper triangle that disagrees (only the lower is read).
+TEST(PackedSymmetric, MatchesDenseProductOnBothPaths) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  for (Index n : {1, 2, 3, 4, 5, 7, 8, 13, 64, 250, 251}) {
+    Matrix S(n, n);
+    for (Index j = 0; j < n; ++j)
+      for (Index i = j; i < n; ++i) S(i, j) = S(j, i) = normal(rng);
+    Matrix lower_only = S;
+    for (Index j = 1; j < n; ++j)
+      for (Index i = 0; i < j; ++i) lower_only(i, j) = 1e6;  // ignored
+    const detail::PackedSymmetric packed(lower_only);
+    ASSERT_EQ(packed.size(), n);
+    ASSERT_EQ(packed.padded_size() % 4, 0);
+    ASSERT_LT(packed.padded_size() - n, 4);
+    Vector k = Vector::Zero(packed.padded_size());
+    for (Index i = 0; i < n; ++i) k[i] = normal(rng);
+    const Vector want = S * k.head(n);
+    for (bool simd : {true, false}) {
+      Vector out = Vector::Constant(packed.padded_size(), 123.0);  // overwritten, not added to
+      packed.multiply(k.data(), out.data(), simd);
+      EXPECT_LE((out.head(n) - want).norm(), 1e-13 * (1.0 + want.norm())) << "n = " << n << " simd " << simd;
+      EXPECT_EQ(out.tail(packed.padded_size() - n).norm(), 0.0) << "padding must stay zero";
+    }
   }
 }

@@ -17,6 +17,10 @@
 
 namespace gplvm_ik {
 
+namespace detail {
+class PackedSymmetric;
+}
+
 enum class IkStatus {
   Converged,      // the goals are met and SLSQP's tolerances reached
   Roundoff,       // SLSQP stopped on roundoff; the goals are met: the answer is usable
@@ -33,7 +37,9 @@ class PoseLikelihood {
 
   struct Workspace {
     explicit Workspace(const PoseLikelihood& p);
-    Vector k, v, c, Ar, f, d, r;  // [N], [N], [N], [N], [Da], [Da], [Da]
+    // k and v have N entries rounded up to a multiple of 4, zero past N
+    // (the padded form the K^-1 k product reads and writes).
+    Vector k, v, c, Ar, f, d, r;  // [N+], [N+], [N], [N], [Da], [Da], [Da]
   };
 
   // x[q], ya[Da] (the varying pose entries); gradients into gx[q], gya[Da].
@@ -59,6 +65,7 @@ class PoseLikelihood {
               Eigen::Ref<Vector> gya) const;
   const ScaledGplvm* model_;
   std::vector<Index> active_;
+  std::shared_ptr<const detail::PackedSymmetric> kinv_;  // K^-1, lower-triangle tiles
   Matrix X_, A_;     // [N, q], [N, Da]
   Vector mean_, w2_; // [Da]
   double alpha_, gamma_, kxx_;
