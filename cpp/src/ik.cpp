@@ -147,6 +147,13 @@ struct IkWorkspace::Impl {
     soft_ldlt = Eigen::LDLT<Matrix>(e3);
     hard_ldlt = Eigen::LDLT<Matrix>(e3);
     C.resize(e3, e3);
+    offset.resize(da);
+    aa_dF.resize(da, kAndersonDepth);
+    aa_dG.resize(da, kAndersonDepth);
+    aa_f.resize(da);
+    aa_fprev.resize(da);
+    aa_gprev.resize(da);
+    offset_x.resize(s.likelihood().latent_dim());
   }
   PoseLikelihood::Workspace likelihood;
   SkeletonWorkspace skeleton;
@@ -162,6 +169,20 @@ struct IkWorkspace::Impl {
   Matrix Jw, Jo;          // [3, D] angular and orientation-residual Jacobians
   Eigen::LDLT<Matrix> soft_ldlt, hard_ldlt;
   double last_hard = 0, last_soft = 0;
+  // The last projection that met its goals, within this solve: its x and
+  // y* - f(x). The correction varies smoothly with x, so the next
+  // projection nearby starts from f(x) plus it (see project()).
+  Vector offset, offset_x;
+  bool have_offset = false;
+  // The projection's stopping rule: during the search, a step 1e-6 of the
+  // correction (L changes by its square; dL/dx to 1e-6, below what SLSQP's
+  // tolerances resolve); at the answer, 1e-9.
+  bool final_projection = false;
+  // Anderson acceleration of the projection: recent differences.
+  static constexpr int kAndersonDepth = 3;
+  Matrix aa_dF, aa_dG;  // [Da, depth]
+  Vector aa_f, aa_fprev, aa_gprev;
+  int aa_count = 0, aa_next = 0;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
   const std::vector<IkGoal>* goals = nullptr;
@@ -348,6 +369,44 @@ void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Matrix>* soft, const V
   out -= w.P.cwiseProduct(w.Js.topRows(ns).transpose() * t);
 }
 
+// Anderson acceleration (type II, depth 3) of the Gauss-Newton map G:
+// w.col holds the iterate y_k, w.ya holds G(y_k); on return w.ya is the
+// next iterate, G(y_k) - dG gamma with gamma the least-squares fit of the
+// residual F_k = G(y_k) - y_k by its recent differences dF (whitened
+// norm). Gauss-Newton ignores the goals' curvature and so converges only
+// linearly; the fit recovers the slow directions from the iterates.
+void anderson(Impl& w, const Vector& w2, double s2, int it, const Vector& lower, const Vector& upper) {
+  constexpr int depth = Impl::kAndersonDepth;
+  if (it == 0) w.aa_count = 0;
+  w.aa_f = w.ya - w.col;
+  if (it > 0) {
+    const int slot = w.aa_next;
+    w.aa_dF.col(slot) = w.aa_f - w.aa_fprev;
+    w.aa_dG.col(slot) = w.ya - w.aa_gprev;
+    w.aa_next = (slot + 1) % depth;
+    w.aa_count = std::min(w.aa_count + 1, depth);
+  } else {
+    w.aa_next = 0;
+  }
+  w.aa_fprev = w.aa_f;
+  w.aa_gprev = w.ya;
+  const int m = w.aa_count;
+  if (m == 0) return;
+  // Normal equations in the whitened metric, a little ridge for rank loss.
+  Eigen::Matrix3d N = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (int i = 0; i < m; ++i) {
+    b[i] = w.aa_dF.col(i).dot(w2.cwiseProduct(w.aa_f)) / s2;
+    for (int j = 0; j <= i; ++j) N(i, j) = N(j, i) = w.aa_dF.col(i).dot(w2.cwiseProduct(w.aa_dF.col(j))) / s2;
+  }
+  const double ridge = 1e-10 * N.trace() + 1e-300;
+  for (int i = 0; i < m; ++i) N(i, i) += ridge;
+  for (int i = m; i < 3; ++i) N(i, i) = 1.0;
+  const Eigen::Vector3d gamma = N.ldlt().solve(b);
+  for (int i = 0; i < m; ++i) w.ya.noalias() -= gamma[i] * w.aa_dG.col(i);
+  for (Index k = 0; k < w.ya.size(); ++k) w.ya[k] = std::clamp(w.ya[k], lower[k], upper[k]);
+}
+
 // The pose that minimises L_IK(x, y) over y for the goals, starting from
 // f(x): Gauss-Newton on the KKT conditions M (y - f) / s2 + (soft terms) =
 // Jh^T lambda, Jh-constraints met. Fixed points are exact KKT points.
@@ -357,17 +416,35 @@ double project(const IkSolver& s, Impl& w, double s2) {
   const auto& active = s.likelihood().active();
   const Index da = s.likelihood().active_dim();
   const Vector& w2 = s.likelihood().weights_squared();
-  // Poses stay inside the solver's box (the data's range, widened).
-  w.ya = w.likelihood.f.cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
+  // Poses stay inside the solver's box (the data's range, widened). Near
+  // the last met projection of this solve (within a fifth of a kernel
+  // length) the start is f(x) plus its correction y* - f: the same
+  // solution, a few Gauss-Newton iterations sooner.
+  const bool near = w.have_offset && s.model().kernel().gamma * (w.x - w.offset_x).squaredNorm() < 0.04;
+  if (near) w.ya = (w.likelihood.f + w.offset).cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
+  else w.ya = w.likelihood.f.cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
   double best_hard = std::numeric_limits<double>::infinity(), best_phi = 0;
   w.best_ya = w.ya;
+  // Which iterate to keep: while the hard goals are unmet, the one nearest
+  // them; once met (to kMet), the latest met one, as the iteration stops
+  // only where its steps vanish (a lower phi among met iterates is only a
+  // slightly violated goal); without hard goals, the lowest phi.
+  constexpr double kMet = 1e-11;
+  auto improves = [&](double hard, double phi, bool any_hard) {
+    if (!any_hard) return phi < best_phi || best_hard == std::numeric_limits<double>::infinity();
+    if (hard <= kMet) return true;
+    if (best_hard <= kMet) return false;
+    return hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi < best_phi);
+  };
+  bool any_hard = false;
   for (int it = 0; it < 60; ++it) {
     for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
     const GoalEval ev = evaluate_goals(s, w, true);
     const Index nh = ev.nh, ns = ev.ns;
     const double hard = ev.hard, soft = ev.soft;
     const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
-    if (hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi < best_phi)) {
+    any_hard = nh > 0;
+    if (improves(hard, phi, any_hard)) {
       best_hard = hard;
       best_phi = phi;
       w.best_ya = w.ya;
@@ -384,7 +461,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
       // the goal count is fixed).
       if (ns > 0) {
         auto Sref = w.S.topLeftCorner(ns, ns);
-        Sref.noalias() = w.Js.topRows(ns) * w.P.asDiagonal() * w.Js.topRows(ns).transpose();
+        Sref.noalias() = (w.Js.topRows(ns) * w.P.asDiagonal()).lazyProduct(w.Js.topRows(ns).transpose());
         Sref.diagonal() += (0.5 * w.omega.head(ns).cwiseInverse());
         w.soft_ldlt.compute(Sref);
       }
@@ -399,7 +476,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
           apply_h_inverse(w, ns, soft_ldlt, w.col, w.B.col(c));
         }
         auto Cref = w.C.topLeftCorner(nh, nh);
-        Cref.noalias() = w.Jh.topRows(nh) * w.B.leftCols(nh);
+        Cref.noalias() = w.Jh.topRows(nh).lazyProduct(w.B.leftCols(nh));  // tiny: no GEMM packing
         // A little damping keeps unreachable goals (a singular arm) finite.
         Cref.diagonal().array() += 1e-12 * Cref.diagonal().cwiseAbs().maxCoeff() + 1e-300;
         w.hard_ldlt.compute(Cref);
@@ -419,19 +496,26 @@ double project(const IkSolver& s, Impl& w, double s2) {
       }
       if (!held) break;
     }
-    // Full Gauss-Newton steps (the box keeps them in range).
+    // Full Gauss-Newton steps (the box keeps them in range). Converged
+    // when the step is small next to the correction y - f (both in
+    // whitened units, where L_IK's curvature is about 1) or down to the
+    // rounding of y: the last step is plain, every other one accelerated.
     const double size = std::sqrt(w.step.dot(w2.cwiseProduct(w.step)) / s2);
+    const double rounding = 1e-15 * std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2);
+    const double tol = w.final_projection ? 1e-9 : 1e-6;
+    const bool done = (nh == 0 || hard <= kMet) && size <= tol * std::sqrt(2.0 * phi) + rounding;
+    w.col = w.ya;  // this iterate
     w.ya += w.step;
     for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], s.pose_lower()[k], s.pose_upper()[k]);
-    const bool met = nh == 0 || hard <= 1e-11;
-    if (met && size <= 1e-10 * (1.0 + std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2))) break;
+    if (done) break;
+    anderson(w, w2, s2, it, s.pose_lower(), s.pose_upper());
   }
   // The final iterate's goals were not measured yet: measure once more.
   for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
   const GoalEval last = evaluate_goals(s, w, false);
   const double hard = last.hard, soft = last.soft;
   const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
-  if (hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi <= best_phi)) {
+  if (improves(hard, phi, any_hard) || (!any_hard && phi <= best_phi)) {
     best_hard = hard;
     w.last_soft = soft;
   } else {
@@ -439,6 +523,11 @@ double project(const IkSolver& s, Impl& w, double s2) {
   }
   for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
   w.last_hard = best_hard;
+  if (best_hard <= s.options().constraint_tol) {
+    w.offset = w.ya - w.likelihood.f;
+    w.offset_x = w.x;
+    w.have_offset = true;
+  }
   return best_hard;
 }
 
@@ -478,6 +567,8 @@ void reset(Impl& w, const IkSolver& solver, const std::vector<IkGoal>& goals) {
   w.solver = &solver;
   w.goals = &goals;
   w.evaluations = 0;
+  w.have_offset = false;
+  w.final_projection = false;
   w.best_violation = std::numeric_limits<double>::infinity();
   w.error = nullptr;
 }
@@ -663,6 +754,7 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
       run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, lower_.data(), upper_.data(), options_), z, w);
   // The pose at the answer; an infeasible end falls back to the closest point seen.
   const int evaluations = w.evaluations;
+  w.final_projection = true;
   reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
   if (w.last_hard > options_.feasible_tol) {
     const double here = w.last_hard;

@@ -167,12 +167,18 @@ def test_reduced_and_joint_formulations_agree(catch_model):
         x0, y0 = model.X[a + t], truth[t]
         r, j = reduced.solve(targets[t], x0=x0, y0=y0), joint.solve(targets[t], x0=x0, y0=y0)
         assert r.error < 1e-6 and j.error < 1e-6
-        # The reduced answer is a KKT point: dL/dy lies in the span of the goal Jacobian rows.
+        # The reduced answer is a KKT point: dL/dy lies in the span of the goal
+        # Jacobian rows. Measured in whitened pose units u_k = w_k y_k / sigma
+        # (the solver's metric, where L_IK's curvature is 1): in raw units one
+        # entry with w_k in the thousands magnifies y's rounding a thousandfold.
         _, gx, gy = gplvm_ik.pose_objective(model, r.x, r.y)
         J = data.skeleton.effector_jacobian(r.y)
         act = model.core.active_columns
-        lam, *_ = np.linalg.lstsq(J[:, act].T, gy[act], rcond=None)
-        assert np.linalg.norm(J[:, act].T @ lam - gy[act]) <= 1e-6 * np.linalg.norm(gy[act]) + 1e-9
+        s2 = float(np.ravel(model.predict(r.x[None])[1])[0])
+        to_u = np.sqrt(s2) / model.w[act]  # d/du = d/dy * sigma / w
+        gu, Ju = gy[act] * to_u, J[:, act] * to_u
+        lam, *_ = np.linalg.lstsq(Ju.T, gu, rcond=None)
+        assert np.linalg.norm(Ju.T @ lam - gu) <= 1e-6 * np.linalg.norm(gu) + 1e-12
         assert r.objective <= j.objective + 1e-6 * abs(j.objective) + 1e-6
     with pytest.raises(ValueError, match="formulation"):
         gplvm_ik.IKSolver(model, data.skeleton, formulation="magic")
