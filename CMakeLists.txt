@@ -46,6 +46,7 @@ add_library(gplvm_ik
   cpp/src/ik.cpp
   cpp/src/detail/rbf.cpp
   cpp/src/detail/packed_symmetric.cpp
+  cpp/src/detail/cross_product.cpp
 )
 add_library(gplvm_ik::gplvm_ik ALIAS gplvm_ik)
 # The kernel fill's selects only vectorise when comparisons may not trap

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include "detail/cross_product.hpp"
 #include "detail/packed_symmetric.hpp"
 #include "detail/rbf.hpp"
 #include "detail/validate.hpp"
@@ -50,20 +51,23 @@ PoseLikelihood::Workspace::Workspace(const PoseLikelihood& p) {
   const Index n = p.X_.rows(), da = p.active_dim();
   k = Vector::Zero(p.kinv_->padded_size());
   v = Vector::Zero(p.kinv_->padded_size());
-  c.resize(n);
-  Ar.resize(n);
+  kx.resize(n, p.latent_dim() + 1);  // [k, k . X_1, ..., k . X_q]
+  moments.resize(da, p.latent_dim() + 1);
   f.resize(da);
   d.resize(da);
   r.resize(da);
 }
 
 double PoseLikelihood::predict(const VectorRef& x, Workspace& ws) const {
-  const Index n = X_.rows();
-  for (Index i = 0; i < n; ++i) ws.k[i] = (X_.row(i).transpose() - x).squaredNorm();
-  for (Index i = 0; i < n; ++i) ws.k[i] = alpha_ * detail::exp_nonpositive(-0.5 * gamma_ * ws.k[i]);
+  const Index n = X_.rows(), q = X_.cols(), da = active_dim();
+  detail::rbf_column(X_, x.data(), gamma_, alpha_, ws.k.data());  // k(x) [N]
   kinv_->multiply(ws.k.data(), ws.v.data());  // K^-1 k(x): N^2 / 2 reads
-  ws.f = mean_;
-  ws.f.noalias() += A_.transpose() * ws.k.head(n);  // f(x) = mu + A^T k(x)
+  // One pass over A for f(x) = mu + A^T k and the moments A^T (k . X_a)
+  // that make df/dx = -gamma (A^T k x^T - A^T (k . X)).
+  ws.kx.col(0) = ws.k.head(n);
+  for (Index a = 0; a < q; ++a) ws.kx.col(1 + a) = ws.k.head(n).cwiseProduct(X_.col(a));
+  detail::cross_product(A_.data(), n, da, ws.kx.data(), q + 1, ws.moments.data());
+  ws.f = mean_ + ws.moments.col(0);
   // sigma^2 >= 1/beta in exact arithmetic; guard the rounding.
   return std::max(kxx_ - ws.k.dot(ws.v), 1e-12 * kxx_);
 }
@@ -86,14 +90,17 @@ double PoseLikelihood::finish(const VectorRef& x, const VectorRef& ya, Workspace
   const double value = s / (2 * s2) + 0.5 * da * std::log(s2) + 0.5 * x.squaredNorm();
   gya = ws.r / s2;
   const double dL_ds2 = -s / (2 * s2 * s2) + da / (2 * s2);
-  // dk_i/dx = -gamma k_i (x - x_i), so (dk/dx)^T u = -gamma (sum(k.u) x - X^T (k.u)).
-  ws.Ar.noalias() = A_ * ws.r;
-  const Index n = X_.rows();
-  ws.c = ws.k.head(n).cwiseProduct(ws.Ar);
-  const Vector dfx_r = -gamma_ * (ws.c.sum() * x - X_.transpose() * ws.c);  // (df/dx)^T r
-  ws.c = ws.k.head(n).cwiseProduct(ws.v.head(n));
-  const Vector ds2 = 2.0 * gamma_ * (ws.c.sum() * x - X_.transpose() * ws.c);  // -2 (dk/dx)^T K^-1 k
-  gx = -dfx_r / s2 + dL_ds2 * ds2 + x;
+  // dk_i/dx = -gamma k_i (x - x_i): (df/dx)^T r = -gamma (x (A^T k).r - (A^T (k . X))^T r)
+  // from predict's moments, and -2 (dk/dx)^T K^-1 k = 2 gamma (x sum(k.v) - X^T (k.v)).
+  const Index n = X_.rows(), q = X_.cols();
+  const double kr = ws.moments.col(0).dot(ws.r), kv = ws.k.dot(ws.v);
+  for (Index a = 0; a < q; ++a) {
+    const double dfx_r = -gamma_ * (x[a] * kr - ws.moments.col(1 + a).dot(ws.r));
+    double xkv = 0;
+    for (Index i = 0; i < n; ++i) xkv += X_(i, a) * ws.k[i] * ws.v[i];
+    const double ds2 = 2.0 * gamma_ * (x[a] * kv - xkv);
+    gx[a] = -dfx_r / s2 + dL_ds2 * ds2 + x[a];
+  }
   return value;
 }
 

@@ -22,14 +22,13 @@ Matrix cross_kernel(const MatrixRef& A, const MatrixRef& B, const KernelParams& 
   detail::require_finite("latent points", B);
   // |a - b|^2 = |a|^2 + |b|^2 - 2 a.b can lose all digits for close points;
   // q is tiny, so the direct difference costs nothing extra.
+  // The same kernel column as IK's, so every path computes the same k(x, x').
   Matrix out(A.rows(), B.rows());
-  for (Index j = 0; j < B.rows(); ++j)
-    for (Index i = 0; i < A.rows(); ++i) {
-      const double d2 = (A.row(i) - B.row(j)).squaredNorm();
-      // The same exponential as the training and IK kernels, so every path
-      // computes the same k(x, x').
-      out(i, j) = params.alpha * detail::exp_nonpositive(-0.5 * params.gamma * d2);
-    }
+  Vector b(B.cols());
+  for (Index j = 0; j < B.rows(); ++j) {
+    b = B.row(j).transpose();
+    detail::rbf_column(A, b.data(), params.gamma, params.alpha, out.col(j).data());
+  }
   return out;
 }
 

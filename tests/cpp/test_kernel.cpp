@@ -4,6 +4,7 @@
 #include <limits>
 #include <random>
 
+#include "detail/cross_product.hpp"
 #include "detail/packed_symmetric.hpp"
 #include "detail/rbf.hpp"
 #include "gplvm_ik/kernel.hpp"
@@ -96,5 +97,36 @@ TEST(PackedSymmetric, MatchesDenseProductOnBothPaths) {
       EXPECT_LE((out.head(n) - want).norm(), 1e-13 * (1.0 + want.norm())) << "n = " << n << " simd " << simd;
       EXPECT_EQ(out.tail(packed.padded_size() - n).norm(), 0.0) << "padding must stay zero";
     }
+  }
+}
+
+// The thin product of IK's f(x) and df/dx: both code paths against Eigen,
+// for every ragged row count modulo 4, odd and even column counts, and 1
+// to 6 right-hand columns (the AVX2 path works in groups of 4).
+TEST(CrossProduct, MatchesEigenOnBothPaths) {
+  std::mt19937_64 rng(11);
+  for (Index n : {1, 3, 4, 5, 8, 250, 251})
+    for (Index m : {1, 2, 5, 47})
+      for (Index p : {1, 2, 3, 4, 5, 6}) {
+        const Matrix A = test::random_matrix(n, m, rng), B = test::random_matrix(n, p, rng);
+        const Matrix want = A.transpose() * B;
+        for (bool simd : {true, false}) {
+          Matrix out = Matrix::Constant(m, p, 123.0);
+          detail::cross_product(A.data(), n, m, B.data(), p, out.data(), simd);
+          EXPECT_LE((out - want).norm(), 1e-13 * (1.0 + want.norm())) << n << " x " << m << " by " << p << " simd " << simd;
+        }
+      }
+}
+
+// One latent point's kernel column equals the formula entry by entry.
+TEST(Kernel, ColumnOfOnePointMatchesFormula) {
+  std::mt19937_64 rng(12);
+  for (Index n : {1, 7, 250}) {
+    const Matrix X = test::random_matrix(n, 3, rng);
+    const Vector x = test::random_matrix(3, 1, rng);
+    Vector k(n);
+    detail::rbf_column(X, x.data(), 0.7, 1.9, k.data());
+    for (Index i = 0; i < n; ++i)
+      EXPECT_NEAR(k[i], 1.9 * std::exp(-0.35 * (X.row(i).transpose() - x).squaredNorm()), 4e-16 * 1.9) << i;
   }
 }

@@ -39,7 +39,8 @@ class PoseLikelihood {
     explicit Workspace(const PoseLikelihood& p);
     // k and v have N entries rounded up to a multiple of 4, zero past N
     // (the padded form the K^-1 k product reads and writes).
-    Vector k, v, c, Ar, f, d, r;  // [N+], [N+], [N], [N], [Da], [Da], [Da]
+    Vector k, v, f, d, r;  // [N+], [N+], [Da], [Da], [Da]
+    Matrix kx, moments;    // [N, q + 1] = [k, k . X_1, ..., k . X_q], [Da, q + 1] = A^T kx
   };
 
   // x[q], ya[Da] (the varying pose entries); gradients into gx[q], gya[Da].

@@ -2,10 +2,7 @@
 
 #include <algorithm>
 
-#if defined(__GNUC__) && defined(__x86_64__)
-#include <immintrin.h>
-#define GPLVM_IK_HAVE_AVX2_PATH 1
-#endif
+#include "detail/cpu.hpp"
 
 namespace gplvm_ik::detail {
 
@@ -45,11 +42,6 @@ void multiply_portable(const double* tiles, Index blocks, const double* k, doubl
 }
 
 #if defined(GPLVM_IK_HAVE_AVX2_PATH)
-__attribute__((target("avx2,fma"))) inline double hsum(__m256d a) {
-  const __m128d s = _mm_add_pd(_mm256_castpd256_pd128(a), _mm256_extractf128_pd(a, 1));
-  return _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
-}
-
 __attribute__((target("avx2,fma"))) void multiply_avx2(const double* tiles, Index blocks, const double* k,
                                                       double* out) {
   const double* t = tiles;
@@ -83,10 +75,6 @@ __attribute__((target("avx2,fma"))) void multiply_avx2(const double* tiles, Inde
   }
 }
 
-bool cpu_has_avx2_fma() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
-}
 #endif
 
 }  // namespace

@@ -69,6 +69,22 @@ void rbf_lower_impl(const double* x, Index n, Index q, Index ldx, double gamma, 
 }
 
 GPLVM_IK_TARGET_CLONES
+void rbf_column_impl(const double* X, Index n, Index q, Index ldx, const double* x, double gamma, double alpha,
+                     double* k) {
+  for (Index i = 0; i < n; ++i) k[i] = 0.0;
+  for (Index a = 0; a < q; ++a) {
+    const double* col = X + a * ldx;
+    const double xa = x[a];
+    for (Index i = 0; i < n; ++i) {
+      const double diff = col[i] - xa;
+      k[i] += diff * diff;
+    }
+  }
+  const double c = -0.5 * gamma;
+  for (Index i = 0; i < n; ++i) k[i] = alpha * exp_kernel(c * k[i]);
+}
+
+GPLVM_IK_TARGET_CLONES
 RbfGradientSums rbf_gradient_lower_impl(const double* G, const double* E, Index n, const double* x, Index q,
                                         Index ldx, double alpha_gamma, double* gX, double* m) {
   RbfGradientSums s;
@@ -114,6 +130,10 @@ RbfGradientSums rbf_gradient_lower(const double* G, const double* E, Index n, co
 }
 
 double exp_nonpositive(double x) { return exp_kernel(x); }
+
+void rbf_column(const MatrixRef& X, const double* x, double gamma, double alpha, double* k) {
+  rbf_column_impl(X.data(), X.rows(), X.cols(), X.outerStride(), x, gamma, alpha, k);
+}
 
 void rbf_lower(const MatrixRef& X, double gamma, double* e, Index ld, double* d2) {
   rbf_lower_impl(X.data(), X.rows(), X.cols(), X.outerStride(), gamma, e, ld, d2);

@@ -16,6 +16,11 @@ double exp_nonpositive(double x);
 // AVX2 build where the CPU has it.
 void rbf_lower(const MatrixRef& X, double gamma, double* e, Index ld, double* d2);
 
+// k_i = alpha exp(-gamma/2 |X_i - x|^2) for the rows of X[N, q] and a point
+// x[q], into k[N]: the kernel column of one latent point (vectorised, the
+// same exponential). No allocation.
+void rbf_column(const MatrixRef& X, const double* x, double gamma, double alpha, double* k);
+
 }  // namespace gplvm_ik::detail
 
 namespace gplvm_ik::detail {
