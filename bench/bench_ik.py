@@ -10,8 +10,11 @@ each frame warm-started from the previous answer, by:
   default        IKSolver(): reduced, plus 2 restarts from nearby training poses
   scipy          scipy.optimize.minimize(method="SLSQP") over a numpy L_IK with analytic
                  gradients: the joint problem, same variables, tolerances and warm starts
-It prints median and p95 ms per frame, objective evaluations per frame, and
-where the time goes (one L_IK + gradient evaluation versus the rest).
+It prints median and p95 ms per frame, objective evaluations per frame, the
+speed-ups over scipy, and where the time goes: the share of each frame spent
+in the GP (k(x), K^-1 k, f, sigma^2, L_IK's gradient), in the kinematics (FK,
+Jacobians, the reduced formulation's Gauss-Newton pose projection) and in
+SLSQP's own work, with Gauss-Newton iterations per frame.
 
 Usage: python bench/bench_ik.py [--sizes 250 500 1000] [--frames 50]
 """
@@ -20,15 +23,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import sys
 import time
 
-import numpy as np
-from scipy.optimize import minimize
+# One core for everything (the goals are per core): BLAS threads left
+# spinning by training would otherwise compete with numpy's own, which made
+# scipy look 16x slower at N = 1000 than it is. Set before numpy loads BLAS.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import gplvm_ik
-from gplvm_ik import datasets
+import numpy as np  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
+
+import gplvm_ik  # noqa: E402
+from gplvm_ik import datasets  # noqa: E402
 
 SHARED = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 
@@ -63,6 +73,7 @@ class NumpyIK:
         self.core = skeleton.core
         self.e = skeleton.core.effector_index("right_hand")
         self.evals = 0
+        self.fun_s = self.con_s = 0.0
 
     def y_full(self, z):
         y = self.mean_full.copy()
@@ -70,6 +81,13 @@ class NumpyIK:
         return y
 
     def fun(self, z):
+        t0 = time.perf_counter()
+        try:
+            return self._fun(z)
+        finally:
+            self.fun_s += time.perf_counter() - t0
+
+    def _fun(self, z):
         self.evals += 1
         x = z[:self.q] / self.rx
         y = self.mu + z[self.q:] / self.w
@@ -93,32 +111,51 @@ class NumpyIK:
         return L * self.c, grad
 
     def con(self, z, target):
-        return self.skel.effector_positions(self.y_full(z)) - target
+        t0 = time.perf_counter()
+        out = self.skel.effector_positions(self.y_full(z)) - target
+        self.con_s += time.perf_counter() - t0
+        return out
 
     def con_jac(self, z, target=None):
+        t0 = time.perf_counter()
         J = self.skel.effector_jacobian(self.y_full(z))
-        return np.hstack([np.zeros((3, self.q)), J[:, self.act] / self.w])
+        out = np.hstack([np.zeros((3, self.q)), J[:, self.act] / self.w])
+        self.con_s += time.perf_counter() - t0
+        return out
 
     def solve_trajectory(self, targets, x0, y0):
         z = np.concatenate([x0 * self.rx, (y0[self.act] - self.mu) * self.w])
-        times, evals, errs = [], [], []
+        times, evals, errs, fun_ms, con_ms = [], [], [], [], []
         for t in targets:
             self.evals = 0
+            self.fun_s = self.con_s = 0.0
             t0 = time.perf_counter()
             res = minimize(self.fun, z, jac=True, method="SLSQP",
                            constraints=[dict(type="eq", fun=self.con, jac=self.con_jac, args=(t,))],
                            options=dict(maxiter=300, ftol=1e-9))
             times.append(time.perf_counter() - t0)
             evals.append(self.evals)
+            fun_ms.append(self.fun_s * 1e3)
+            con_ms.append(self.con_s * 1e3)
             z = res.x
             errs.append(np.linalg.norm(self.con(z, t)))
-        return np.array(times) * 1e3, np.array(evals), np.array(errs)
+        return np.array(times) * 1e3, np.array(evals), np.array(errs), np.array(fun_ms), np.array(con_ms)
 
 
-def summary(ms, evals, errors):
-    """Median and p95 ms per frame, median evaluations, largest hand error."""
-    return dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), evals=float(np.median(evals)),
-                max_err=float(np.max(errors)))
+def summary(ms, evals, errors, model_ms, kinematics_ms, projection_iterations=None):
+    """Median and p95 ms per frame, median evaluations (and Gauss-Newton
+    iterations), largest hand error, and the median share of a frame spent
+    in the GP and in the kinematics."""
+    out = dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), evals=float(np.median(evals)),
+               max_err=float(np.max(errors)), model_share=float(np.median(model_ms / ms)),
+               kinematics_share=float(np.median(kinematics_ms / ms)))
+    if projection_iterations is not None:
+        out["projection_iterations"] = float(np.median(projection_iterations))
+    return out
+
+
+def of(r):
+    return summary(r.ms_per_frame, r.iterations, r.errors, r.model_ms, r.kinematics_ms, r.projection_iterations)
 
 
 def main():
@@ -132,7 +169,7 @@ def main():
           "warm-started; ms per frame")
     print(f"{'N':>6} | {'joint med':>9} {'p95':>7} {'evals':>5} | {'reduced':>7} {'p95':>7} {'evals':>5} | "
           f"{'default':>7} {'p95':>7} {'evals':>5} | {'scipy med':>9} {'p95':>7} {'evals':>5} | "
-          f"{'scipy/joint':>11} {'scipy/default':>13}")
+          f"{'scipy/reduced':>13} {'scipy/default':>13}")
     rows = []
     for N in args.sizes:
         idx = np.linspace(0, len(data.Y) - 1, min(N, len(data.Y))).round().astype(int)
@@ -146,7 +183,6 @@ def main():
         reduced = gplvm_ik.IKSolver(model, data.skeleton, restarts=0)
         default = gplvm_ik.IKSolver(model, data.skeleton)
         x0, y0 = model.X[start], Y[start]
-        time.sleep(0.3)  # let OpenBLAS threads from training go idle
         rp = paper.solve_trajectory(targets, x0=x0, y0=y0)
         rp = paper.solve_trajectory(targets, x0=x0, y0=y0)  # second run: warm caches
         rr = reduced.solve_trajectory(targets, x0=x0, y0=y0)
@@ -159,30 +195,24 @@ def main():
         g_c = ref.c * np.concatenate([gx_c / ref.rx, gy_c[ref.act] / ref.w])
         assert abs(v_np - ref.c * v_c) <= 1e-6 * abs(v_np) + 1e-9, (v_np, ref.c * v_c)
         assert np.linalg.norm(g_np - g_c) <= 1e-5 * np.linalg.norm(g_c), (g_np, g_c)
-        ms, evals, errs = ref.solve_trajectory(targets, x0, y0)
-        # One L_IK + gradient evaluation from Python, to split the time.
-        n_rep = 200
-        t1 = time.perf_counter()
-        for _ in range(n_rep):
-            gplvm_ik.pose_objective(model, x0, y0)
-        eval_us = (time.perf_counter() - t1) / n_rep * 1e6
-        row = dict(N=len(Y), train_seconds=train_s, paper_ms=summary(rp.ms_per_frame, rp.iterations, rp.errors),
-                   reduced_ms=summary(rr.ms_per_frame, rr.iterations, rr.errors),
-                   default_ms=summary(rd.ms_per_frame, rd.iterations, rd.errors),
-                   scipy_ms=summary(ms, evals, errs),
-                   eval_us_from_python=eval_us)
+        ms, evals, errs, fun_ms, con_ms = ref.solve_trajectory(targets, x0, y0)
+        row = dict(N=len(Y), train_seconds=train_s, paper_ms=of(rp), reduced_ms=of(rr), default_ms=of(rd),
+                   scipy_ms=summary(ms, evals, errs, fun_ms, con_ms))
         rows.append(row)
         p, r, d, s = row["paper_ms"], row["reduced_ms"], row["default_ms"], row["scipy_ms"]
         print(f"{len(Y):6d} | {p['median']:9.3f} {p['p95']:7.3f} {p['evals']:5.0f} | {r['median']:7.3f} "
               f"{r['p95']:7.3f} {r['evals']:5.0f} | {d['median']:7.3f} {d['p95']:7.3f} {d['evals']:5.0f} | "
-              f"{s['median']:9.3f} {s['p95']:7.3f} {s['evals']:5.0f} | {s['median'] / p['median']:11.1f} "
+              f"{s['median']:9.3f} {s['p95']:7.3f} {s['evals']:5.0f} | {s['median'] / r['median']:13.1f} "
               f"{s['median'] / d['median']:13.1f}")
-        print(f"       where the time goes: one L_IK + gradient (an N^2 product K^-1 k) takes ~{eval_us:.0f} us "
-              f"from Python (less in C++). joint: {p['evals']:.0f} evaluations of {p['median'] * 1e3:.0f} us, the "
-              f"rest is SLSQP's work on q + D variables; reduced: {r['evals']:.0f} evaluations of "
-              f"{r['median'] * 1e3:.0f} us, each with a Gauss-Newton projection of f(x) onto the goal (FK + "
-              f"Jacobian a few times). Max hand error: joint {p['max_err']:.2g}, reduced {r['max_err']:.2g}, "
-              f"default {d['max_err']:.2g}, scipy {s['max_err']:.2g} (file units)")
+        per_eval = 1e3 * float(np.median(rd.model_ms / rd.iterations))
+        print(f"       where the time goes (median share of a frame: GP model / kinematics / SLSQP and the rest): "
+              f"joint {p['model_share']:.0%} / {p['kinematics_share']:.0%}; reduced {r['model_share']:.0%} / "
+              f"{r['kinematics_share']:.0%}; default {d['model_share']:.0%} / {d['kinematics_share']:.0%} "
+              f"(one GP evaluation ~{per_eval:.1f} us: k(x), K^-1 k from the lower triangle, f, sigma^2, gradient; "
+              f"{d['projection_iterations']:.0f} Gauss-Newton iterations of the pose projection per frame); "
+              f"scipy {s['model_share']:.0%} in the numpy objective, {s['kinematics_share']:.0%} in the "
+              f"constraints, the rest in SLSQP and Python. Max hand error (file units): joint "
+              f"{p['max_err']:.2g}, reduced {r['max_err']:.2g}, default {d['max_err']:.2g}, scipy {s['max_err']:.2g}")
     pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     with open(args.json, "w") as f:
         json.dump(rows, f, indent=2)

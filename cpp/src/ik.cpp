@@ -190,6 +190,9 @@ struct IkWorkspace::Impl {
   Matrix aa_dF, aa_dG;  // [Da, depth]
   Vector aa_f, aa_fprev, aa_gprev;
   int aa_count = 0, aa_next = 0;
+  // Where one solve's time goes (all its starts; see IkResult).
+  double model_seconds = 0, kinematics_seconds = 0;
+  int projection_iterations = 0;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
   const std::vector<IkGoal>* goals = nullptr;
@@ -207,6 +210,9 @@ IkWorkspace::~IkWorkspace() = default;
 namespace {
 
 using Impl = IkWorkspace::Impl;
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // The optimiser works on z = [x, u] with y_k = mean_k + u_k / w_k for the
 // varying entries: whitened poses, in which L_IK's curvature is about the
@@ -308,8 +314,10 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     ++w->evaluations;
     const double c = s.objective_scale();
     double value;
+    const Clock::time_point t0 = Clock::now();
     if (grad) value = s.likelihood().value_and_gradient(x, w->ya, w->likelihood, w->gx, w->gy);
     else value = s.likelihood().value(x, w->ya, w->likelihood);
+    w->model_seconds += since(t0);
     value *= c;
     if (grad) {
       Eigen::Map<Vector>(grad, q) = (c / rx) * w->gx;
@@ -319,7 +327,9 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     bool any_soft = false;
     for (const IkGoal& g : *w->goals) any_soft = any_soft || g.weight > 0 || (g.has_orientation && g.orientation_weight > 0);
     if (any_soft) {
+      const Clock::time_point t1 = Clock::now();
       const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
+      w->kinematics_seconds += since(t1);
       value += c * ev.soft;
       if (grad)
         for (Index k = 0; k < da; ++k)
@@ -344,7 +354,9 @@ void constraints(unsigned m, double* result, unsigned n, const double* z, double
     const auto& active = s.likelihood().active();
     const Vector& wk = s.model().w();
     scatter(s, z, w->y_full);
+    const Clock::time_point t0 = Clock::now();
     const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
+    w->kinematics_seconds += since(t0);
     for (Index row = 0; row < ev.nh; ++row) {
       result[row] = -w->ch[row];
       if (grad) {
@@ -445,6 +457,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
   };
   bool any_hard = false;
   for (int it = 0; it < 60; ++it) {
+    ++w.projection_iterations;
     for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
     const GoalEval ev = evaluate_goals(s, w, true);
     const Index nh = ev.nh, ns = ev.ns;
@@ -548,9 +561,14 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     const double rx = s.latent_scale(), c = s.objective_scale();
     for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
     ++w->evaluations;
+    const Clock::time_point t0 = Clock::now();
     const double s2 = s.likelihood().predict(w->x, w->likelihood);
+    const Clock::time_point t1 = Clock::now();
     const double hard = project(s, *w, s2);
+    const Clock::time_point t2 = Clock::now();
     const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft;
+    w->model_seconds += std::chrono::duration<double>(t1 - t0).count() + since(t2);
+    w->kinematics_seconds += std::chrono::duration<double>(t2 - t1).count();
     if (grad)
       for (Index a = 0; a < q; ++a) grad[a] = c * w->gx[a] / rx;
     if (hard < w->best_violation) {
@@ -704,13 +722,15 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
                          IkWorkspace& workspace) const {
   const auto start = std::chrono::steady_clock::now();
   check_goals(goals);
+  Impl& w = *workspace.impl_;
+  w.model_seconds = w.kinematics_seconds = 0;
+  w.projection_iterations = 0;
   IkResult best = solve_from(goals, x0, y0, workspace);
   int evaluations = best.iterations;
   if (options_.restarts > 0) {
     // Also start from the training poses whose effectors lie nearest the
     // targets, and keep the best answer: a warm start alone cannot cross
     // between distant parts of the latent space.
-    Impl& w = *workspace.impl_;
     const Index n = model_->num_points(), E = static_cast<Index>(goals.size());
     for (Index i = 0; i < n; ++i) {
       double d = 0;
@@ -738,6 +758,9 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     if (better(r, best)) best = std::move(r);
   }
   best.iterations = evaluations;
+  best.model_seconds = w.model_seconds;
+  best.kinematics_seconds = w.kinematics_seconds;
+  best.projection_iterations = w.projection_iterations;
   best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return best;
 }
@@ -876,6 +899,8 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
   out.orientation_errors.resize(T);
   out.objectives.resize(T);
   out.seconds.resize(T);
+  out.model_seconds.resize(T);
+  out.kinematics_seconds.resize(T);
   std::vector<IkGoal> goals(static_cast<size_t>(E));
   Vector x = x0, y = y0;
   for (Index t = 0; t < T; ++t) {
@@ -899,6 +924,9 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
     out.statuses.push_back(r.status);
     out.iterations.push_back(r.iterations);
     out.seconds[t] = r.seconds;
+    out.model_seconds[t] = r.model_seconds;
+    out.kinematics_seconds[t] = r.kinematics_seconds;
+    out.projection_iterations.push_back(r.projection_iterations);
     x = r.x;  // temporal coherence: start the next frame here
     y = r.y;
   }
@@ -1010,6 +1038,8 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
   out.orientation_errors = Vector::Zero(T);
   out.objectives = Vector::Constant(T, std::numeric_limits<double>::quiet_NaN());
   out.seconds.resize(T);
+  out.model_seconds = Vector::Zero(T);  // no learned model: all its time is kinematics
+  out.projection_iterations.assign(static_cast<size_t>(T), 0);
   SkeletonWorkspace ws(*skeleton_);
   Vector y = home_;
   for (Index t = 0; t < T; ++t) {
@@ -1021,6 +1051,7 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
     out.seconds[t] = r.seconds;
     y = r.y;
   }
+  out.kinematics_seconds = out.seconds;
   return out;
 }
 

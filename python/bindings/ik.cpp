@@ -87,7 +87,10 @@ void bind_ik(py::module_& m) {
       .def_readonly("objectives", &TrajectoryResult::objectives)
       .def_property_readonly("statuses", [](const TrajectoryResult& r) { return status_names(r.statuses); })
       .def_readonly("iterations", &TrajectoryResult::iterations)
-      .def_readonly("seconds", &TrajectoryResult::seconds);
+      .def_readonly("seconds", &TrajectoryResult::seconds)
+      .def_readonly("model_seconds", &TrajectoryResult::model_seconds)
+      .def_readonly("kinematics_seconds", &TrajectoryResult::kinematics_seconds)
+      .def_readonly("projection_iterations", &TrajectoryResult::projection_iterations);
 
   py::class_<IkSolver>(m, "IkSolver")
       .def(py::init<const ScaledGplvm&, const Skeleton&, std::vector<std::string>, IkOptions>(), py::arg("model"),

@@ -35,8 +35,15 @@ class IKResult:
 @dataclass
 class TrajectoryResult:
     """Solved frames: ``X`` [T, q], ``Y`` [T, D], ``errors`` [T] (largest
-    effector distance per frame), ``statuses`` [T], ``iterations`` [T],
-    ``objectives`` [T] (L_IK; NaN for methods without one), ``ms_per_frame`` [T]."""
+    effector distance per frame), ``statuses`` [T], ``iterations`` [T]
+    (objective evaluations), ``objectives`` [T] (L_IK; NaN for methods
+    without one), ``ms_per_frame`` [T].
+
+    Where each frame's time went: ``model_ms`` [T] in the GP (k(x), K^-1 k,
+    f, sigma^2 and L_IK's gradient; 0 without a learned model),
+    ``kinematics_ms`` [T] in FK, Jacobians and the pose projection, the rest
+    in SLSQP's own work; ``projection_iterations`` [T] Gauss-Newton
+    iterations of the reduced formulation's pose projections."""
     X: np.ndarray
     Y: np.ndarray
     errors: np.ndarray
@@ -45,20 +52,30 @@ class TrajectoryResult:
     objectives: np.ndarray
     ms_per_frame: np.ndarray
     orientation_errors: Optional[np.ndarray] = None
+    model_ms: Optional[np.ndarray] = None
+    kinematics_ms: Optional[np.ndarray] = None
+    projection_iterations: Optional[np.ndarray] = None
+
+    _FIELDS = ("X", "Y", "errors", "statuses", "iterations", "objectives", "ms_per_frame", "orientation_errors",
+               "model_ms", "kinematics_ms", "projection_iterations")
 
     @classmethod
     def _from_core(cls, r) -> "TrajectoryResult":
         return cls(X=np.asarray(r.X), Y=np.asarray(r.Y), errors=np.asarray(r.errors),
                    statuses=list(r.statuses), iterations=np.asarray(r.iterations),
                    objectives=np.asarray(r.objectives), ms_per_frame=np.asarray(r.seconds) * 1e3,
-                   orientation_errors=np.asarray(r.orientation_errors))
+                   orientation_errors=np.asarray(r.orientation_errors),
+                   model_ms=np.asarray(r.model_seconds) * 1e3, kinematics_ms=np.asarray(r.kinematics_seconds) * 1e3,
+                   projection_iterations=np.asarray(r.projection_iterations))
 
     @classmethod
     def concatenate(cls, parts: Sequence["TrajectoryResult"]) -> "TrajectoryResult":
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) if f != "statuses"
-                     else sum((p.statuses for p in parts), [])
-                     for f in ("X", "Y", "errors", "statuses", "iterations", "objectives",
-                               "ms_per_frame", "orientation_errors")))
+        def joined(f):
+            if f == "statuses":
+                return sum((p.statuses for p in parts), [])
+            values = [getattr(p, f) for p in parts]
+            return None if any(v is None for v in values) else np.concatenate(values)
+        return cls(*(joined(f) for f in cls._FIELDS))
 
     @property
     def converged_fraction(self) -> float:

@@ -212,3 +212,24 @@ def test_orientation_goals(catch_model):
         solver.solve(target, orientation=[2.0, 0, 0, 0])
     with pytest.raises(ValueError, match="orientation must be"):
         solver.solve(target, orientation=[1.0, 0, 0])
+
+
+def test_trajectory_reports_where_the_time_goes(catch_model):
+    data, model = catch_model
+    a, b = data.trials[1]
+    targets = data.skeleton.effector_positions(data.poses.Y[a:a + 12])
+    x0, y0 = model.X[a], data.poses.Y[a]
+    reduced = gplvm_ik.IKSolver(model, data.skeleton).solve_trajectory(targets, x0=x0, y0=y0)
+    joint = gplvm_ik.IKSolver(model, data.skeleton, restarts=0, formulation="joint").solve_trajectory(
+        targets, x0=x0, y0=y0)
+    for r in (reduced, joint):
+        assert r.model_ms.shape == r.kinematics_ms.shape == r.projection_iterations.shape == (12,)
+        assert np.all(r.model_ms > 0) and np.all(r.kinematics_ms > 0)
+        assert np.all(r.model_ms + r.kinematics_ms <= r.ms_per_frame * 1.0001)
+    # Every reduced evaluation projects (at least one Gauss-Newton iteration); joint never does.
+    assert np.all(reduced.projection_iterations >= reduced.iterations)
+    assert np.all(joint.projection_iterations == 0)
+    both = gplvm_ik.TrajectoryResult.concatenate([reduced, joint])
+    assert both.model_ms.shape == (24,) and both.projection_iterations[12:].sum() == 0
+    dls = gplvm_ik.baselines.DLSSolver(data.skeleton, data.home_pose).solve_trajectory(targets)
+    assert np.all(dls.model_ms == 0) and np.allclose(dls.kinematics_ms, dls.ms_per_frame)

@@ -121,6 +121,12 @@ struct IkResult {
   IkStatus status = IkStatus::Converged;
   int iterations = 0;   // objective evaluations (all starts)
   double seconds = 0;
+  // Where the time went (all starts): the GP (k(x), K^-1 k, f, sigma^2 and
+  // L_IK's gradient), the kinematics (FK, Jacobians and the reduced
+  // formulation's Gauss-Newton pose projection); the rest is SLSQP's own
+  // work. Gauss-Newton iterations of the projections (0 for Joint).
+  double model_seconds = 0, kinematics_seconds = 0;
+  int projection_iterations = 0;
 };
 
 class IkSolver;
@@ -148,6 +154,8 @@ struct TrajectoryResult {
   std::vector<IkStatus> statuses;  // [T]
   std::vector<int> iterations;     // [T]
   Vector seconds;                  // [T] per frame
+  Vector model_seconds, kinematics_seconds;  // [T] per frame (see IkResult)
+  std::vector<int> projection_iterations;    // [T]
 };
 
 class IkSolver {
