@@ -155,6 +155,7 @@ struct IkWorkspace::Impl {
     hard_ldlt = Eigen::LDLT<Matrix>(e3);
     C.resize(e3, e3);
     offset.resize(da);
+    last_z.resize(static_cast<size_t>(s.likelihood().latent_dim()));
     aa_dF.resize(da, kAndersonDepth);
     aa_dG.resize(da, kAndersonDepth);
     aa_f.resize(da);
@@ -185,6 +186,11 @@ struct IkWorkspace::Impl {
   // correction (L changes by its square; dL/dx to 1e-6, below what SLSQP's
   // tolerances resolve); at the answer, 1e-9.
   bool final_projection = false;
+  // The point of the last reduced evaluation and its sigma^2 (its
+  // prediction fills the likelihood workspace).
+  std::vector<double> last_z;
+  double last_s2 = 0;
+  bool have_last_z = false;
   // Anderson acceleration of the projection: recent differences.
   static constexpr int kAndersonDepth = 3;
   Matrix aa_dF, aa_dG;  // [Da, depth]
@@ -562,7 +568,13 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
     ++w->evaluations;
     const Clock::time_point t0 = Clock::now();
-    const double s2 = s.likelihood().predict(w->x, w->likelihood);
+    // The answer's final projection is usually at SLSQP's last point: its
+    // prediction is still in the workspace.
+    const bool again = w->have_last_z && std::equal(z, z + n, w->last_z.begin());
+    const double s2 = again ? w->last_s2 : s.likelihood().predict(w->x, w->likelihood);
+    std::copy(z, z + n, w->last_z.begin());
+    w->last_s2 = s2;
+    w->have_last_z = true;
     const Clock::time_point t1 = Clock::now();
     const double hard = project(s, *w, s2);
     const Clock::time_point t2 = Clock::now();
@@ -594,6 +606,7 @@ void reset(Impl& w, const IkSolver& solver, const std::vector<IkGoal>& goals) {
   w.evaluations = 0;
   w.have_offset = false;
   w.final_projection = false;
+  w.have_last_z = false;
   w.best_violation = std::numeric_limits<double>::infinity();
   w.error = nullptr;
 }

@@ -179,19 +179,21 @@ Eigen::Vector3d Skeleton::effector_jacobian(const VectorRef& y, Index e, Skeleto
     if (rot_slot_[u] >= 0) {
       // d/dq of R(q / |q|) v, v the tip in joint j's frame: the quadratic
       // extension E(q) = (w^2 - u.u) v + 2 (u.v) u + 2 w (u x v) equals R(q) v
-      // on unit q; its gradient projected by (I - qh qh^T) / |q| is exact.
+      // on unit q, so R(q / |q|) v = E(q) / |q|^2, whose gradient is
+      // (dE(qh) - 2 E(qh) qh^T) / |q| (E is homogeneous of degree 2), and
+      // R_parent E(qh) is the world vector from joint j to the tip.
       const auto q = y.segment<4>(rot_slot_[u]);
       const double n = q.norm();
       const Eigen::Vector4d qh = q / n;
       const double w = qh[0];
       const Eigen::Vector3d uq = qh.tail<3>();
-      const Eigen::Vector3d v = ws.rotation[u].transpose() * (tip - ws.position[u]);
+      const Eigen::Vector3d arm = tip - ws.position[u];
+      const Eigen::Vector3d v = ws.rotation[u].transpose() * arm;
       Eigen::Matrix<double, 3, 4> dE;
       dE.col(0) = 2 * w * v + 2 * uq.cross(v);
       dE.rightCols<3>() = -2 * v * uq.transpose() + 2 * uq * v.transpose() +
                           2 * uq.dot(v) * Eigen::Matrix3d::Identity() - 2 * w * skew(v);
-      const Eigen::Matrix4d proj = (Eigen::Matrix4d::Identity() - qh * qh.transpose()) / n;
-      J.block<3, 4>(0, rot_slot_[u]) = R_parent * dE * proj;
+      J.block<3, 4>(0, rot_slot_[u]) = (R_parent * dE - 2.0 * arm * qh.transpose()) / n;
     }
   }
   return tip;
