@@ -176,7 +176,7 @@ struct IkWorkspace::Impl {
   Matrix S, C;            // [3S, 3S], [3H, 3H]
   Matrix Jw, Jo;          // [3, D] angular and orientation-residual Jacobians
   Eigen::LDLT<Matrix> soft_ldlt, hard_ldlt;
-  double last_hard = 0, last_soft = 0;
+  double last_hard = 0, last_soft = 0, last_value = 0;
   // The last projection that met its goals, within this solve: its x and
   // y* - f(x). The correction varies smoothly with x, so the next
   // projection nearby starts from f(x) plus it (see project()).
@@ -579,6 +579,7 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     const double hard = project(s, *w, s2);
     const Clock::time_point t2 = Clock::now();
     const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft;
+    w->last_value = value;
     w->model_seconds += std::chrono::duration<double>(t1 - t0).count() + since(t2);
     w->kinematics_seconds += std::chrono::duration<double>(t2 - t1).count();
     if (grad)
@@ -816,7 +817,7 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
   else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
   else r.status = IkStatus::Converged;
-  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + w.last_soft;
+  r.objective = w.last_value;  // L_IK + soft terms at (x, y*), from the last evaluation (at z)
   r.iterations = evaluations;
   return r;
 }
