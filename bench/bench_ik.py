@@ -10,8 +10,12 @@ each frame warm-started from the previous answer, by:
   default        IKSolver(): reduced, plus 2 restarts from nearby training poses
   scipy          scipy.optimize.minimize(method="SLSQP") over a numpy L_IK with analytic
                  gradients: the joint problem, same variables, tolerances and warm starts
+  +restarts      scipy as above, also started from the default's 2 seeds (the training
+                 poses whose hands lie nearest the target, the same skip rule), best kept:
+                 the default's work, for a like-for-like ratio
 It prints median and p95 ms per frame, objective evaluations per frame, the
-speed-ups over scipy, and where the time goes: the share of each frame spent
+speed-ups over scipy (scipy/reduced: one start each; scipy+restarts/default:
+three starts each), and where the time goes: the share of each frame spent
 in the GP (k(x), K^-1 k, f, sigma^2, L_IK's gradient), in the kinematics (FK,
 Jacobians, the reduced formulation's Gauss-Newton pose projection) and in
 SLSQP's own work, with Gauss-Newton iterations per frame.
@@ -72,6 +76,9 @@ class NumpyIK:
         self.skel = skeleton
         self.core = skeleton.core
         self.e = skeleton.core.effector_index("right_hand")
+        self.Y = m.Y
+        self.train_hands = skeleton.effector_positions(m.Y)
+        self.scale = solver.scale
         self.evals = 0
         self.fun_s = self.con_s = 0.0
 
@@ -123,22 +130,45 @@ class NumpyIK:
         self.con_s += time.perf_counter() - t0
         return out
 
-    def solve_trajectory(self, targets, x0, y0):
-        z = np.concatenate([x0 * self.rx, (y0[self.act] - self.mu) * self.w])
+    def z_of(self, x, y):
+        return np.concatenate([x * self.rx, (y[self.act] - self.mu) * self.w])
+
+    def solve_one(self, z, target):
+        res = minimize(self.fun, z, jac=True, method="SLSQP",
+                       constraints=[dict(type="eq", fun=self.con, jac=self.con_jac, args=(target,))],
+                       options=dict(maxiter=300, ftol=1e-9))
+        return res.x, float(res.fun), float(np.linalg.norm(self.con(res.x, target)))
+
+    def solve_trajectory(self, targets, x0, y0, restarts=0):
+        """Frame by frame from the previous answer; with restarts, also from
+        the training poses whose hands lie nearest the target (skipping
+        seeds within one kernel length of the answer so far), keeping the
+        best answer, goals met first: IKSolver's rule, so that the default
+        solver can be compared on the same work."""
+        z = self.z_of(x0, y0)
+        tol = 1e-5 * self.scale
         times, evals, errs, fun_ms, con_ms = [], [], [], [], []
         for t in targets:
             self.evals = 0
             self.fun_s = self.con_s = 0.0
             t0 = time.perf_counter()
-            res = minimize(self.fun, z, jac=True, method="SLSQP",
-                           constraints=[dict(type="eq", fun=self.con, jac=self.con_jac, args=(t,))],
-                           options=dict(maxiter=300, ftol=1e-9))
+            best = self.solve_one(z, t)
+            if restarts:
+                d = ((self.train_hands - t) ** 2).sum(1)
+                for i in np.argsort(d, kind="stable")[:restarts]:
+                    if self.gamma * np.sum((self.X[i] - best[0][:self.q] / self.rx) ** 2) < 1.0:
+                        continue
+                    r = self.solve_one(self.z_of(self.X[i], self.Y[i]), t)
+                    def key(a):
+                        return (True, -a[1]) if a[2] <= tol else (False, -a[2])
+                    if key(r) > key(best):
+                        best = r
             times.append(time.perf_counter() - t0)
             evals.append(self.evals)
             fun_ms.append(self.fun_s * 1e3)
             con_ms.append(self.con_s * 1e3)
-            z = res.x
-            errs.append(np.linalg.norm(self.con(z, t)))
+            z = best[0]
+            errs.append(best[2])
         return np.array(times) * 1e3, np.array(evals), np.array(errs), np.array(fun_ms), np.array(con_ms)
 
 
@@ -169,7 +199,7 @@ def main():
           "warm-started; ms per frame")
     print(f"{'N':>6} | {'joint med':>9} {'p95':>7} {'evals':>5} | {'reduced':>7} {'p95':>7} {'evals':>5} | "
           f"{'default':>7} {'p95':>7} {'evals':>5} | {'scipy med':>9} {'p95':>7} {'evals':>5} | "
-          f"{'scipy/reduced':>13} {'scipy/default':>13}")
+          f"{'+restarts':>9} {'p95':>7} {'evals':>5} | {'scipy/reduced':>13} {'scipy+r/default':>15}")
     rows = []
     for N in args.sizes:
         idx = np.linspace(0, len(data.Y) - 1, min(N, len(data.Y))).round().astype(int)
@@ -196,14 +226,16 @@ def main():
         assert abs(v_np - ref.c * v_c) <= 1e-6 * abs(v_np) + 1e-9, (v_np, ref.c * v_c)
         assert np.linalg.norm(g_np - g_c) <= 1e-5 * np.linalg.norm(g_c), (g_np, g_c)
         ms, evals, errs, fun_ms, con_ms = ref.solve_trajectory(targets, x0, y0)
+        sr = ref.solve_trajectory(targets, x0, y0, restarts=default.restarts)
         row = dict(N=len(Y), train_seconds=train_s, paper_ms=of(rp), reduced_ms=of(rr), default_ms=of(rd),
-                   scipy_ms=summary(ms, evals, errs, fun_ms, con_ms))
+                   scipy_ms=summary(ms, evals, errs, fun_ms, con_ms), scipy_restarts_ms=summary(*sr))
         rows.append(row)
-        p, r, d, s = row["paper_ms"], row["reduced_ms"], row["default_ms"], row["scipy_ms"]
+        p, r, d = row["paper_ms"], row["reduced_ms"], row["default_ms"]
+        s, sx = row["scipy_ms"], row["scipy_restarts_ms"]
         print(f"{len(Y):6d} | {p['median']:9.3f} {p['p95']:7.3f} {p['evals']:5.0f} | {r['median']:7.3f} "
               f"{r['p95']:7.3f} {r['evals']:5.0f} | {d['median']:7.3f} {d['p95']:7.3f} {d['evals']:5.0f} | "
-              f"{s['median']:9.3f} {s['p95']:7.3f} {s['evals']:5.0f} | {s['median'] / r['median']:13.1f} "
-              f"{s['median'] / d['median']:13.1f}")
+              f"{s['median']:9.3f} {s['p95']:7.3f} {s['evals']:5.0f} | {sx['median']:9.3f} {sx['p95']:7.3f} "
+              f"{sx['evals']:5.0f} | {s['median'] / r['median']:13.1f} {sx['median'] / d['median']:15.1f}")
         per_eval = 1e3 * float(np.median(rd.model_ms / rd.iterations))
         print(f"       where the time goes (median share of a frame: GP model / kinematics / SLSQP and the rest): "
               f"joint {p['model_share']:.0%} / {p['kinematics_share']:.0%}; reduced {r['model_share']:.0%} / "

@@ -123,6 +123,7 @@ class IKSolver:
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
+        self.restarts, self.formulation = int(restarts), str(formulation)
         opts = _core.IkOptions()
         opts.max_evaluations = int(max_evaluations)
         opts.max_seconds = float(max_seconds)
