@@ -206,5 +206,9 @@ class IKSolver:
 
 
 def pose_objective(model: ScaledGPLVM, x, y):
-    """L_IK(x, y) of method.md section 3 and its gradients (dL/dx [q], dL/dy [D])."""
+    """L_IK(x, y) of method.md section 3 and its gradients (dL/dx [q], dL/dy [D]).
+
+    A reference entry point: each call builds the likelihood's tables from
+    the model (O(N^2)); IKSolver builds them once and evaluates without
+    allocating."""
     return _core.pose_objective(model.core, as_vector("x", x), as_vector("y", y))

@@ -79,6 +79,8 @@ int main(int argc, char** argv) {
       std::FILE* out = std::fopen(args[4].c_str(), "w");
       if (!out) throw std::runtime_error("cannot write " + args[4]);
       int infeasible = 0;
+      double model_s = 0, kinematics_s = 0, solve_s = 0;
+      long evaluations = 0;
       for (gplvm_ik::Index t = 0; t < targets.rows(); ++t) {
         goals[0].target = targets.row(t).transpose();
         const auto start = std::chrono::steady_clock::now();
@@ -86,6 +88,10 @@ int main(int argc, char** argv) {
         latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
         errors.push_back(r.error);
         infeasible += r.status == gplvm_ik::IkStatus::Infeasible;
+        model_s += r.model_seconds;
+        kinematics_s += r.kinematics_seconds;
+        solve_s += r.seconds;
+        evaluations += r.iterations;
         x = r.x;  // warm start the next frame
         y = r.y;
         for (gplvm_ik::Index i = 0; i < x.size(); ++i) std::fprintf(out, "%.17g,", x[i]);
@@ -107,6 +113,10 @@ int main(int argc, char** argv) {
                   sorted.back());
       std::printf("effector error (file units): mean %.3g  max %.3g; %d frame(s) out of reach\n", mean_err, max_err,
                   infeasible);
+      std::printf("where the time goes: %.1f objective evaluations per frame; GP model %.0f%%, kinematics %.0f%%, "
+                  "SLSQP and the rest %.0f%%\n",
+                  static_cast<double>(evaluations) / static_cast<double>(targets.rows()), 100 * model_s / solve_s,
+                  100 * kinematics_s / solve_s, 100 * (1 - (model_s + kinematics_s) / solve_s));
       return 0;
     }
     std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n"
