@@ -43,7 +43,11 @@ add_library(gplvm_ik
   cpp/src/training.cpp
   cpp/src/io.cpp
   cpp/src/skeleton.cpp
-  cpp/src/ik.cpp
+  cpp/src/pose_likelihood.cpp
+  cpp/src/ik_goals.cpp
+  cpp/src/ik_projection.cpp
+  cpp/src/ik_solver.cpp
+  cpp/src/dls.cpp
   cpp/src/detail/rbf.cpp
   cpp/src/detail/packed_symmetric.cpp
   cpp/src/detail/cross_product.cpp

@@ -12,65 +12,13 @@
 #include <string>
 #include <vector>
 
+#include "gplvm_ik/dls.hpp"
+#include "gplvm_ik/ik_result.hpp"
+#include "gplvm_ik/pose_likelihood.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/skeleton.hpp"
 
 namespace gplvm_ik {
-
-namespace detail {
-class PackedSymmetric;
-}
-
-enum class IkStatus {
-  Converged,      // the goals are met and SLSQP's tolerances reached
-  Roundoff,       // SLSQP stopped on roundoff; the goals are met: the answer is usable
-  MaxIterations,  // the evaluation limit came first; the goals are met
-  Infeasible,     // a hard goal could not be met (out of reach): best effort returned
-};
-const char* to_string(IkStatus status);
-
-// L_IK(x, y) = |W (y - f(x))|^2 / (2 sigma^2(x)) + D/2 ln sigma^2(x) + 1/2 |x|^2
-// over the model's varying columns (method.md section 3), with its gradient.
-class PoseLikelihood {
- public:
-  explicit PoseLikelihood(const ScaledGplvm& model);
-
-  struct Workspace {
-    explicit Workspace(const PoseLikelihood& p);
-    // k and v have N entries rounded up to a multiple of 4, zero past N
-    // (the padded form the K^-1 k product reads and writes).
-    Vector k, v, f, d, r;  // [N+], [N+], [Da], [Da], [Da]
-    Matrix kx, moments;    // [N, q + 1] = [k, k . X_1, ..., k . X_q], [Da, q + 1] = A^T kx
-  };
-
-  // x[q], ya[Da] (the varying pose entries); gradients into gx[q], gya[Da].
-  double value_and_gradient(const VectorRef& x, const VectorRef& ya, Workspace& ws, Eigen::Ref<Vector> gx,
-                            Eigen::Ref<Vector> gya) const;
-  double value(const VectorRef& x, const VectorRef& ya, Workspace& ws) const;
-
-  // Predictive mean of the varying entries and variance at x.
-  double predict(const VectorRef& x, Workspace& ws) const;  // fills ws.f, returns sigma^2
-
-  // L_IK and its gradient after predict(x, ws) returned s2 (no second N^2 pass).
-  double finish(const VectorRef& x, const VectorRef& ya, Workspace& ws, double s2, Eigen::Ref<Vector> gx,
-                Eigen::Ref<Vector> gya) const;
-  const Vector& weights_squared() const { return w2_; }
-
-  Index latent_dim() const { return X_.cols(); }
-  Index active_dim() const { return static_cast<Index>(active_.size()); }
-  const std::vector<Index>& active() const { return active_; }
-  const ScaledGplvm& model() const { return *model_; }
-
- private:
-  double core(const VectorRef& x, const VectorRef& ya, Workspace& ws, bool gradient, Eigen::Ref<Vector> gx,
-              Eigen::Ref<Vector> gya) const;
-  const ScaledGplvm* model_;
-  std::vector<Index> active_;
-  std::shared_ptr<const detail::PackedSymmetric> kinv_;  // K^-1, lower-triangle tiles
-  Matrix X_, A_;     // [N, q], [N, Da]
-  Vector mean_, w2_; // [Da]
-  double alpha_, gamma_, kxx_;
-};
 
 enum class IkFormulation {
   // SLSQP over the latent point only; for each x the pose is the exact
@@ -113,22 +61,6 @@ struct IkGoal {
   double orientation_weight = 0.0;
 };
 
-struct IkResult {
-  Vector x, y;          // latent point [q], full pose [D]
-  double error = 0;     // largest effector distance to its target (file units)
-  double orientation_error = 0;  // largest angle to an orientation goal (radians)
-  double objective = 0; // L_IK at (x, y)
-  IkStatus status = IkStatus::Converged;
-  int iterations = 0;   // objective evaluations (all starts)
-  double seconds = 0;
-  // Where the time went (all starts): the GP (k(x), K^-1 k, f, sigma^2 and
-  // L_IK's gradient), the kinematics (FK, Jacobians and the reduced
-  // formulation's Gauss-Newton pose projection); the rest is SLSQP's own
-  // work. Gauss-Newton iterations of the projections (0 for Joint).
-  double model_seconds = 0, kinematics_seconds = 0;
-  int projection_iterations = 0;
-};
-
 class IkSolver;
 
 // Everything one solve needs; one per thread.
@@ -144,18 +76,6 @@ class IkWorkspace {
  private:
   friend class IkSolver;
   std::unique_ptr<Impl> impl_;
-};
-
-struct TrajectoryResult {
-  Matrix X, Y;                     // [T, q], [T, D]
-  Vector errors;                   // [T] largest effector distance per frame
-  Vector orientation_errors;       // [T] largest angle to an orientation goal (radians; 0 without)
-  Vector objectives;               // [T] L_IK
-  std::vector<IkStatus> statuses;  // [T]
-  std::vector<int> iterations;     // [T]
-  Vector seconds;                  // [T] per frame
-  Vector model_seconds, kinematics_seconds;  // [T] per frame (see IkResult)
-  std::vector<int> projection_iterations;    // [T]
 };
 
 class IkSolver {
@@ -226,35 +146,6 @@ class IkSolver {
   double objective_scale_ = 1.0;
   double latent_scale_ = 1.0;
   Vector pose_lower_, pose_upper_;
-};
-
-// Classical IK without a learned prior (method.md section 6): the pose
-// nearest the home pose (least change of the pose parameters) that meets
-// the targets, by damped least squares with a null-space pull to home.
-class DlsSolver {
- public:
-  struct Options {
-    int max_iterations = 200;
-    double damping = 1e-3;         // relative to the skeleton's size
-    double tol = 1e-7;             // relative goal tolerance
-    double home_gain = 0.5;        // null-space step toward home per iteration
-    double step_tol = 1e-10;       // relative: stop when steps become this small
-  };
-  DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors,
-            Options options);
-  DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors);
-
-  // Targets[T, 3E]; each frame starts from the previous answer (frame 0 from
-  // home) and converges to the least-change solution from home.
-  TrajectoryResult solve_trajectory(const MatrixRef& targets) const;
-  IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, SkeletonWorkspace& ws) const;
-
- private:
-  const Skeleton* skeleton_;
-  Vector home_;
-  std::vector<Index> effectors_;
-  Options options_;
-  double scale_ = 1.0;
 };
 
 }  // namespace gplvm_ik

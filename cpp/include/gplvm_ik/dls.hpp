@@ -1,0 +1,40 @@
+#pragma once
+// The classical IK baseline (damped least squares), no learned prior.
+#include <string>
+#include <vector>
+
+#include "gplvm_ik/ik_result.hpp"
+#include "gplvm_ik/skeleton.hpp"
+
+namespace gplvm_ik {
+
+// Classical IK without a learned prior (method.md section 6): the pose
+// nearest the home pose (least change of the pose parameters) that meets
+// the targets, by damped least squares with a null-space pull to home.
+class DlsSolver {
+ public:
+  struct Options {
+    int max_iterations = 200;
+    double damping = 1e-3;         // relative to the skeleton's size
+    double tol = 1e-7;             // relative goal tolerance
+    double home_gain = 0.5;        // null-space step toward home per iteration
+    double step_tol = 1e-10;       // relative: stop when steps become this small
+  };
+  DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors,
+            Options options);
+  DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors);
+
+  // Targets[T, 3E]; each frame starts from the previous answer (frame 0 from
+  // home) and converges to the least-change solution from home.
+  TrajectoryResult solve_trajectory(const MatrixRef& targets) const;
+  IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, SkeletonWorkspace& ws) const;
+
+ private:
+  const Skeleton* skeleton_;
+  Vector home_;
+  std::vector<Index> effectors_;
+  Options options_;
+  double scale_ = 1.0;
+};
+
+}  // namespace gplvm_ik

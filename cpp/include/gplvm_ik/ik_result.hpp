@@ -1,0 +1,45 @@
+#pragma once
+// What an IK solve returns: one frame (IkResult) or a path (TrajectoryResult).
+#include <vector>
+
+#include "gplvm_ik/types.hpp"
+
+namespace gplvm_ik {
+
+enum class IkStatus {
+  Converged,      // the goals are met and SLSQP's tolerances reached
+  Roundoff,       // SLSQP stopped on roundoff; the goals are met: the answer is usable
+  MaxIterations,  // the evaluation limit came first; the goals are met
+  Infeasible,     // a hard goal could not be met (out of reach): best effort returned
+};
+const char* to_string(IkStatus status);
+
+struct IkResult {
+  Vector x, y;          // latent point [q], full pose [D]
+  double error = 0;     // largest effector distance to its target (file units)
+  double orientation_error = 0;  // largest angle to an orientation goal (radians)
+  double objective = 0; // L_IK at (x, y)
+  IkStatus status = IkStatus::Converged;
+  int iterations = 0;   // objective evaluations (all starts)
+  double seconds = 0;
+  // Where the time went (all starts): the GP (k(x), K^-1 k, f, sigma^2 and
+  // L_IK's gradient), the kinematics (FK, Jacobians and the reduced
+  // formulation's Gauss-Newton pose projection); the rest is SLSQP's own
+  // work. Gauss-Newton iterations of the projections (0 for Joint).
+  double model_seconds = 0, kinematics_seconds = 0;
+  int projection_iterations = 0;
+};
+
+struct TrajectoryResult {
+  Matrix X, Y;                     // [T, q], [T, D]
+  Vector errors;                   // [T] largest effector distance per frame
+  Vector orientation_errors;       // [T] largest angle to an orientation goal (radians; 0 without)
+  Vector objectives;               // [T] L_IK
+  std::vector<IkStatus> statuses;  // [T]
+  std::vector<int> iterations;     // [T]
+  Vector seconds;                  // [T] per frame
+  Vector model_seconds, kinematics_seconds;  // [T] per frame (see IkResult)
+  std::vector<int> projection_iterations;    // [T]
+};
+
+}  // namespace gplvm_ik

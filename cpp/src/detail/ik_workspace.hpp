@@ -1,0 +1,141 @@
+#pragma once
+// The IK solver's private pieces shared by its source files: the workspace
+// (every per-solve buffer and state), the goal evaluation, the reduced
+// formulation's pose projection and the SLSQP glue.
+#include <nlopt.h>
+
+#include <Eigen/Cholesky>
+#include <chrono>
+#include <exception>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include "gplvm_ik/ik.hpp"
+
+namespace gplvm_ik {
+
+struct IkWorkspace::Impl {
+  explicit Impl(const IkSolver& s)
+      : likelihood(s.likelihood()),
+        skeleton(s.skeleton()),
+        y_full(s.y_fixed_),
+        J(3, s.skeleton().feature_dim()),
+        gx(s.likelihood().latent_dim()),
+        gy(s.likelihood().active_dim()),
+        ya(s.likelihood().active_dim()),
+        x(s.likelihood().latent_dim()),
+        z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
+        best_z(z.size()),
+        distance(static_cast<size_t>(s.model().num_points())) {
+    // Up to 6 rows per effector: its position and its orientation.
+    const Index da = s.likelihood().active_dim(), e3 = 6 * static_cast<Index>(s.effectors().size());
+    Jh.resize(e3, da);
+    Js.resize(e3, da);
+    B.resize(da, e3);
+    ch.resize(e3);
+    rs.resize(e3);
+    omega.resize(e3);
+    P.resize(da);
+    g.resize(da);
+    dfree.resize(da);
+    step.resize(da);
+    tmp.resize(e3);
+    best_ya.resize(da);
+    col.resize(da);
+    Jw.resize(3, s.skeleton().feature_dim());
+    Jo.resize(3, s.skeleton().feature_dim());
+    S.resize(e3, e3);
+    soft_ldlt = Eigen::LDLT<Matrix>(e3);
+    hard_ldlt = Eigen::LDLT<Matrix>(e3);
+    C.resize(e3, e3);
+    offset.resize(da);
+    last_z.resize(static_cast<size_t>(s.likelihood().latent_dim()));
+    aa_dF.resize(da, kAndersonDepth);
+    aa_dG.resize(da, kAndersonDepth);
+    aa_f.resize(da);
+    aa_fprev.resize(da);
+    aa_gprev.resize(da);
+    offset_x.resize(s.likelihood().latent_dim());
+  }
+  PoseLikelihood::Workspace likelihood;
+  SkeletonWorkspace skeleton;
+  Vector y_full;  // [D]
+  Matrix J;       // [3, D]
+  Vector gx, gy, ya, x;
+  std::vector<double> z, best_z;
+  std::vector<std::pair<double, Index>> distance;  // restart candidates
+  // Reduced formulation: the projection of f(x) onto the goals.
+  Matrix Jh, Js, B;       // [3H, Da], [3S, Da], [Da, 3H]
+  Vector ch, rs, omega, P, g, dfree, step, tmp, best_ya, col;  // goal residuals, weights, H^-1 pieces
+  Matrix S, C;            // [3S, 3S], [3H, 3H]
+  Matrix Jw, Jo;          // [3, D] angular and orientation-residual Jacobians
+  Eigen::LDLT<Matrix> soft_ldlt, hard_ldlt;
+  double last_hard = 0, last_soft = 0, last_value = 0;
+  // The last projection that met its goals, within this solve: its x and
+  // y* - f(x). The correction varies smoothly with x, so the next
+  // projection nearby starts from f(x) plus it (see project()).
+  Vector offset, offset_x;
+  bool have_offset = false;
+  // The projection's stopping rule: during the search, a step 1e-6 of the
+  // correction (L changes by its square; dL/dx to 1e-6, below what SLSQP's
+  // tolerances resolve); at the answer, 1e-9.
+  bool final_projection = false;
+  // The point of the last reduced evaluation and its sigma^2 (its
+  // prediction fills the likelihood workspace).
+  std::vector<double> last_z;
+  double last_s2 = 0;
+  bool have_last_z = false;
+  // Anderson acceleration of the projection: recent differences.
+  static constexpr int kAndersonDepth = 3;
+  Matrix aa_dF, aa_dG;  // [Da, depth]
+  Vector aa_f, aa_fprev, aa_gprev;
+  int aa_count = 0, aa_next = 0;
+  // Where one solve's time goes (all its starts; see IkResult).
+  double model_seconds = 0, kinematics_seconds = 0;
+  int projection_iterations = 0;
+  // Per-solve state read by the NLopt callbacks.
+  const IkSolver* solver = nullptr;
+  const std::vector<IkGoal>* goals = nullptr;
+  int evaluations = 0;
+  double best_violation = std::numeric_limits<double>::infinity();
+  std::exception_ptr error;
+  nlopt_opt opt = nullptr;
+};
+
+namespace detail {
+
+using Impl = IkWorkspace::Impl;
+using Clock = std::chrono::steady_clock;
+
+inline double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// The optimiser works on z = [x, u] with y_k = mean_k + u_k / w_k for the
+// varying entries: whitened poses, in which L_IK's curvature is about the
+// same (1 / sigma^2) in every direction. Writes the full pose.
+void scatter(const IkSolver& s, const double* z, Vector& y_full);
+
+struct GoalEval {
+  Index nh = 0, ns = 0;       // hard and soft rows filled
+  double hard = 0;            // largest hard residual, relative: distance / scale, or angle
+  double soft = 0;            // sum of weight * |residual|^2 over soft goals
+  double position_error = 0;  // largest effector distance (file units), all goals
+  double orientation_error = 0;  // largest angle to an orientation goal (radians)
+};
+
+// Evaluates every goal at the pose in w.y_full. With jacobians, fills the
+// hard rows (w.Jh over the varying entries, w.ch = -residual) and the soft
+// rows (w.Js, w.rs = residual, w.omega = weight).
+GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians);
+
+// The pose that minimises L_IK(x, y) over y for the goals, from f(x) (in
+// w.likelihood.f, predicted at w.x with variance s2): leaves it in w.ya and
+// w.y_full, returns the largest hard goal residual (see ik_projection.cpp).
+double project(const IkSolver& s, Impl& w, double s2);
+
+// The reach of an effector chain: its bone lengths from the root (the
+// root's own offset, its place in the world, is not part of it).
+double chain_length(const Skeleton& s, Index joint);
+
+}  // namespace detail
+}  // namespace gplvm_ik

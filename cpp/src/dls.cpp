@@ -1,0 +1,106 @@
+#include "gplvm_ik/dls.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "detail/ik_workspace.hpp"
+#include "detail/validate.hpp"
+
+namespace gplvm_ik {
+
+using detail::chain_length;
+
+DlsSolver::DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors)
+    : DlsSolver(skeleton, home_pose, std::move(effectors), Options{}) {}
+
+DlsSolver::DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors,
+                     Options options)
+    : skeleton_(&skeleton), home_(home_pose), options_(options) {
+  if (home_.size() != skeleton.feature_dim())
+    detail::fail("home_pose must have D = " + std::to_string(skeleton.feature_dim()) + " entries; got " +
+                 std::to_string(home_.size()));
+  detail::require_finite("home_pose", home_);
+  if (effectors.empty()) detail::fail("IK needs at least one effector");
+  for (const std::string& name : effectors) {
+    effectors_.push_back(skeleton.effector_index(name));
+    const Effector& e = skeleton.effectors()[static_cast<size_t>(effectors_.back())];
+    scale_ = std::max(scale_, chain_length(skeleton, e.joint) + e.offset.norm());
+  }
+}
+
+IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, SkeletonWorkspace& ws) const {
+  const auto start = std::chrono::steady_clock::now();
+  const Index E = static_cast<Index>(effectors_.size()), D = skeleton_->feature_dim();
+  Vector y = y0, err(3 * E), step(D);
+  Matrix J(3 * E, D), Je(3, D);
+  const double lambda2 = std::pow(options_.damping * scale_, 2);
+  int it = 0;
+  double worst = 0;
+  for (; it < options_.max_iterations; ++it) {
+    worst = 0;
+    for (Index e = 0; e < E; ++e) {
+      const Eigen::Vector3d p = skeleton_->effector_jacobian(y, effectors_[static_cast<size_t>(e)], ws, Je);
+      J.middleRows<3>(3 * e) = Je;
+      err.segment<3>(3 * e) = target_row.row(0).segment<3>(3 * e).transpose() - p;
+      worst = std::max(worst, err.segment<3>(3 * e).norm());
+    }
+    // Damped pseudo-inverse step toward the targets, plus the null-space
+    // part of a step toward home: converges to the least-change solution.
+    const Matrix JJt = J * J.transpose() + lambda2 * Matrix::Identity(3 * E, 3 * E);
+    const Eigen::LDLT<Matrix> ldlt(JJt);
+    const Vector to_home = options_.home_gain * (home_ - y);
+    step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
+    y += step;
+    if (worst <= options_.tol * scale_ && step.norm() <= options_.step_tol * scale_ * 1e3) break;
+    if (step.norm() <= options_.step_tol * scale_) break;
+  }
+  IkResult r;
+  r.y = y;
+  r.x = Vector(0);
+  r.error = 0;
+  for (Index e = 0; e < E; ++e)
+    r.error = std::max(r.error, (skeleton_->effector_position(y, effectors_[static_cast<size_t>(e)], ws) -
+                                 target_row.row(0).segment<3>(3 * e).transpose()).norm());
+  r.status = r.error <= 1e-5 * scale_ ? (it < options_.max_iterations ? IkStatus::Converged : IkStatus::MaxIterations)
+                                      : IkStatus::Infeasible;
+  r.iterations = it + 1;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
+  const Index E = static_cast<Index>(effectors_.size()), T = targets.rows(), D = skeleton_->feature_dim();
+  if (targets.cols() != 3 * E) {
+    std::ostringstream s;
+    s << "targets must be [T, 3 E] = [T, " << 3 * E << "]; got " << detail::shape_of(targets);
+    detail::fail(s.str());
+  }
+  detail::require_finite("targets", targets);
+  TrajectoryResult out;
+  out.X.resize(T, 0);
+  out.Y.resize(T, D);
+  out.errors.resize(T);
+  out.orientation_errors = Vector::Zero(T);
+  out.objectives = Vector::Constant(T, std::numeric_limits<double>::quiet_NaN());
+  out.seconds.resize(T);
+  out.model_seconds = Vector::Zero(T);  // no learned model: all its time is kinematics
+  out.projection_iterations.assign(static_cast<size_t>(T), 0);
+  SkeletonWorkspace ws(*skeleton_);
+  Vector y = home_;
+  for (Index t = 0; t < T; ++t) {
+    const IkResult r = solve(targets.row(t), y, ws);
+    out.Y.row(t) = r.y.transpose();
+    out.errors[t] = r.error;
+    out.statuses.push_back(r.status);
+    out.iterations.push_back(r.iterations);
+    out.seconds[t] = r.seconds;
+    y = r.y;
+  }
+  out.kinematics_seconds = out.seconds;
+  return out;
+}
+
+
+}  // namespace gplvm_ik

@@ -1,0 +1,526 @@
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <sstream>
+#include <thread>
+
+#include "detail/ik_workspace.hpp"
+#include "detail/validate.hpp"
+
+namespace gplvm_ik {
+
+const char* to_string(IkStatus status) {
+  switch (status) {
+    case IkStatus::Converged: return "converged";
+    case IkStatus::Roundoff: return "roundoff";
+    case IkStatus::MaxIterations: return "max_iterations";
+    case IkStatus::Infeasible: return "infeasible";
+  }
+  return "unknown";
+}
+
+IkWorkspace::IkWorkspace(const IkSolver& solver) : impl_(std::make_unique<Impl>(solver)) {}
+IkWorkspace::~IkWorkspace() = default;
+
+namespace {
+
+using detail::Clock;
+using detail::GoalEval;
+using detail::Impl;
+using detail::chain_length;
+using detail::evaluate_goals;
+using detail::project;
+using detail::scatter;
+using detail::since;
+
+double objective(unsigned n, const double* z, double* grad, void* data) {
+  auto* w = static_cast<Impl*>(data);
+  try {
+    const IkSolver& s = *w->solver;
+    const Index q = s.likelihood().latent_dim(), da = s.likelihood().active_dim();
+    const auto& active = s.likelihood().active();
+    const Vector& wk = s.model().w();
+    scatter(s, z, w->y_full);
+    for (Index k = 0; k < da; ++k) w->ya[k] = w->y_full[active[static_cast<size_t>(k)]];
+    // z starts with xi = sqrt(gamma) x: latent steps in units of the kernel's length scale.
+    const double rx = s.latent_scale();
+    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
+    const Vector& x = w->x;
+    ++w->evaluations;
+    const double c = s.objective_scale();
+    double value;
+    const Clock::time_point t0 = Clock::now();
+    if (grad) value = s.likelihood().value_and_gradient(x, w->ya, w->likelihood, w->gx, w->gy);
+    else value = s.likelihood().value(x, w->ya, w->likelihood);
+    w->model_seconds += since(t0);
+    value *= c;
+    if (grad) {
+      Eigen::Map<Vector>(grad, q) = (c / rx) * w->gx;
+      for (Index k = 0; k < da; ++k) grad[q + k] = c * w->gy[k] / wk[active[static_cast<size_t>(k)]];
+    }
+    // Soft goals: weight * |residual|^2 (positions and orientations).
+    bool any_soft = false;
+    for (const IkGoal& g : *w->goals) any_soft = any_soft || g.weight > 0 || (g.has_orientation && g.orientation_weight > 0);
+    if (any_soft) {
+      const Clock::time_point t1 = Clock::now();
+      const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
+      w->kinematics_seconds += since(t1);
+      value += c * ev.soft;
+      if (grad)
+        for (Index k = 0; k < da; ++k)
+          grad[q + k] += c * 2 * w->Js.col(k).head(ev.ns).dot(w->omega.head(ev.ns).cwiseProduct(w->rs.head(ev.ns))) /
+                         wk[active[static_cast<size_t>(k)]];
+    }
+    (void)n;
+    return value;
+  } catch (...) {
+    w->error = std::current_exception();
+    nlopt_force_stop(w->opt);
+    return 0.0;
+  }
+}
+
+// Hard goals: residual = 0, three rows per position or orientation goal.
+void constraints(unsigned m, double* result, unsigned n, const double* z, double* grad, void* data) {
+  auto* w = static_cast<Impl*>(data);
+  try {
+    const IkSolver& s = *w->solver;
+    const Index q = s.likelihood().latent_dim();
+    const auto& active = s.likelihood().active();
+    const Vector& wk = s.model().w();
+    scatter(s, z, w->y_full);
+    const Clock::time_point t0 = Clock::now();
+    const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
+    w->kinematics_seconds += since(t0);
+    for (Index row = 0; row < ev.nh; ++row) {
+      result[row] = -w->ch[row];
+      if (grad) {
+        double* gr = grad + static_cast<size_t>(row) * n;
+        std::fill(gr, gr + q, 0.0);
+        for (size_t k = 0; k < active.size(); ++k)
+          gr[q + static_cast<Index>(k)] = w->Jh(row, static_cast<Index>(k)) / wk[active[k]];
+      }
+    }
+    if (ev.hard < w->best_violation) {
+      w->best_violation = ev.hard;
+      std::copy(z, z + n, w->best_z.begin());
+    }
+    (void)m;
+  } catch (...) {
+    w->error = std::current_exception();
+    nlopt_force_stop(w->opt);
+  }
+}
+
+// The reduced objective: L_IK(x, y*(x)) (+ soft penalties), scaled, over
+// z = sqrt(gamma) x; its gradient is dL_IK/dx at (x, y*) (envelope theorem).
+double reduced_objective(unsigned n, const double* z, double* grad, void* data) {
+  auto* w = static_cast<Impl*>(data);
+  try {
+    const IkSolver& s = *w->solver;
+    const Index q = static_cast<Index>(n);
+    const double rx = s.latent_scale(), c = s.objective_scale();
+    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
+    ++w->evaluations;
+    const Clock::time_point t0 = Clock::now();
+    // The answer's final projection is usually at SLSQP's last point: its
+    // prediction is still in the workspace.
+    const bool again = w->have_last_z && std::equal(z, z + n, w->last_z.begin());
+    const double s2 = again ? w->last_s2 : s.likelihood().predict(w->x, w->likelihood);
+    std::copy(z, z + n, w->last_z.begin());
+    w->last_s2 = s2;
+    w->have_last_z = true;
+    const Clock::time_point t1 = Clock::now();
+    const double hard = project(s, *w, s2);
+    const Clock::time_point t2 = Clock::now();
+    const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft;
+    w->last_value = value;
+    w->model_seconds += std::chrono::duration<double>(t1 - t0).count() + since(t2);
+    w->kinematics_seconds += std::chrono::duration<double>(t2 - t1).count();
+    if (grad)
+      for (Index a = 0; a < q; ++a) grad[a] = c * w->gx[a] / rx;
+    if (hard < w->best_violation) {
+      w->best_violation = hard;
+      std::copy(z, z + n, w->best_z.begin());
+    }
+    // Where the projection cannot meet a hard goal, L(x, y*) is not on the
+    // feasible set and would look falsely good: a steep penalty keeps the
+    // line search away from such x.
+    const double excess = hard - s.options().constraint_tol;
+    return c * value + (excess > 0 ? 1e6 * excess * (1.0 + std::abs(c * value)) : 0.0);
+  } catch (...) {
+    w->error = std::current_exception();
+    nlopt_force_stop(w->opt);
+    return 0.0;
+  }
+}
+
+// Per-solve state of the workspace, before each solve.
+void reset(Impl& w, const IkSolver& solver, const std::vector<IkGoal>& goals) {
+  w.solver = &solver;
+  w.goals = &goals;
+  w.evaluations = 0;
+  w.have_offset = false;
+  w.final_projection = false;
+  w.have_last_z = false;
+  w.best_violation = std::numeric_limits<double>::infinity();
+  w.error = nullptr;
+}
+
+// NLopt's SLSQP on n variables with bounds and the stopping rules; run()
+// then optimises z in place, destroys it, and rethrows what a callback threw.
+nlopt_opt make_slsqp(unsigned n, nlopt_func f, Impl& w, const double* lower, const double* upper,
+                     const IkOptions& o) {
+  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, n);
+  if (!opt) throw std::bad_alloc();
+  w.opt = opt;
+  nlopt_set_min_objective(opt, f, &w);
+  nlopt_set_lower_bounds(opt, lower);
+  nlopt_set_upper_bounds(opt, upper);
+  nlopt_set_ftol_rel(opt, o.ftol_rel);
+  nlopt_set_xtol_rel(opt, o.xtol_rel);
+  nlopt_set_maxeval(opt, o.max_evaluations);
+  nlopt_set_maxtime(opt, o.max_seconds);
+  return opt;
+}
+
+nlopt_result run(nlopt_opt opt, double* z, Impl& w) {
+  double fmin = 0;
+  const nlopt_result code = nlopt_optimize(opt, z, &fmin);
+  nlopt_destroy(opt);
+  w.opt = nullptr;
+  if (w.error) std::rethrow_exception(w.error);
+  return code;
+}
+
+}  // namespace
+
+IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vector<std::string> effectors,
+                   IkOptions options)
+    : model_(&model), skeleton_(&skeleton), likelihood_(model), options_(options) {
+  if (model.output_dim() != skeleton.feature_dim()) {
+    std::ostringstream s;
+    s << "the model's poses have D = " << model.output_dim() << " entries but the skeleton's layout has "
+      << skeleton.feature_dim() << ": they do not describe the same features";
+    detail::fail(s.str());
+  }
+  if (effectors.empty()) detail::fail("IK needs at least one effector");
+  for (const std::string& name : effectors) {
+    effectors_.push_back(skeleton.effector_index(name));
+    const Index joint = skeleton.effectors()[static_cast<size_t>(effectors_.back())].joint;
+    scale_ = std::max(scale_, chain_length(skeleton, joint) +
+                                  skeleton.effectors()[static_cast<size_t>(effectors_.back())].offset.norm());
+  }
+  if (options_.max_evaluations < 1) detail::fail("max_evaluations must be >= 1");
+  y_fixed_ = model.mean();
+  // Bounds on z = [x, ya]: the latent cloud and the pose range, widened.
+  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim();
+  lower_.resize(q + da);
+  upper_.resize(q + da);
+  for (Index c = 0; c < q; ++c) {
+    const double lo = model.X().col(c).minCoeff(), hi = model.X().col(c).maxCoeff(), pad = 0.5 * (hi - lo) + 1.0;
+    latent_scale_ = std::sqrt(model.kernel().gamma);
+    lower_[c] = (lo - pad) * latent_scale_;
+    upper_[c] = (hi + pad) * latent_scale_;
+  }
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    const double lo = model.Y().col(col).minCoeff(), hi = model.Y().col(col).maxCoeff(), pad = hi - lo;
+    const double wk = model.w()[col], mu = model.mean()[col];
+    lower_[q + k] = (lo - pad - mu) * wk;
+    upper_[q + k] = (hi + pad - mu) * wk;
+  }
+  // sigma^2 >= 1/beta: scaling L_IK by 1/beta keeps its curvature near 1.
+  objective_scale_ = 1.0 / model.kernel().beta;
+  pose_lower_.resize(da);
+  pose_upper_.resize(da);
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    pose_lower_[k] = model.mean()[col] + lower_[q + k] / model.w()[col];
+    pose_upper_[k] = model.mean()[col] + upper_[q + k] / model.w()[col];
+  }
+  if (options_.restarts < 0) detail::fail("restarts must be >= 0");
+  const Index E = static_cast<Index>(effectors_.size());
+  train_effectors_.resize(model.num_points(), 3 * E);
+  for (Index e = 0; e < E; ++e)
+    train_effectors_.middleCols<3>(3 * e) = skeleton.effector_positions(model.Y(), effectors_[static_cast<size_t>(e)]);
+}
+
+Vector IkSolver::home_latent() const {
+  Vector x = Vector::Zero(likelihood_.latent_dim());
+  for (Index t : model_->trial_starts()) x += model_->X().row(t).transpose();
+  return x / static_cast<double>(model_->trial_starts().size());
+}
+
+Vector IkSolver::predicted_pose(const VectorRef& x) const {
+  PoseLikelihood::Workspace ws(likelihood_);
+  likelihood_.predict(x, ws);
+  Vector y = y_fixed_;
+  for (Index k = 0; k < likelihood_.active_dim(); ++k) y[likelihood_.active()[static_cast<size_t>(k)]] = ws.f[k];
+  return y;
+}
+
+void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
+  if (goals.size() != effectors_.size()) {
+    std::ostringstream s;
+    s << "expected " << effectors_.size() << " effector target(s); got " << goals.size();
+    detail::fail(s.str());
+  }
+  for (const IkGoal& g : goals) {
+    if (!g.target.allFinite()) detail::fail("IK targets must be finite");
+    if (!(std::isfinite(g.weight) && g.weight >= 0)) detail::fail("goal weights must be finite and >= 0");
+    if (g.has_orientation) {
+      if (!g.orientation.coeffs().allFinite() || !(std::abs(g.orientation.norm() - 1.0) < 1e-6))
+        detail::fail("orientation goals must be finite unit quaternions (w, x, y, z)");
+      if (!(std::isfinite(g.orientation_weight) && g.orientation_weight >= 0))
+        detail::fail("orientation weights must be finite and >= 0");
+    }
+  }
+}
+
+IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                         IkWorkspace& workspace) const {
+  const auto start = std::chrono::steady_clock::now();
+  check_goals(goals);
+  Impl& w = *workspace.impl_;
+  w.model_seconds = w.kinematics_seconds = 0;
+  w.projection_iterations = 0;
+  IkResult best = solve_from(goals, x0, y0, workspace);
+  int evaluations = best.iterations;
+  if (options_.restarts > 0) {
+    // Also start from the training poses whose effectors lie nearest the
+    // targets, and keep the best answer: a warm start alone cannot cross
+    // between distant parts of the latent space.
+    const Index n = model_->num_points(), E = static_cast<Index>(goals.size());
+    for (Index i = 0; i < n; ++i) {
+      double d = 0;
+      for (Index e = 0; e < E; ++e)
+        d += (train_effectors_.row(i).segment<3>(3 * e).transpose() - goals[static_cast<size_t>(e)].target).squaredNorm();
+      w.distance[static_cast<size_t>(i)] = {d, i};
+    }
+    const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
+    std::partial_sort(w.distance.begin(), w.distance.begin() + static_cast<std::ptrdiff_t>(k), w.distance.end());
+    const double gamma = model_->kernel().gamma;
+    for (size_t c = 0; c < k; ++c) {
+      const Index i = w.distance[c].second;
+      // A seed within one kernel length of the answer so far adds nothing.
+      if (gamma * (model_->X().row(i).transpose() - best.x).squaredNorm() < 1.0) continue;
+      IkResult r = solve_from(goals, model_->X().row(i).transpose(), model_->Y().row(i).transpose(), workspace);
+      evaluations += r.iterations;
+      if (better(r, best)) best = std::move(r);
+    }
+  }
+  if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced) {
+    // The projection of f(x) onto the goals is Gauss-Newton and can stall
+    // (a near-singular arm, a bound); the joint problem then decides.
+    IkResult r = solve_joint(goals, x0, y0, workspace);
+    evaluations += r.iterations;
+    if (better(r, best)) best = std::move(r);
+  }
+  best.iterations = evaluations;
+  best.model_seconds = w.model_seconds;
+  best.kinematics_seconds = w.kinematics_seconds;
+  best.projection_iterations = w.projection_iterations;
+  best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return best;
+}
+
+bool IkSolver::better(const IkResult& a, const IkResult& b) {
+  const bool fa = a.status != IkStatus::Infeasible, fb = b.status != IkStatus::Infeasible;
+  if (fa != fb) return fa;
+  if (!fa) return a.error < b.error;
+  return a.objective < b.objective;
+}
+
+IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& workspace) const {
+  const Index q = likelihood_.latent_dim();
+  Impl& w = *workspace.impl_;
+  reset(w, *this, goals);
+  double z[16];  // q is small (the model's latent dimension)
+  if (q > 16) detail::fail("the reduced IK formulation supports latent dimensions up to 16");
+  for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
+  std::copy(z, z + q, w.best_z.begin());
+  const nlopt_result code =
+      run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, lower_.data(), upper_.data(), options_), z, w);
+  // The pose at the answer; an infeasible end falls back to the closest point seen.
+  const int evaluations = w.evaluations;
+  w.final_projection = true;
+  reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
+  if (w.last_hard > options_.feasible_tol) {
+    const double here = w.last_hard;
+    std::vector<double> best(w.best_z.begin(), w.best_z.begin() + q);
+    reduced_objective(static_cast<unsigned>(q), best.data(), nullptr, &w);
+    if (w.last_hard < here) std::copy(best.begin(), best.end(), z);
+    else reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
+  }
+  IkResult r;
+  r.x = Eigen::Map<const Vector>(z, q) / latent_scale_;
+  r.y = w.y_full;
+  const GoalEval ev = evaluate_goals(*this, w, false);
+  r.error = ev.position_error;
+  r.orientation_error = ev.orientation_error;
+  if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
+  else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
+  else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
+  else r.status = IkStatus::Converged;
+  r.objective = w.last_value;  // L_IK + soft terms at (x, y*), from the last evaluation (at z)
+  r.iterations = evaluations;
+  return r;
+}
+
+IkResult IkSolver::solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                              IkWorkspace& workspace) const {
+  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
+  if (x0.size() != q) detail::fail("x0 must have q = " + std::to_string(q) + " entries; got " + std::to_string(x0.size()));
+  if (y0.size() != skeleton_->feature_dim())
+    detail::fail("y0 must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " + std::to_string(y0.size()));
+  detail::require_finite("x0", x0);
+  detail::require_finite("y0", y0);
+  Impl& w = *workspace.impl_;
+  if (static_cast<Index>(w.z.size()) != n) detail::fail("the workspace belongs to another solver");
+  if (options_.formulation == IkFormulation::Reduced) return solve_reduced(goals, x0, workspace);
+  return solve_joint(goals, x0, y0, workspace);
+}
+
+IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
+                               IkWorkspace& workspace) const {
+  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
+  Impl& w = *workspace.impl_;
+  reset(w, *this, goals);
+  for (Index c = 0; c < q; ++c)
+    w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    w.z[static_cast<size_t>(q + k)] =
+        std::clamp((y0[col] - model_->mean()[col]) * model_->w()[col], lower_[q + k], upper_[q + k]);
+  }
+  w.best_z = w.z;
+
+  unsigned hard = 0;
+  for (const IkGoal& g : goals) hard += (g.weight > 0 ? 0 : 3) + (g.has_orientation && g.orientation_weight <= 0 ? 3 : 0);
+  nlopt_opt opt = make_slsqp(static_cast<unsigned>(n), objective, w, lower_.data(), upper_.data(), options_);
+  if (hard > 0) {
+    // Position rows in file units, orientation rows in (half-angle) radians.
+    std::vector<double> tol;
+    for (const IkGoal& g : goals) {
+      if (g.weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol * scale_);
+      if (g.has_orientation && g.orientation_weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol);
+    }
+    nlopt_add_equality_mconstraint(opt, hard, constraints, &w, tol.data());
+  }
+  const nlopt_result code = run(opt, w.z.data(), w);
+
+  // Measure the answer; an infeasible end falls back to the closest point seen.
+  auto hard_at = [&](const std::vector<double>& z) {
+    scatter(*this, z.data(), w.y_full);
+    return evaluate_goals(*this, w, false).hard;
+  };
+  IkResult r;
+  if (hard_at(w.z) > options_.feasible_tol && hard_at(w.best_z) < hard_at(w.z)) w.z = w.best_z;
+  scatter(*this, w.z.data(), w.y_full);
+  const GoalEval ev = evaluate_goals(*this, w, false);
+  if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
+  else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
+  else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
+  else r.status = IkStatus::Converged;
+  r.error = ev.position_error;
+  r.orientation_error = ev.orientation_error;
+  r.x = Eigen::Map<const Vector>(w.z.data(), q) / latent_scale_;
+  r.y = w.y_full;
+  for (Index k = 0; k < da; ++k) w.ya[k] = w.y_full[likelihood_.active()[static_cast<size_t>(k)]];
+  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + ev.soft;
+  r.iterations = w.evaluations;
+  return r;
+}
+
+TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
+                                            const VectorRef& y0, IkWorkspace& ws, const MatrixRef& orientations,
+                                            const VectorRef& orientation_weights) const {
+  const Index E = static_cast<Index>(effectors_.size());
+  const bool oriented = orientations.size() > 0;
+  if (oriented && (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)) {
+    std::ostringstream s;
+    s << "orientations must be [T, 4 E] = [" << targets.rows() << ", " << 4 * E << "]; got " << detail::shape_of(orientations);
+    detail::fail(s.str());
+  }
+  if (oriented && orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
+  if (targets.cols() != 3 * E) {
+    std::ostringstream s;
+    s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
+    detail::fail(s.str());
+  }
+  if (weights.size() != E) detail::fail("weights must have one entry per effector");
+  detail::require_finite("targets", targets);
+  const Index T = targets.rows(), q = likelihood_.latent_dim(), D = skeleton_->feature_dim();
+  TrajectoryResult out;
+  out.X.resize(T, q);
+  out.Y.resize(T, D);
+  out.errors.resize(T);
+  out.orientation_errors.resize(T);
+  out.objectives.resize(T);
+  out.seconds.resize(T);
+  out.model_seconds.resize(T);
+  out.kinematics_seconds.resize(T);
+  std::vector<IkGoal> goals(static_cast<size_t>(E));
+  Vector x = x0, y = y0;
+  for (Index t = 0; t < T; ++t) {
+    for (Index e = 0; e < E; ++e) {
+      IkGoal& g = goals[static_cast<size_t>(e)];
+      g.target = targets.row(t).segment<3>(3 * e).transpose();
+      g.weight = weights[e];
+      if (oriented) {
+        const auto o = orientations.row(t).segment<4>(4 * e);
+        g.has_orientation = true;
+        g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
+        g.orientation_weight = orientation_weights[e];
+      }
+    }
+    const IkResult r = solve(goals, x, y, ws);
+    out.X.row(t) = r.x.transpose();
+    out.Y.row(t) = r.y.transpose();
+    out.errors[t] = r.error;
+    out.orientation_errors[t] = r.orientation_error;
+    out.objectives[t] = r.objective;
+    out.statuses.push_back(r.status);
+    out.iterations.push_back(r.iterations);
+    out.seconds[t] = r.seconds;
+    out.model_seconds[t] = r.model_seconds;
+    out.kinematics_seconds[t] = r.kinematics_seconds;
+    out.projection_iterations.push_back(r.projection_iterations);
+    x = r.x;  // temporal coherence: start the next frame here
+    y = r.y;
+  }
+  return out;
+}
+
+std::vector<TrajectoryResult> IkSolver::solve_trajectories(const std::vector<Matrix>& targets, const VectorRef& weights,
+                                                           const VectorRef& x0, const VectorRef& y0,
+                                                           unsigned threads) const {
+  std::vector<TrajectoryResult> out(targets.size());
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<size_t>(1, targets.size())));
+  std::atomic<size_t> next{0};
+  std::vector<std::exception_ptr> errors(threads);
+  const Vector x0c = x0, y0c = y0, wc = weights;
+  auto work = [&](unsigned id) {
+    try {
+      IkWorkspace ws(*this);
+      for (size_t i = next++; i < targets.size(); i = next++) out[i] = solve_trajectory(targets[i], wc, x0c, y0c, ws);
+    } catch (...) {
+      errors[id] = std::current_exception();
+      next = targets.size();
+    }
+  };
+  if (threads <= 1) {
+    work(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (unsigned i = 0; i < threads; ++i) pool.emplace_back(work, i);
+    for (auto& t : pool) t.join();
+  }
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);
+  return out;
+}
+
+}  // namespace gplvm_ik
