@@ -48,6 +48,7 @@ add_library(gplvm_ik
   cpp/src/ik_projection.cpp
   cpp/src/ik_solver.cpp
   cpp/src/dls.cpp
+  cpp/src/dynamics.cpp
   cpp/src/detail/rbf.cpp
   cpp/src/detail/packed_symmetric.cpp
   cpp/src/detail/cross_product.cpp

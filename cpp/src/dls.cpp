@@ -31,6 +31,11 @@ DlsSolver::DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::
 }
 
 IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, SkeletonWorkspace& ws) const {
+  return solve(target_row, y0, home_, ws);
+}
+
+IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, const VectorRef& home,
+                          SkeletonWorkspace& ws) const {
   const auto start = std::chrono::steady_clock::now();
   const Index E = static_cast<Index>(effectors_.size()), D = skeleton_->feature_dim();
   Vector y = y0, err(3 * E), step(D);
@@ -50,7 +55,7 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, Skel
     // part of a step toward home: converges to the least-change solution.
     const Matrix JJt = J * J.transpose() + lambda2 * Matrix::Identity(3 * E, 3 * E);
     const Eigen::LDLT<Matrix> ldlt(JJt);
-    const Vector to_home = options_.home_gain * (home_ - y);
+    const Vector to_home = options_.home_gain * (home - y);
     step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
     y += step;
     if (worst <= options_.tol * scale_ && step.norm() <= options_.step_tol * scale_ * 1e3) break;
@@ -71,6 +76,10 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, Skel
 }
 
 TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
+  return solve_trajectory(targets, Matrix());
+}
+
+TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets, const MatrixRef& homes) const {
   const Index E = static_cast<Index>(effectors_.size()), T = targets.rows(), D = skeleton_->feature_dim();
   if (targets.cols() != 3 * E) {
     std::ostringstream s;
@@ -87,10 +96,18 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
   out.seconds.resize(T);
   out.model_seconds = Vector::Zero(T);  // no learned model: all its time is kinematics
   out.projection_iterations.assign(static_cast<size_t>(T), 0);
+  const bool per_frame = homes.size() > 0;
+  if (per_frame && (homes.rows() != T || homes.cols() != D)) {
+    std::ostringstream s;
+    s << "homes must be [T, D] = [" << T << ", " << D << "]; got " << detail::shape_of(homes);
+    detail::fail(s.str());
+  }
+  if (per_frame) detail::require_finite("homes", homes);
   SkeletonWorkspace ws(*skeleton_);
   Vector y = home_;
   for (Index t = 0; t < T; ++t) {
-    const IkResult r = solve(targets.row(t), y, ws);
+    if (per_frame) y = homes.row(t).transpose();
+    const IkResult r = per_frame ? solve(targets.row(t), y, y, ws) : solve(targets.row(t), y, ws);
     out.Y.row(t) = r.y.transpose();
     out.errors[t] = r.error;
     out.statuses.push_back(r.status);

@@ -52,6 +52,7 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     const Clock::time_point t0 = Clock::now();
     if (grad) value = s.likelihood().value_and_gradient(x, w->ya, w->likelihood, w->gx, w->gy);
     else value = s.likelihood().value(x, w->ya, w->likelihood);
+    value += detail::prior_term(*w, x, w->gx, grad != nullptr);
     w->model_seconds += since(t0);
     value *= c;
     if (grad) {
@@ -133,7 +134,8 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     const Clock::time_point t1 = Clock::now();
     const double hard = project(s, *w, s2);
     const Clock::time_point t2 = Clock::now();
-    const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft;
+    const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft +
+                         detail::prior_term(*w, w->x, w->gx, true);
     w->last_value = value;
     w->model_seconds += std::chrono::duration<double>(t1 - t0).count() + since(t2);
     w->kinematics_seconds += std::chrono::duration<double>(t2 - t1).count();
@@ -240,10 +242,66 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     pose_upper_[k] = model.mean()[col] + upper_[q + k] / model.w()[col];
   }
   if (options_.restarts < 0) detail::fail("restarts must be >= 0");
+  if (model.dynamics().enabled())
+    dynamics_ = std::make_shared<const DynamicsPredictor>(model.X(), model.sequences(), model.dynamics());
   const Index E = static_cast<Index>(effectors_.size());
   train_effectors_.resize(model.num_points(), 3 * E);
   for (Index e = 0; e < E; ++e)
     train_effectors_.middleCols<3>(3 * e) = skeleton.effector_positions(model.Y(), effectors_[static_cast<size_t>(e)]);
+}
+
+IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& workspace) const {
+  const auto start = std::chrono::steady_clock::now();
+  check_goals(goals);
+  const Index q = likelihood_.latent_dim();
+  if (x.size() != q) detail::fail("x must have q = " + std::to_string(q) + " entries; got " + std::to_string(x.size()));
+  detail::require_finite("x", x);
+  Impl& w = *workspace.impl_;
+  reset(w, *this, goals);
+  w.prior.weight = 0;
+  w.model_seconds = w.kinematics_seconds = 0;
+  w.projection_iterations = 0;
+  w.final_projection = true;
+  std::vector<double> z(static_cast<size_t>(q));
+  for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * latent_scale_;
+  reduced_objective(static_cast<unsigned>(q), z.data(), nullptr, &w);
+  if (w.error) std::rethrow_exception(w.error);
+  IkResult r;
+  r.x = x;
+  r.y = w.y_full;
+  const GoalEval ev = evaluate_goals(*this, w, false);
+  r.error = ev.position_error;
+  r.orientation_error = ev.orientation_error;
+  r.status = ev.hard > options_.feasible_tol ? IkStatus::Infeasible : IkStatus::Converged;
+  r.objective = w.last_value;
+  r.iterations = 1;
+  r.model_seconds = w.model_seconds;
+  r.kinematics_seconds = w.kinematics_seconds;
+  r.projection_iterations = w.projection_iterations;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+double latent_prior_value(const LatentPrior& prior, const VectorRef& x, Vector* grad) {
+  if (!prior.active()) return 0.0;
+  const double precision = prior.weight / prior.variance;
+  if (grad) grad->noalias() += precision * (x - prior.mean);
+  return 0.5 * precision * (x - prior.mean).squaredNorm() +
+         0.5 * prior.weight * static_cast<double>(x.size()) * std::log(prior.variance);
+}
+
+int IkSolver::dynamics_order() const { return dynamics_ ? dynamics_->order() : 0; }
+
+LatentPrior IkSolver::dynamics_prior(const MatrixRef& recent) const {
+  LatentPrior p;
+  if (!dynamics_ || recent.rows() < dynamics_->order()) return p;
+  if (recent.cols() != likelihood_.latent_dim()) detail::fail("recent latent points must be [p, q]");
+  detail::require_finite("recent latent points", recent);
+  p.mean.resize(likelihood_.latent_dim());
+  Vector scratch = dynamics_->make_scratch();
+  p.variance = dynamics_->predict(recent, p.mean, scratch);
+  p.weight = dynamics_->weight();
+  return p;
 }
 
 Vector IkSolver::home_latent() const {
@@ -279,14 +337,38 @@ void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
 }
 
 IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
-                         IkWorkspace& workspace) const {
+                         IkWorkspace& workspace, const LatentPrior& prior) const {
   const auto start = std::chrono::steady_clock::now();
   check_goals(goals);
   Impl& w = *workspace.impl_;
+  const Index q = likelihood_.latent_dim();
+  if (prior.active()) {
+    if (prior.mean.size() != q || !prior.mean.allFinite() || !(std::isfinite(prior.variance) && prior.variance > 0) ||
+        !std::isfinite(prior.weight))
+      detail::fail("a latent prior needs a finite mean[q], variance > 0 and weight >= 0");
+    w.prior.mean = prior.mean;
+    w.prior.variance = prior.variance;
+    w.prior.weight = prior.weight;
+  } else {
+    w.prior.weight = 0;
+  }
   w.model_seconds = w.kinematics_seconds = 0;
   w.projection_iterations = 0;
   IkResult best = solve_from(goals, x0, y0, workspace);
   int evaluations = best.iterations;
+  const double gamma = model_->kernel().gamma;
+  // Where the motion would go next (the dynamics' mean) and where the
+  // learned pose-to-latent map puts the previous pose: starts that know
+  // the path, not only the last point of it.
+  auto try_start = [&](const Vector& xs) {
+    if (gamma * (xs - best.x).squaredNorm() < 1e-2) return;
+    const Vector ys = predicted_pose(xs);
+    IkResult r = solve_from(goals, xs, ys, workspace);
+    evaluations += r.iterations;
+    if (better(r, best)) best = std::move(r);
+  };
+  if (prior.active()) try_start(prior.mean);
+  if (model_->back_constraints().enabled()) try_start(model_->back_project(y0.transpose()).row(0).transpose());
   if (options_.restarts > 0) {
     // Also start from the training poses whose effectors lie nearest the
     // targets, and keep the best answer: a warm start alone cannot cross
@@ -300,7 +382,6 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     }
     const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
     std::partial_sort(w.distance.begin(), w.distance.begin() + static_cast<std::ptrdiff_t>(k), w.distance.end());
-    const double gamma = model_->kernel().gamma;
     for (size_t c = 0; c < k; ++c) {
       const Index i = w.distance[c].second;
       // A seed within one kernel length of the answer so far adds nothing.
@@ -428,7 +509,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   r.x = Eigen::Map<const Vector>(w.z.data(), q) / latent_scale_;
   r.y = w.y_full;
   for (Index k = 0; k < da; ++k) w.ya[k] = w.y_full[likelihood_.active()[static_cast<size_t>(k)]];
-  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + ev.soft;
+  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + ev.soft + latent_prior_value(w.prior, r.x);
   r.iterations = w.evaluations;
   return r;
 }
@@ -475,7 +556,10 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
         g.orientation_weight = orientation_weights[e];
       }
     }
-    const IkResult r = solve(goals, x, y, ws);
+    const int p = dynamics_order();
+    LatentPrior prior;
+    if (p > 0 && t >= p) prior = dynamics_prior(out.X.middleRows(t - p, p).colwise().reverse());
+    const IkResult r = solve(goals, x, y, ws, prior);
     out.X.row(t) = r.x.transpose();
     out.Y.row(t) = r.y.transpose();
     out.errors[t] = r.error;

@@ -95,6 +95,25 @@ void save_model(const ScaledGplvm& model, const std::string& path) {
   w.f64(model.jitter());
   w.u64(model.trial_starts().size());
   for (Index t : model.trial_starts()) w.u64(static_cast<std::uint64_t>(t));
+  // Since 0.2 (files without this part still load): the sequences, the
+  // dynamics and the back constraints.
+  w.u64(model.sequences().size());
+  for (const auto& [a, b] : model.sequences()) {
+    w.u64(static_cast<std::uint64_t>(a));
+    w.u64(static_cast<std::uint64_t>(b));
+  }
+  const DynamicsSpec& dyn = model.dynamics();
+  w.u32(static_cast<std::uint32_t>(dyn.kind));
+  w.u32(static_cast<std::uint32_t>(dyn.order));
+  w.f64(dyn.weight);
+  w.f64(dyn.kernel.alpha);
+  w.f64(dyn.kernel.gamma);
+  w.f64(dyn.kernel.linear);
+  w.f64(dyn.kernel.beta);
+  const BackConstraints& bc = model.back_constraints();
+  w.f64(bc.gamma);
+  w.vector(bc.enabled() ? bc.weights : Vector());
+  w.matrix(bc.enabled() ? bc.A : Matrix());
   detail::write_container(path, kModelKind, w.bytes());
 }
 
@@ -113,10 +132,40 @@ ScaledGplvm load_model(const std::string& path) {
   if (n_trials > r.remaining() / 8) r.truncated("trial starts");
   std::vector<Index> starts(static_cast<size_t>(n_trials));
   for (Index& t : starts) t = static_cast<Index>(r.u64());
+  const bool extended = r.remaining() != 0;
+  std::vector<Sequence> sequences;
+  DynamicsSpec dyn;
+  BackConstraints bc;
+  if (extended) {
+    const std::uint64_t n_seq = r.u64();
+    if (n_seq > r.remaining() / 16) r.truncated("sequences");
+    for (std::uint64_t i = 0; i < n_seq; ++i) {
+      const auto a = static_cast<Index>(r.u64());
+      sequences.emplace_back(a, static_cast<Index>(r.u64()));
+    }
+    const std::uint32_t kind = r.u32();
+    if (kind > static_cast<std::uint32_t>(DynamicsKind::Balanced))
+      throw FileFormatError("model file '" + path + "' names an unknown dynamics kind " + std::to_string(kind));
+    dyn.kind = static_cast<DynamicsKind>(kind);
+    dyn.order = static_cast<int>(r.u32());
+    dyn.weight = r.f64();
+    dyn.kernel.alpha = r.f64();
+    dyn.kernel.gamma = r.f64();
+    dyn.kernel.linear = r.f64();
+    dyn.kernel.beta = r.f64();
+    bc.gamma = r.f64();
+    bc.weights = r.vector("back-constraint pose weights");
+    bc.A = r.matrix("back-constraint A");
+  }
   if (r.remaining() != 0) r.truncated("the end of the model record");
   try {
     ScaledGplvm model(Y, X, p, w, jitter);
     model.set_trial_starts(std::move(starts));
+    if (extended) {
+      model.set_sequences(std::move(sequences));
+      model.set_dynamics(dyn);
+      model.set_back_constraints(std::move(bc));
+    }
     return model;
   } catch (const std::invalid_argument& e) {
     throw FileFormatError("model file '" + path + "' holds an invalid model: " + e.what());

@@ -191,6 +191,7 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
   L_.triangularView<Eigen::StrictlyUpper>().setZero();
   A_ = Matrix::Zero(n, Y.cols());
   for (Index k = 0; k < da; ++k) A_.col(active_[static_cast<size_t>(k)]) = objective.solved_data().col(k);
+  sequences_ = {{0, n}};
   Kinv_ = L_;
   detail::potri_lower(Kinv_);
   Kinv_.triangularView<Eigen::StrictlyUpper>() = Kinv_.transpose();
@@ -204,6 +205,59 @@ void ScaledGplvm::set_trial_starts(std::vector<Index> starts) {
     if (i > 0 && starts[i] <= starts[i - 1]) detail::fail("trial starts must be strictly increasing");
   }
   trial_starts_ = std::move(starts);
+  sequences_.clear();
+  for (size_t i = 0; i < trial_starts_.size(); ++i)
+    sequences_.emplace_back(trial_starts_[i], i + 1 < trial_starts_.size() ? trial_starts_[i + 1] : num_points());
+}
+
+void ScaledGplvm::set_sequences(std::vector<Sequence> sequences) {
+  if (sequences.empty()) detail::fail("a model needs at least one sequence");
+  validate_sequences(sequences, num_points(), 1);
+  if (dynamics_.enabled()) validate_sequences(sequences, num_points(), dynamics_.order + 1);
+  std::vector<Index> starts;
+  for (const auto& s : sequences) starts.push_back(s.first);
+  trial_starts_ = std::move(starts);
+  sequences_ = std::move(sequences);
+}
+
+void ScaledGplvm::set_dynamics(const DynamicsSpec& spec) {
+  if (spec.enabled()) {
+    if (spec.order != 1 && spec.order != 2) detail::fail("dynamics order must be 1 or 2");
+    validate_dynamics_kernel(spec.kernel);
+    detail::require_positive("dynamics weight", spec.weight);
+    validate_sequences(sequences_, num_points(), spec.order + 1);
+  }
+  dynamics_ = spec;
+}
+
+void ScaledGplvm::set_back_constraints(BackConstraints bc) {
+  if (!(bc.gamma == 0.0 || (std::isfinite(bc.gamma) && bc.gamma > 0)))
+    detail::fail("the back-constraint width gamma must be 0 (none) or finite and > 0");
+  if (bc.enabled()) {
+    if (!std::isfinite(bc.gamma)) detail::fail("the back-constraint width gamma must be finite and > 0");
+    if (bc.A.rows() != num_points() || bc.A.cols() != latent_dim()) {
+      std::ostringstream s;
+      s << "back-constraint weights A must be [N, q] = [" << num_points() << ", " << latent_dim() << "]; got "
+        << detail::shape_of(bc.A);
+      detail::fail(s.str());
+    }
+    if (bc.weights.size() != output_dim()) detail::fail("back-constraint pose weights must have D entries");
+    detail::require_finite("back-constraint A", bc.A);
+    detail::require_finite("back-constraint pose weights", bc.weights);
+  }
+  back_constraints_ = std::move(bc);
+}
+
+Matrix ScaledGplvm::back_project(const MatrixRef& Y) const {
+  if (!back_constraints_.enabled()) detail::fail("this model has no back constraints (fit with back_constraints='rbf')");
+  if (Y.cols() != output_dim()) {
+    std::ostringstream s;
+    s << "Y must be [M, D] with D = " << output_dim() << "; got " << detail::shape_of(Y);
+    detail::fail(s.str());
+  }
+  detail::require_finite("Y", Y);
+  const BackConstraints& bc = back_constraints_;
+  return back_constraint_kernel(Y, Y_, bc.weights, bc.gamma) * bc.A;
 }
 
 Prediction ScaledGplvm::predict(const MatrixRef& Xnew) const {

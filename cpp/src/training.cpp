@@ -2,11 +2,13 @@
 
 #include <nlopt.h>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 #include "detail/random.hpp"
@@ -283,7 +285,23 @@ Matrix pca_latent(const MatrixRef& Y, Index latent_dim, std::uint64_t seed) {
   return X;
 }
 
-FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const IterationCallback& callback) {
+const char* to_string(BackConstraintKind kind) { return kind == BackConstraintKind::Rbf ? "rbf" : "none"; }
+
+BackConstraintKind back_constraint_from_string(const std::string& name) {
+  if (name == "none" || name.empty()) return BackConstraintKind::None;
+  if (name == "rbf") return BackConstraintKind::Rbf;
+  detail::fail("back_constraints must be None or 'rbf'; got '" + name + "'");
+}
+
+namespace {
+
+Matrix active_part(const MatrixRef& Y, const std::vector<Index>& active) {
+  Matrix Ya(Y.rows(), static_cast<Index>(active.size()));
+  for (size_t k = 0; k < active.size(); ++k) Ya.col(static_cast<Index>(k)) = Y.col(active[k]);
+  return Ya;
+}
+
+Matrix checked_data(const MatrixRef& Y, const FitOptions& options) {
   const Index q = options.latent_dim;
   if (q < 1) detail::fail("latent_dim must be >= 1; got " + std::to_string(q));
   if (Y.cols() < 1) detail::fail("Y must be [N, D] with D >= 1; got " + detail::shape_of(Y));
@@ -295,73 +313,175 @@ FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const 
   detail::require_finite("Y", Y);
   validate_kernel_params(options.initial_kernel);
   check_minimize_options(options.minimize, 1);
-  const Index n = Y.rows(), d = Y.cols();
+  if (options.dynamics != DynamicsKind::None) {
+    if (options.dynamics_order != 1 && options.dynamics_order != 2)
+      detail::fail("dynamics order must be 1 or 2; got " + std::to_string(options.dynamics_order));
+    validate_dynamics_kernel(options.initial_dynamics);
+  }
+  if (!(std::isfinite(options.back_constraint_gamma) && options.back_constraint_gamma >= 0))
+    detail::fail("the back-constraint width must be finite and >= 0 (0: from the data)");
+  return Y;
+}
 
+std::vector<Index> checked_active(const MatrixRef& Y) {
   // Constant columns are left out of L_GP (see varying_columns).
-  const std::vector<Index> active = varying_columns(Y);
+  std::vector<Index> active = varying_columns(Y);
   if (active.empty()) detail::fail("Y has no varying column: every column is constant");
-  Matrix Ya(n, static_cast<Index>(active.size()));
-  for (size_t k = 0; k < active.size(); ++k) Ya.col(static_cast<Index>(k)) = Y.col(active[k]);
-  const Index da = Ya.cols();
+  return active;
+}
+
+}  // namespace
+
+TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& options)
+    : options_(options),
+      Y_(checked_data(Y, options)),
+      sequences_(options.sequences),
+      active_(checked_active(Y_)),
+      n_(Y.rows()),
+      q_(options.latent_dim),
+      da_(static_cast<Index>(active_.size())),
+      nx_(n_ * q_),
+      nk_(nx_ + 3 + da_),
+      dynamic_(options.dynamics != DynamicsKind::None),
+      constrained_(options.back_constraints == BackConstraintKind::Rbf),
+      objective_(active_part(Y_, active_), q_) {
+  if (sequences_.empty()) sequences_ = {{0, n_}};
+  validate_sequences(sequences_, n_, dynamic_ ? options.dynamics_order + 1 : 1);
+  const Matrix Ya = active_part(Y_, active_);
   const Vector stdev = ((Ya.rowwise() - Ya.colwise().mean()).array().square().colwise().mean()).sqrt().transpose();
+  if (options.dynamics == DynamicsKind::Balanced) dyn_weight_ = static_cast<double>(da_) / static_cast<double>(q_);
+  if (dynamic_) prior_.emplace(sequences_, n_, q_, options.dynamics_order);
 
-  SgplvmObjective objective(Ya, q);
-  SgplvmGradient grad;
-  const Index nx = n * q;
-  Vector theta(nx + 3 + da);
-  const Matrix X0 = pca_latent(Ya, q, options.seed);
-  theta.head(nx) = Eigen::Map<const Vector>(X0.data(), nx);
-  theta[nx] = std::log(options.initial_kernel.alpha);
-  theta[nx + 1] = std::log(options.initial_kernel.beta);
-  theta[nx + 2] = std::log(options.initial_kernel.gamma);
-  theta.tail(da) = (1.0 / stdev.array()).log();
+  const Matrix X0 = pca_latent(Ya, q_, options.seed);
+  Matrix start = X0;
+  if (constrained_) {
+    // Back constraints: X = K_bc A over the poses weighted by 1/std, A the
+    // (ridge-regularised) solution of K_bc A = the PCA start.
+    bc_.weights = Vector::Zero(Y_.cols());
+    for (size_t k = 0; k < active_.size(); ++k) bc_.weights[active_[k]] = 1.0 / stdev[static_cast<Index>(k)];
+    bc_.gamma = options.back_constraint_gamma > 0 ? options.back_constraint_gamma
+                                                  : default_back_constraint_gamma(Y_, bc_.weights);
+    Kbc_ = back_constraint_kernel(Y_, Y_, bc_.weights, bc_.gamma);
+    Matrix R = Kbc_;
+    R.diagonal().array() += 1e-3;
+    start = Eigen::LLT<Matrix>(R).solve(X0);
+  }
+  theta0_.resize(nk_ + (dynamic_ ? 4 : 0));
+  theta0_.head(nx_) = Eigen::Map<const Vector>(start.data(), nx_);
+  theta0_[nx_] = std::log(options.initial_kernel.alpha);
+  theta0_[nx_ + 1] = std::log(options.initial_kernel.beta);
+  theta0_[nx_ + 2] = std::log(options.initial_kernel.gamma);
+  theta0_.segment(nx_ + 3, da_) = (1.0 / stdev.array()).log();
+  if (dynamic_) {
+    const DynamicsKernel& k0 = options.initial_dynamics;
+    theta0_.tail(4) << std::log(k0.alpha), std::log(k0.gamma), std::log(k0.linear), std::log(k0.beta);
+  }
+  w_.resize(da_);
+  X_.resize(n_, q_);
+}
 
-  auto unpack = [&](const Vector& t, KernelParams& p, Vector& w) {
-    p.alpha = std::exp(t[nx]);
-    p.beta = std::exp(t[nx + 1]);
-    p.gamma = std::exp(t[nx + 2]);
-    w = t.tail(da).array().exp();
-  };
-  Vector w(da);
+void TrainingObjective::unpack(const Vector& t, KernelParams& p, Vector& w, DynamicsKernel& dk) const {
+  p.alpha = std::exp(t[nx_]);
+  p.beta = std::exp(t[nx_ + 1]);
+  p.gamma = std::exp(t[nx_ + 2]);
+  w = t.segment(nx_ + 3, da_).array().exp();
+  dk = options_.initial_dynamics;
+  if (dynamic_) {
+    dk.alpha = std::exp(t[nk_]);
+    dk.gamma = std::exp(t[nk_ + 1]);
+    dk.linear = std::exp(t[nk_ + 2]);
+    dk.beta = std::exp(t[nk_ + 3]);
+  }
+}
+
+Matrix TrainingObjective::latent(const Vector& t) const {
+  if (t.size() != theta0_.size())
+    detail::fail("theta must have " + std::to_string(theta0_.size()) + " entries; got " + std::to_string(t.size()));
+  const Eigen::Map<const Matrix> P(t.data(), n_, q_);
+  if (constrained_) return Kbc_ * P;
+  return P;
+}
+
+double TrainingObjective::operator()(const Vector& t, Vector* g) {
+  KernelParams p;
+  DynamicsKernel dk;
+  if (t.size() != theta0_.size())
+    detail::fail("theta must have " + std::to_string(theta0_.size()) + " entries; got " + std::to_string(t.size()));
+  if (!t.allFinite()) return kInf;
+  unpack(t, p, w_, dk);
+  if (!w_.allFinite() || !(w_.array() > 0).all()) return kInf;
+  for (double v : {p.alpha, p.beta, p.gamma, dk.alpha, dk.gamma, dk.linear, dk.beta})
+    if (!(std::isfinite(v) && v > 0)) return kInf;
+  X_ = latent(t);
+  if (!g) return objective_.value(X_, p, w_) + (dynamic_ ? prior_->value(X_, dk, dyn_weight_) : 0.0);
+  double v = objective_.value_and_gradient(X_, p, w_, grad_);
+  gX_ = grad_.X;
+  g->resize(t.size());
+  if (dynamic_) {
+    v += prior_->value_and_gradient(X_, dk, dyn_weight_, dgrad_);
+    gX_ += dgrad_.X;
+    g->tail(4) << dgrad_.alpha * dk.alpha, dgrad_.gamma * dk.gamma, dgrad_.linear * dk.linear, dgrad_.beta * dk.beta;
+  }
+  if (constrained_) {
+    Eigen::Map<Matrix> gA(g->data(), n_, q_);
+    gA.noalias() = Kbc_.transpose() * gX_;  // dL/dA = K_bc^T dL/dX
+  } else {
+    g->head(nx_) = Eigen::Map<const Vector>(gX_.data(), nx_);
+  }
+  (*g)[nx_] = grad_.alpha * p.alpha;  // d/dlog t = t d/dt
+  (*g)[nx_ + 1] = grad_.beta * p.beta;
+  (*g)[nx_ + 2] = grad_.gamma * p.gamma;
+  g->segment(nx_ + 3, da_) = grad_.w.array() * w_.array();
+  return v;
+}
+
+ScaledGplvm TrainingObjective::model(const Vector& t) {
+  KernelParams p;
+  DynamicsKernel dk;
+  unpack(t, p, w_, dk);
+  X_ = latent(t);
+  objective_.value(X_, p, w_);  // find the jitter this point needs
+  Vector w_full = Vector::Ones(Y_.cols());  // constant columns keep w = 1 (unused)
+  for (size_t k = 0; k < active_.size(); ++k) w_full[active_[k]] = w_[static_cast<Index>(k)];
+  ScaledGplvm model(Y_, X_, p, w_full, objective_.last_jitter());
+  model.set_sequences(sequences_);
+  if (dynamic_) {
+    DynamicsSpec spec;
+    spec.kind = options_.dynamics;
+    spec.order = options_.dynamics_order;
+    spec.weight = dyn_weight_;
+    spec.kernel = dk;
+    model.set_dynamics(spec);
+  }
+  if (constrained_) {
+    BackConstraints bc = bc_;
+    bc.A = Eigen::Map<const Matrix>(t.data(), n_, q_);
+    model.set_back_constraints(std::move(bc));
+  }
+  return model;
+}
+
+FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const IterationCallback& callback) {
+  TrainingObjective objective(Y, options);
   bool first = true;
   const ObjectiveFunction f = [&](const Vector& t, Vector* g) -> double {
-    KernelParams p;
-    unpack(t, p, w);
-    const bool finite = t.allFinite() && std::isfinite(p.alpha) && std::isfinite(p.beta) && std::isfinite(p.gamma) &&
-                        w.allFinite() && p.alpha > 0 && p.beta > 0 && p.gamma > 0 && (w.array() > 0).all();
-    if (!finite) return kInf;
-    const Eigen::Map<const Matrix> X(t.data(), n, q);
     try {
-      if (!g) return objective.value(X, p, w);
-      const double v = objective.value_and_gradient(X, p, w, grad);
-      g->resize(t.size());
-      g->head(nx) = Eigen::Map<const Vector>(grad.X.data(), nx);
-      (*g)[nx] = grad.alpha * p.alpha;  // d/dlog t = t d/dt
-      (*g)[nx + 1] = grad.beta * p.beta;
-      (*g)[nx + 2] = grad.gamma * p.gamma;
-      g->tail(da) = grad.w.array() * w.array();
-      first = false;
+      const double v = objective(t, g);
+      if (g && std::isfinite(v)) first = false;
       return v;
     } catch (const NumericalError&) {
       if (first) throw;  // the starting point itself cannot be factorised
       return kInf;       // a trial step too far: the optimiser rejects it
     }
   };
-
+  const Vector& theta = objective.initial_theta();
   const MinimizeResult m = options.optimizer == Optimizer::Scg ? scg_minimize(f, theta, options.minimize, callback)
                                                                : lbfgs_minimize(f, theta, options.minimize, callback);
-  KernelParams p;
-  unpack(m.x, p, w);
-  const Eigen::Map<const Matrix> X(m.x.data(), n, q);
-  objective.value(X, p, w);  // find the jitter the final point needs
   FitStatus status = FitStatus::MaxIterations;
   if (m.status == MinimizeStatus::Stopped) status = FitStatus::Stopped;
   else if (m.status == MinimizeStatus::GradientTolerance || m.status == MinimizeStatus::StepTolerance)
     status = FitStatus::Converged;
-  Vector w_full = Vector::Ones(d);  // constant columns keep w = 1 (unused)
-  for (size_t k = 0; k < active.size(); ++k) w_full[active[k]] = w[static_cast<Index>(k)];
-  return FitResult{ScaledGplvm(Y, X, p, w_full, objective.last_jitter()), status, m.iterations, m.evaluations,
-                   m.history};
+  return FitResult{objective.model(m.x), status, m.iterations, m.evaluations, m.history};
 }
 
 }  // namespace gplvm_ik

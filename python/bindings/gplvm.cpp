@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "bindings.hpp"
+#include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/training.hpp"
 
@@ -83,6 +84,17 @@ void bind_gplvm(py::module_& m) {
       .def_property_readonly("gamma", [](const ScaledGplvm& s) { return s.kernel().gamma; })
       .def_property_readonly("jitter", &ScaledGplvm::jitter)
       .def_property("trial_starts", &ScaledGplvm::trial_starts, &ScaledGplvm::set_trial_starts)
+      .def_property("sequences", &ScaledGplvm::sequences, &ScaledGplvm::set_sequences)
+      .def_property_readonly("dynamics", [](const ScaledGplvm& s) { return to_string(s.dynamics().kind); })
+      .def_property_readonly("dynamics_order", [](const ScaledGplvm& s) { return s.dynamics().order; })
+      .def_property_readonly("dynamics_weight", [](const ScaledGplvm& s) { return s.dynamics().weight; })
+      .def_property_readonly("dynamics_kernel", [](const ScaledGplvm& s) { return s.dynamics().kernel; })
+      .def_property_readonly("has_back_constraints", [](const ScaledGplvm& s) { return s.back_constraints().enabled(); })
+      .def_property_readonly("back_constraint_gamma", [](const ScaledGplvm& s) { return s.back_constraints().gamma; })
+      .def_property_readonly("back_constraint_weights",
+                             [](const ScaledGplvm& s) { return s.back_constraints().weights; })
+      .def_property_readonly("back_constraint_A", [](const ScaledGplvm& s) { return s.back_constraints().A; })
+      .def("back_project", &ScaledGplvm::back_project, py::arg("Y"), py::call_guard<py::gil_scoped_release>())
       .def_property_readonly("active_columns", &ScaledGplvm::active_columns)
       .def("objective", &ScaledGplvm::objective)
       .def("predict", &ScaledGplvm::predict, py::arg("Xnew"), py::call_guard<py::gil_scoped_release>())
@@ -95,6 +107,43 @@ void bind_gplvm(py::module_& m) {
       .def_readwrite("alpha", &KernelParams::alpha)
       .def_readwrite("beta", &KernelParams::beta)
       .def_readwrite("gamma", &KernelParams::gamma);
+
+  py::class_<DynamicsKernel>(m, "DynamicsKernel")
+      .def(py::init([](double alpha, double gamma, double linear, double beta) {
+             return DynamicsKernel{alpha, gamma, linear, beta};
+           }),
+           py::arg("alpha") = 0.2, py::arg("gamma") = 1.0, py::arg("linear") = 1.0, py::arg("beta") = 1000.0)
+      .def_readwrite("alpha", &DynamicsKernel::alpha)
+      .def_readwrite("gamma", &DynamicsKernel::gamma)
+      .def_readwrite("linear", &DynamicsKernel::linear)
+      .def_readwrite("beta", &DynamicsKernel::beta);
+
+  m.def(
+      "gpdm_objective",
+      [](const MatrixRef& X, const std::vector<Sequence>& sequences, const DynamicsKernel& kernel, double weight,
+         int order) {
+        DynamicsGradient g;
+        double value = 0;
+        {
+          py::gil_scoped_release release;
+          GpdmPrior prior(sequences, X.rows(), X.cols(), order);
+          value = prior.value_and_gradient(X, kernel, weight, g);
+        }
+        py::dict d;
+        d["X"] = g.X;
+        d["alpha"] = g.alpha;
+        d["gamma"] = g.gamma;
+        d["linear"] = g.linear;
+        d["beta"] = g.beta;
+        return py::make_tuple(value, d);
+      },
+      py::arg("X"), py::arg("sequences"), py::arg("kernel"), py::arg("weight") = 1.0, py::arg("order") = 1,
+      "The GPDM prior L_dyn and its gradient: (value, {X, alpha, gamma, linear, beta}).");
+
+  m.def("back_constraint_kernel", &back_constraint_kernel, py::arg("Ya"), py::arg("Yb"), py::arg("weights"),
+        py::arg("gamma"), py::call_guard<py::gil_scoped_release>());
+  m.def("default_back_constraint_gamma", &default_back_constraint_gamma, py::arg("Y"), py::arg("weights"),
+        py::call_guard<py::gil_scoped_release>());
 
   py::class_<IterationInfo>(m, "IterationInfo")
       .def_readonly("iteration", &IterationInfo::iteration)
@@ -109,8 +158,16 @@ void bind_gplvm(py::module_& m) {
   m.def(
       "fit_scaled_gplvm",
       [](const MatrixRef& Y, Index latent_dim, const std::string& optimizer, int max_iters, double gtol,
-         double xtol, double ftol, const KernelParams& initial_kernel, std::uint64_t seed, py::object callback) {
+         double xtol, double ftol, const KernelParams& initial_kernel, std::uint64_t seed, py::object callback,
+         std::vector<Sequence> sequences, const std::string& back_constraints, double back_constraint_gamma,
+         const std::string& dynamics, int dynamics_order, const DynamicsKernel& initial_dynamics) {
         FitOptions o;
+        o.sequences = std::move(sequences);
+        o.back_constraints = back_constraint_from_string(back_constraints);
+        o.back_constraint_gamma = back_constraint_gamma;
+        o.dynamics = dynamics_from_string(dynamics);
+        o.dynamics_order = dynamics_order;
+        o.initial_dynamics = initial_dynamics;
         o.latent_dim = latent_dim;
         o.optimizer = optimizer_from_string(optimizer);
         o.minimize.max_iters = max_iters;
@@ -138,6 +195,9 @@ void bind_gplvm(py::module_& m) {
       },
       py::arg("Y"), py::arg("latent_dim"), py::arg("optimizer"), py::arg("max_iters"), py::arg("gtol"),
       py::arg("xtol"), py::arg("ftol"), py::arg("initial_kernel"), py::arg("seed"), py::arg("callback"),
+      py::arg("sequences") = std::vector<Sequence>(), py::arg("back_constraints") = "none",
+      py::arg("back_constraint_gamma") = 0.0, py::arg("dynamics") = "none", py::arg("dynamics_order") = 1,
+      py::arg("initial_dynamics") = DynamicsKernel(),
       "Fits a scaled GPLVM: (model, status, iterations, evaluations, history).");
 }
 

@@ -116,6 +116,28 @@ void bind_ik(py::module_& m) {
           py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"), py::arg("orientations"),
           py::arg("orientation_weights"))
       .def(
+          "project",
+          [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& X) {
+            // One projection per row of X[T, q] onto that frame's targets[T, 3E].
+            py::gil_scoped_release release;
+            const Index E = static_cast<Index>(s.effectors().size());
+            if (targets.cols() != 3 * E || X.rows() != targets.rows())
+              throw std::invalid_argument("project needs targets [T, 3E] and X [T, q] with the same T");
+            IkWorkspace ws(s);
+            Matrix Y(X.rows(), s.skeleton().feature_dim());
+            Vector errors(X.rows());
+            for (Index t = 0; t < X.rows(); ++t) {
+              Matrix tr(E, 3);
+              for (Index e = 0; e < E; ++e) tr.row(e) = targets.row(t).segment<3>(3 * e);
+              const IkResult r = s.project(goals_from(tr, weights, Matrix(), Vector()), X.row(t).transpose(), ws);
+              Y.row(t) = r.y.transpose();
+              errors[t] = r.error;
+            }
+            return py::make_tuple(Y, errors);
+          },
+          py::arg("targets"), py::arg("weights"), py::arg("X"))
+      .def_property_readonly("dynamics_order", &IkSolver::dynamics_order)
+      .def(
           "solve_trajectory",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
              const VectorRef& y0, const MatrixRef& orientations, const VectorRef& orientation_weights) {
@@ -138,8 +160,11 @@ void bind_ik(py::module_& m) {
            }),
            py::arg("skeleton"), py::arg("home_pose"), py::arg("effectors"), py::arg("damping") = 1e-3,
            py::arg("max_iterations") = 200, py::keep_alive<1, 2>())
-      .def("solve_trajectory", &DlsSolver::solve_trajectory, py::arg("targets"),
-           py::call_guard<py::gil_scoped_release>());
+      .def("solve_trajectory", py::overload_cast<const MatrixRef&>(&DlsSolver::solve_trajectory, py::const_),
+           py::arg("targets"), py::call_guard<py::gil_scoped_release>())
+      .def("solve_trajectory",
+           py::overload_cast<const MatrixRef&, const MatrixRef&>(&DlsSolver::solve_trajectory, py::const_),
+           py::arg("targets"), py::arg("homes"), py::call_guard<py::gil_scoped_release>());
 }
 
 }  // namespace gplvm_ik::python

@@ -8,7 +8,7 @@ from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
 from gplvm_ik.ik import IKResult, IKSolver, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
-from gplvm_ik.model import ScaledGPLVM, sgplvm_objective
+from gplvm_ik.model import ScaledGPLVM, gpdm_objective, sgplvm_objective
 from gplvm_ik.skeleton import Skeleton
 from gplvm_ik import baselines, datasets, evaluation  # submodules reachable as gplvm_ik.NAME
 
@@ -28,6 +28,7 @@ __all__ = [
     "TrajectoryResult",
     "load_bvh",
     "pose_objective",
+    "gpdm_objective",
     "sgplvm_objective",
     "write_bvh",
 ]

@@ -421,13 +421,23 @@ def _resample(times, q, root_t, fps):
 class PoseData:
     """Training poses: ``Y`` [T, D] (all trials stacked), the ``skeleton``
     that maps a row through FK (body frame, file units), ``fps``, ``trials``
-    as (start, stop) frame ranges, the detected ``rig`` and ``sources``."""
+    (also ``sequences``) as (start, stop) frame ranges, one per source trial,
+    the detected ``rig`` and ``sources``."""
     Y: np.ndarray
     skeleton: Skeleton
     fps: float
     trials: List[Tuple[int, int]]
     rig: str = "custom"
     sources: List[str] = field(default_factory=list)
+
+    @property
+    def sequences(self) -> List[Tuple[int, int]]:
+        """The frame ranges of the source trials (the same list as ``trials``)."""
+        return self.trials
+
+    @sequences.setter
+    def sequences(self, value) -> None:
+        self.trials = [(int(a), int(b)) for a, b in value]
 
     @property
     def feature_names(self):

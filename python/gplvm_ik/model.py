@@ -33,6 +33,34 @@ def sgplvm_objective(Y, X, alpha, beta, gamma, w):
     return value, grads
 
 
+BACK_CONSTRAINTS = (None, "rbf")
+DYNAMICS = (None, "gpdm", "balanced")
+
+
+def gpdm_objective(X, sequences, alpha=0.2, gamma=1.0, linear=1.0, beta=1000.0, weight=1.0, order=1):
+    """The GPDM prior L_dyn (method.md section 5) and its gradient.
+
+    X[N, q] latent points, ``sequences`` (start, stop) frame ranges, the
+    dynamics kernel alpha exp(-gamma/2 |u - u'|^2) + linear u.u' + 1/beta,
+    ``weight`` (1 for GPDM, D/q balanced), ``order`` 1 (x_t from x_{t-1}) or 2.
+    L_dyn = weight (q/2 ln|K_X| + 1/2 tr(K_X^-1 X_out X_out^T)) +
+    ln(alpha gamma linear beta). Returns ``(value, grads)``: ``X`` [N, q] and
+    the four kernel parameters (raw, not logs)."""
+    return _core.gpdm_objective(as_matrix("X", X, shape_hint="[N, q]"), _sequences(sequences),
+                                _core.DynamicsKernel(as_float("alpha", alpha), as_float("gamma", gamma),
+                                                     as_float("linear", linear), as_float("beta", beta)),
+                                as_float("weight", weight), int(order))
+
+
+def _sequences(sequences):
+    """A list of (start, stop) integer pairs, or a one-line error."""
+    try:
+        out = [(int(a), int(b)) for a, b in sequences]
+    except (TypeError, ValueError):
+        raise ValueError(f"sequences must be (start, stop) frame ranges; got {sequences!r}") from None
+    return out
+
+
 IterationCallback = Callable[[_core.IterationInfo], Optional[bool]]
 
 
@@ -46,12 +74,26 @@ class ScaledGPLVM:
     ``gamma``, ``w`` [D], ``mean`` [D], ``Y`` [N, D] and ``objective()``.
     """
 
-    def __init__(self, latent_dim: int = 2):
+    def __init__(self, latent_dim: int = 2, *, back_constraints: Optional[str] = None,
+                 dynamics: Optional[str] = None, dynamics_order: int = 1,
+                 back_constraint_gamma: Optional[float] = None):
         if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)):
             raise ValueError(f"latent_dim must be an integer; got {latent_dim!r}")
         if latent_dim < 1:
             raise ValueError(f"latent_dim must be >= 1; got {latent_dim}")
+        if back_constraints not in BACK_CONSTRAINTS:
+            raise ValueError(f"back_constraints must be None or 'rbf'; got {back_constraints!r}")
+        if dynamics not in DYNAMICS:
+            raise ValueError(f"dynamics must be None, 'gpdm' or 'balanced'; got {dynamics!r}")
+        if dynamics_order not in (1, 2):
+            raise ValueError(f"dynamics_order must be 1 or 2; got {dynamics_order!r}")
+        if back_constraint_gamma is not None and not (np.isfinite(back_constraint_gamma) and back_constraint_gamma > 0):
+            raise ValueError(f"back_constraint_gamma must be finite and > 0; got {back_constraint_gamma!r}")
         self.latent_dim = int(latent_dim)
+        self.back_constraints = back_constraints
+        self.dynamics = dynamics
+        self.dynamics_order = int(dynamics_order)
+        self.back_constraint_gamma = back_constraint_gamma
         self._model: Optional[_core.ScaledGplvm] = None
         self.fit_status: Optional[str] = None
         self.fit_iterations = 0
@@ -59,27 +101,34 @@ class ScaledGPLVM:
         self.history = np.empty(0)
 
     # -- learning ---------------------------------------------------------
-    def fit(self, Y, optimizer: str = "scg", max_iters: int = 1000, seed: int = 0, *, trials=None,
+    def fit(self, Y, optimizer: str = "scg", max_iters: int = 1000, seed: int = 0, *, sequences=None, trials=None,
             gtol: float = 1e-6, xtol: float = 1e-10, ftol: float = 1e-10,
             init_kernel=(1.0, 100.0, 1.0), progress: Optional[bool] = None,
             callback: Optional[IterationCallback] = None) -> "ScaledGPLVM":
         """Learn X, alpha, beta, gamma and w from poses Y[N, D] (N > latent_dim),
-        or from a PoseData (its Y and trials).
+        or from a PoseData (its Y and sequences).
 
         ``optimizer`` is ``"scg"`` (Moller's scaled conjugate gradients) or
         ``"lbfgs"``. ``seed`` fixes the fill of latent dimensions PCA cannot
         provide; with it the result is deterministic. ``progress`` draws a
         progress bar on stderr (default: when stderr is a terminal).
         ``callback(info)`` is called after every iteration; returning False
-        stops early. ``trials`` ((start, stop) frame ranges) mark where trials
-        begin: IK starts at their mean first latent point. If fitting raises,
-        this object is left as it was.
+        stops early. ``sequences`` ((start, stop) frame ranges, one per source
+        trial; ``trials`` is the same) mark the trials: IK starts at their
+        mean first latent point, and GPDM dynamics run along each. With
+        ``back_constraints="rbf"`` the latent points are X = K_bc(Y, Y) A,
+        an RBF map of the poses weighted by 1/std, of width
+        ``back_constraint_gamma`` (default: 1 / the median squared distance
+        between weighted poses). If fitting raises, this object is left as
+        it was.
         """
+        if sequences is None:
+            sequences = trials
         if hasattr(Y, "Y") and hasattr(Y, "trials"):
-            trials = Y.trials if trials is None else trials
+            sequences = Y.trials if sequences is None else sequences
             Y = Y.Y
         Yf = as_matrix("Y", Y, shape_hint="[N, D]")
-        starts = [0] if trials is None else sorted({int(a) for a, _ in trials})
+        seqs = [] if sequences is None else _sequences(sequences)
         if progress is None:
             progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
         bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
@@ -97,11 +146,11 @@ class ScaledGPLVM:
             model, status, iters, evals, history = _core.fit_scaled_gplvm(
                 Yf, self.latent_dim, str(optimizer), int(max_iters), float(gtol), float(xtol),
                 float(ftol), _core.KernelParams(alpha0, beta0, gamma0), int(seed),
-                on_iteration if use_callback else None)
+                on_iteration if use_callback else None, seqs, self.back_constraints or "none",
+                float(self.back_constraint_gamma or 0.0), self.dynamics or "none", self.dynamics_order)
         finally:
             if bar is not None:
                 bar.close()
-        model.trial_starts = starts
         self._model = model
         self.fit_status = status
         self.fit_iterations = iters
@@ -142,6 +191,32 @@ class ScaledGPLVM:
     gamma = property(lambda self: self.core.gamma, doc="Kernel inverse squared length scale.")
     jitter = property(lambda self: self.core.jitter, doc="Diagonal jitter K needed (normally 0).")
 
+    sequences = property(lambda self: [tuple(s) for s in self.core.sequences],
+                         doc="The training sequences, (start, stop) frame ranges.")
+
+    @property
+    def has_dynamics(self) -> bool:
+        return self.core.dynamics != "none"
+
+    @property
+    def has_back_constraints(self) -> bool:
+        return self.core.has_back_constraints
+
+    @property
+    def dynamics_kernel(self) -> dict:
+        """The learned dynamics kernel (alpha, gamma, linear, beta), its weight and order."""
+        k = self.core.dynamics_kernel
+        return {"kind": self.core.dynamics, "order": self.core.dynamics_order, "weight": self.core.dynamics_weight,
+                "alpha": k.alpha, "gamma": k.gamma, "linear": k.linear, "beta": k.beta}
+
+    def back_project(self, Y):
+        """The learned pose-to-latent map: X [M, q] = K_bc(Y, Y_train) A for
+        poses Y [M, D] (or one pose [D]); needs ``back_constraints="rbf"``."""
+        Y = np.asarray(Y, float)
+        one = Y.ndim == 1
+        out = self.core.back_project(as_matrix("Y", np.atleast_2d(Y), shape_hint="[M, D]"))
+        return out[0] if one else out
+
     def objective(self) -> float:
         """L_GP at the learned parameters."""
         return self.core.objective()
@@ -164,12 +239,17 @@ class ScaledGPLVM:
         core = _core.ScaledGplvm.load(os.fspath(path))
         self = cls(latent_dim=core.latent_dim)
         self._model = core
+        self.back_constraints = "rbf" if core.has_back_constraints else None
+        self.dynamics = None if core.dynamics == "none" else core.dynamics
+        self.dynamics_order = core.dynamics_order
         return self
 
     def __repr__(self) -> str:
         if self._model is None:
             return f"ScaledGPLVM(latent_dim={self.latent_dim}, not fitted)"
         m = self._model
-        return (f"ScaledGPLVM(latent_dim={m.latent_dim}, N={m.num_points}, D={m.output_dim}, "
+        extra = "".join([", back_constraints='rbf'" if m.has_back_constraints else "",
+                         f", dynamics='{m.dynamics}'" if m.dynamics != "none" else ""])
+        return (f"ScaledGPLVM(latent_dim={m.latent_dim}{extra}, N={m.num_points}, D={m.output_dim}, "
                 f"alpha={m.alpha:.4g}, beta={m.beta:.4g}, gamma={m.gamma:.4g}, "
                 f"L_GP={m.objective():.6g})")

@@ -27,7 +27,13 @@ class DlsSolver {
   // Targets[T, 3E]; each frame starts from the previous answer (frame 0 from
   // home) and converges to the least-change solution from home.
   TrajectoryResult solve_trajectory(const MatrixRef& targets) const;
+  // The same with a reference pose per frame, homes[T, D]: frame t starts
+  // from homes row t and converges to the least change from it (the
+  // nearest-pose lookup baseline: homes are looked-up training poses).
+  TrajectoryResult solve_trajectory(const MatrixRef& targets, const MatrixRef& homes) const;
   IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, SkeletonWorkspace& ws) const;
+  // One frame from y0 toward the least change from `home` [D].
+  IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, const VectorRef& home, SkeletonWorkspace& ws) const;
 
  private:
   const Skeleton* skeleton_;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "gplvm_ik/dls.hpp"
+#include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/ik_result.hpp"
 #include "gplvm_ik/pose_likelihood.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
@@ -61,6 +62,21 @@ struct IkGoal {
   double orientation_weight = 0.0;
 };
 
+// A Gaussian prior on a frame's latent point, added to L_IK:
+//   weight (|x - mean|^2 / (2 variance) + q/2 ln variance),
+// the negative log predictive density of the model's dynamics given the
+// previous frames (method.md section 7). weight 0: none.
+struct LatentPrior {
+  Vector mean;          // [q]
+  double variance = 1;
+  double weight = 0;
+  bool active() const { return weight > 0; }
+};
+
+// The prior's term at x[q] and, with grad, its gradient added to *grad
+// (0 for an inactive prior).
+double latent_prior_value(const LatentPrior& prior, const VectorRef& x, Vector* grad = nullptr);
+
 class IkSolver;
 
 // Everything one solve needs; one per thread.
@@ -85,9 +101,23 @@ class IkSolver {
   IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vector<std::string> effectors,
            IkOptions options = {});
 
-  // One pose for goals[E]; starts from (x0, y0).
-  IkResult solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
-                 IkWorkspace& ws) const;
+  // One pose for goals[E]; starts from (x0, y0) (the previous frame's
+  // answer) and, besides the restarts, from the prior's mean when it is
+  // active and from the back projection g(y0) when the model has back
+  // constraints. The prior (see dynamics_prior) joins the objective.
+  IkResult solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0, IkWorkspace& ws,
+                 const LatentPrior& prior = {}) const;
+
+  // The pose the model gives at a fixed latent point x[q] that meets the
+  // goals: the reduced formulation's projection of f(x) (no search over x).
+  IkResult project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& ws) const;
+
+  // The dynamics prior of the next frame given recent[p, q], the latest
+  // solved latent points (row 0 the latest); inactive when the model has no
+  // dynamics or fewer than `order` rows are given.
+  LatentPrior dynamics_prior(const MatrixRef& recent) const;
+  bool has_dynamics() const { return dynamics_ != nullptr; }
+  int dynamics_order() const;
 
   // Targets[T, 3E] (frame t: effector e at columns 3e..3e+2), weights[E]
   // (0 = hard). Frame 0 starts from (x0, y0), each next frame from the
@@ -134,6 +164,7 @@ class IkSolver {
   // Goals met first, then the lower objective (or, both unmet, the smaller error).
   static bool better(const IkResult& a, const IkResult& b);
   Matrix train_effectors_;   // [N, 3E] effector positions of the training poses
+  std::shared_ptr<const DynamicsPredictor> dynamics_;  // null without dynamics
 
   const ScaledGplvm* model_;
   const Skeleton* skeleton_;

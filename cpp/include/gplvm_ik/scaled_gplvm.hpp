@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/kernel.hpp"
 #include "gplvm_ik/types.hpp"
 
@@ -123,6 +124,22 @@ class ScaledGplvm {
   const std::vector<Index>& trial_starts() const { return trial_starts_; }
   void set_trial_starts(std::vector<Index> starts);  // sorted, unique, in [0, N), starting with 0
 
+  // The training data's sequences (frame ranges, one per source trial;
+  // default one covering all frames). Setting them sets the trial starts.
+  const std::vector<Sequence>& sequences() const { return sequences_; }
+  void set_sequences(std::vector<Sequence> sequences);  // validate_sequences, starting at frame 0
+
+  // Learned latent dynamics (GPDM) and back constraints, when the model has
+  // them (see dynamics.hpp). Setting dynamics checks that every sequence is
+  // long enough for its order; back constraints need A [N, q], weights [D].
+  const DynamicsSpec& dynamics() const { return dynamics_; }
+  void set_dynamics(const DynamicsSpec& spec);
+  const BackConstraints& back_constraints() const { return back_constraints_; }
+  void set_back_constraints(BackConstraints bc);
+  // The learned pose-to-latent map g(Y) [M, q] for poses Y[M, D]; needs back
+  // constraints.
+  Matrix back_project(const MatrixRef& Y) const;
+
   Index num_points() const { return Y_.rows(); }
   Index output_dim() const { return Y_.cols(); }
   Index latent_dim() const { return X_.cols(); }
@@ -161,6 +178,9 @@ class ScaledGplvm {
   double objective_ = 0.0;
   std::vector<Index> active_;
   std::vector<Index> trial_starts_{0};
+  std::vector<Sequence> sequences_;
+  DynamicsSpec dynamics_;
+  BackConstraints back_constraints_;
   Matrix L_, A_, Kinv_;
 };
 

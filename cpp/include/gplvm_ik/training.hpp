@@ -4,6 +4,7 @@
 // vector theta = [vec(X) (column-major), log alpha, log beta, log gamma, log w].
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -65,12 +66,29 @@ MinimizeResult scg_minimize(const ObjectiveFunction& f, const Vector& x0, const 
 MinimizeResult lbfgs_minimize(const ObjectiveFunction& f, const Vector& x0, const MinimizeOptions& options,
                               const IterationCallback& callback = {});
 
+enum class BackConstraintKind { None, Rbf };
+const char* to_string(BackConstraintKind kind);
+BackConstraintKind back_constraint_from_string(const std::string& name);  // "none" | "rbf"
+
 struct FitOptions {
   Index latent_dim = 2;
   Optimizer optimizer = Optimizer::Scg;
   MinimizeOptions minimize;
   KernelParams initial_kernel{1.0, 100.0, 1.0};
   std::uint64_t seed = 0;  // fills latent dimensions PCA cannot (rank < q)
+  // Frame ranges of the source trials (empty: one sequence of every frame).
+  std::vector<Sequence> sequences;
+  // Back constraints (method.md section 5): X = K_bc(Y, Y) A, A learned in
+  // place of X. The width gamma_bc: 0 takes the median heuristic
+  // (default_back_constraint_gamma) on the poses weighted by 1/std.
+  BackConstraintKind back_constraints = BackConstraintKind::None;
+  double back_constraint_gamma = 0.0;
+  // GPDM dynamics on each sequence (method.md section 5), of order 1 or 2,
+  // weight 1 (Gpdm) or D/q (Balanced, D the varying columns), the kernel
+  // learned from this start.
+  DynamicsKind dynamics = DynamicsKind::None;
+  int dynamics_order = 1;
+  DynamicsKernel initial_dynamics;
 };
 
 struct FitResult {
@@ -78,7 +96,7 @@ struct FitResult {
   FitStatus status;
   int iterations;
   int evaluations;
-  std::vector<double> history;  // L_GP after each iteration
+  std::vector<double> history;  // L_GP (+ L_dyn) after each iteration
 };
 
 // PCA of Y - mean onto q dimensions, each scaled to unit variance; a
@@ -87,7 +105,46 @@ struct FitResult {
 // variance 1e-2.
 Matrix pca_latent(const MatrixRef& Y, Index latent_dim, std::uint64_t seed = 0);
 
-// Fits the model. Y[N, D] must be finite with N > q and at least one varying
+// The objective fit_scaled_gplvm minimises, as a function of theta (see
+// below), with its gradient: L_GP + L_dyn, the latent points X = K_bc A
+// with back constraints (dL/dA = K_bc^T dL/dX). Holds every buffer. Not
+// thread-safe.
+class TrainingObjective {
+ public:
+  // Validates Y and the options (as fit_scaled_gplvm) and builds the start.
+  TrainingObjective(const MatrixRef& Y, const FitOptions& options);
+
+  // The value at theta (+inf outside the parameters' domain; NumericalError
+  // where K cannot be factorised) and, with grad, its gradient.
+  double operator()(const Vector& theta, Vector* grad);
+  const Vector& initial_theta() const { return theta0_; }
+  // X[N, q] at theta.
+  Matrix latent(const Vector& theta) const;
+  // The fitted model at theta (sequences, dynamics, back constraints set).
+  ScaledGplvm model(const Vector& theta);
+
+ private:
+  void unpack(const Vector& t, KernelParams& p, Vector& w, DynamicsKernel& dk) const;
+  FitOptions options_;
+  Matrix Y_;
+  std::vector<Sequence> sequences_;
+  std::vector<Index> active_;
+  Index n_, q_, da_, nx_, nk_;
+  bool dynamic_, constrained_;
+  double dyn_weight_ = 1.0;
+  SgplvmObjective objective_;
+  SgplvmGradient grad_;
+  std::optional<GpdmPrior> prior_;
+  DynamicsGradient dgrad_;
+  BackConstraints bc_;
+  Matrix Kbc_, X_, gX_;
+  Vector w_, theta0_;
+};
+
+// Fits the model: minimises L_GP (+ L_dyn with dynamics) over theta =
+// [vec(X) or vec(A) with back constraints, log alpha, log beta, log gamma,
+// log w (varying columns), log of the dynamics kernel's four parameters].
+// Y[N, D] must be finite with N > q and at least one varying
 // column; constant columns are left out of L_GP and predicted exactly.
 // Throws std::invalid_argument on bad input, NumericalError if K cannot be
 // factorised. Exceptions thrown by the callback propagate unchanged.

@@ -57,6 +57,7 @@ struct IkWorkspace::Impl {
     aa_fprev.resize(da);
     aa_gprev.resize(da);
     offset_x.resize(s.likelihood().latent_dim());
+    prior.mean = Vector::Zero(s.likelihood().latent_dim());
   }
   PoseLikelihood::Workspace likelihood;
   SkeletonWorkspace skeleton;
@@ -94,6 +95,8 @@ struct IkWorkspace::Impl {
   // Where one solve's time goes (all its starts; see IkResult).
   double model_seconds = 0, kinematics_seconds = 0;
   int projection_iterations = 0;
+  // The frame's latent prior (inactive: none).
+  LatentPrior prior;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
   const std::vector<IkGoal>* goals = nullptr;
@@ -132,6 +135,11 @@ GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians);
 // w.likelihood.f, predicted at w.x with variance s2): leaves it in w.ya and
 // w.y_full, returns the largest hard goal residual (see ik_projection.cpp).
 double project(const IkSolver& s, Impl& w, double s2);
+
+// The latent prior's term and gradient (added to gx) at x.
+inline double prior_term(const Impl& w, const Vector& x, Vector& gx, bool gradient) {
+  return latent_prior_value(w.prior, x, gradient ? &gx : nullptr);
+}
 
 // The reach of an effector chain: its bone lengths from the root (the
 // root's own offset, its place in the world, is not part of it).
