@@ -242,6 +242,8 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     pose_upper_[k] = model.mean()[col] + upper_[q + k] / model.w()[col];
   }
   if (options_.restarts < 0) detail::fail("restarts must be >= 0");
+  if (!(std::isfinite(options_.dynamics_weight) && options_.dynamics_weight >= 0))
+    detail::fail("dynamics_weight must be finite and >= 0");
   if (model.dynamics().enabled())
     dynamics_ = std::make_shared<const DynamicsPredictor>(model.X(), model.sequences(), model.dynamics());
   const Index E = static_cast<Index>(effectors_.size());
@@ -300,7 +302,7 @@ LatentPrior IkSolver::dynamics_prior(const MatrixRef& recent) const {
   p.mean.resize(likelihood_.latent_dim());
   Vector scratch = dynamics_->make_scratch();
   p.variance = dynamics_->predict(recent, p.mean, scratch);
-  p.weight = dynamics_->weight();
+  p.weight = dynamics_->weight() * options_.dynamics_weight;
   return p;
 }
 

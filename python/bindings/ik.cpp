@@ -71,6 +71,7 @@ void bind_ik(py::module_& m) {
       .def_readwrite("feasible_tol", &IkOptions::feasible_tol)
       .def_readwrite("max_seconds", &IkOptions::max_seconds)
       .def_readwrite("restarts", &IkOptions::restarts)
+      .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
       .def_property(
           "formulation", [](const IkOptions& o) { return o.formulation == IkFormulation::Reduced ? "reduced" : "joint"; },
           [](IkOptions& o, const std::string& f) {
@@ -119,13 +120,13 @@ void bind_ik(py::module_& m) {
           "project",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& X) {
             // One projection per row of X[T, q] onto that frame's targets[T, 3E].
-            py::gil_scoped_release release;
             const Index E = static_cast<Index>(s.effectors().size());
             if (targets.cols() != 3 * E || X.rows() != targets.rows())
               throw std::invalid_argument("project needs targets [T, 3E] and X [T, q] with the same T");
-            IkWorkspace ws(s);
             Matrix Y(X.rows(), s.skeleton().feature_dim());
             Vector errors(X.rows());
+            py::gil_scoped_release release;
+            IkWorkspace ws(s);
             for (Index t = 0; t < X.rows(); ++t) {
               Matrix tr(E, 3);
               for (Index e = 0; e < E; ++e) tr.row(e) = targets.row(t).segment<3>(3 * e);
@@ -133,6 +134,7 @@ void bind_ik(py::module_& m) {
               Y.row(t) = r.y.transpose();
               errors[t] = r.error;
             }
+            py::gil_scoped_acquire gil;
             return py::make_tuple(Y, errors);
           },
           py::arg("targets"), py::arg("weights"), py::arg("X"))

@@ -1,11 +1,16 @@
-"""Baselines without a learned prior, for every comparison to have a reference."""
+"""Baselines without a learned prior, for every comparison to have a
+reference (method.md section 6), and the oracle diagnostic."""
 
 from __future__ import annotations
 
+import time
+
+import numpy as np
+from scipy.optimize import minimize
 
 from gplvm_ik import _core
-from gplvm_ik._arrays import as_vector
-from gplvm_ik.ik import TrajectoryResult, _targets
+from gplvm_ik._arrays import as_matrix, as_vector
+from gplvm_ik.ik import IKSolver, TrajectoryResult, _targets
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -25,3 +30,82 @@ class DLSSolver:
 
     def solve_trajectory(self, targets) -> TrajectoryResult:
         return TrajectoryResult._from_core(self._core.solve_trajectory(_targets(targets, len(self.effectors))))
+
+
+class NearestPoseSolver:
+    """The nearest-pose lookup (method.md section 6): per frame, the training
+    pose whose effectors (through ``skeleton``'s FK) lie nearest the targets,
+    then damped least squares from it (the least change from that pose that
+    meets the targets). ``data`` is a PoseData or training poses Y [N, D].
+    The lookup is a brute-force search; its time is added to each frame's."""
+
+    def __init__(self, data, skeleton: Skeleton, effectors=("right_hand",), *, damping: float = 1e-3,
+                 max_iterations: int = 200):
+        Y = data.Y if hasattr(data, "Y") else data
+        self.Y = as_matrix("Y", Y, shape_hint="[N, D]")
+        if self.Y.shape[1] != skeleton.feature_dim:
+            raise ValueError(f"training poses have D = {self.Y.shape[1]} entries but the skeleton's layout has "
+                             f"{skeleton.feature_dim}")
+        self.skeleton = skeleton
+        self.effectors = [str(e) for e in effectors]
+        # [N, 3E] training effector positions under this skeleton.
+        self._points = np.hstack([skeleton.effector_positions(self.Y, e) for e in self.effectors])
+        self._core = _core.DlsSolver(skeleton.core, self.Y[0], self.effectors, float(damping), int(max_iterations))
+
+    def lookup(self, targets) -> np.ndarray:
+        """Indices [T] of the training poses nearest each frame's targets."""
+        t = _targets(targets, len(self.effectors))
+        d2 = (np.sum(t ** 2, axis=1)[:, None] - 2 * t @ self._points.T + np.sum(self._points ** 2, axis=1)[None, :])
+        return np.argmin(d2, axis=1)
+
+    def solve_trajectory(self, targets) -> TrajectoryResult:
+        t = _targets(targets, len(self.effectors))
+        t0 = time.perf_counter()
+        idx = self.lookup(t)
+        lookup_ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
+        r = TrajectoryResult._from_core(self._core.solve_trajectory(t, np.asfortranarray(self.Y[idx])))
+        r.ms_per_frame = r.ms_per_frame + lookup_ms
+        r.kinematics_ms = r.kinematics_ms + lookup_ms
+        return r
+
+
+class OracleSolver:
+    """A diagnostic, not a method: it needs the true poses. Per frame, the
+    latent point whose f(x) is nearest the true pose in L_IK's metric
+    (|W (y* - f(x))|^2 over the varying columns), searched from every
+    training latent point (the best three refined by L-BFGS), then f(x)
+    projected onto the goals as IK does. It says how much of a pose error is
+    the model's capacity (what the oracle still misses) and how much is the
+    search (the rest)."""
+
+    def __init__(self, model, skeleton: Skeleton, effectors=("right_hand",), starts: int = 3):
+        self.model = model
+        self.solver = IKSolver(model, skeleton, effectors, restarts=0)
+        self.starts = int(starts)
+        active = np.asarray(model.core.active_columns)
+        self._active = active
+        self._w = np.asarray(model.w)[active]
+        self._train_f = model.predict(model.X)[0][:, active]
+
+    def nearest_latent(self, y_true) -> np.ndarray:
+        """x [q] minimising |W (y_true - f(x))|^2."""
+        y = np.asarray(y_true, float)[self._active]
+        d = np.sum(((self._train_f - y) * self._w) ** 2, axis=1)
+        best_x, best = None, np.inf
+        for i in np.argsort(d)[: self.starts]:
+            def cost(x):
+                f = self.model.predict(x[None, :])[0][0, self._active]
+                return float(np.sum(((f - y) * self._w) ** 2))
+            r = minimize(cost, self.model.X[i], method="L-BFGS-B")
+            if r.fun < best:
+                best, best_x = r.fun, r.x
+        return best_x
+
+    def solve_trajectory(self, targets, Y_true) -> TrajectoryResult:
+        Y_true = as_matrix("Y_true", Y_true, shape_hint="[T, D]")
+        t0 = time.perf_counter()
+        X = np.array([self.nearest_latent(y) for y in Y_true])
+        search_ms = (time.perf_counter() - t0) * 1e3 / max(len(X), 1)
+        r = self.solver.project(targets, X)
+        r.ms_per_frame = r.ms_per_frame + search_ms
+        return r

@@ -17,13 +17,25 @@ from typing import Optional
 import numpy as np
 
 from gplvm_ik import datasets, evaluation
-from gplvm_ik.baselines import DLSSolver
+from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.ik import IKSolver, TrajectoryResult
 from gplvm_ik.mocap import PoseData, load_bvh
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
-METHODS = ("sgplvm", "dls")
+# What each --method trains (keyword arguments of ScaledGPLVM; None: no model).
+MODEL_KINDS = {
+    "sgplvm": {},                                   # today's default IK
+    "paper": {},                                    # the same model, restarts=0: the paper's method exactly
+    "dls": None,                                    # classical IK from the home pose
+    "nn": None,                                     # the nearest training pose, then DLS from it
+    "bc": {"back_constraints": "rbf"},
+    "gpdm": {"dynamics": "gpdm"},
+    "bgpdm": {"dynamics": "balanced"},
+    "bc+gpdm": {"back_constraints": "rbf", "dynamics": "gpdm"},
+    "oracle": {},                                   # diagnostic: needs the true poses
+}
+METHODS = tuple(MODEL_KINDS)
 ADULT_HEIGHT_MM = 1550.0  # head to toe along the skeleton, an adult of about 1.7 m
 KNOWN_UNITS = {"millimetres": 1.0, "centimetres": 10.0, "inches": 25.4, "CMU ASF units": 1000 * 2.54 / 45.0,
                "metres": 1000.0}
@@ -139,9 +151,9 @@ def _home_pose(data: PoseData) -> np.ndarray:
 
 # -- the experiment -------------------------------------------------------------
 
-def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True):
+def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True, **kind):
     t0 = time.perf_counter()
-    model = ScaledGPLVM(latent_dim=latent_dim).fit(data, max_iters=max_iters, seed=seed, progress=progress)
+    model = ScaledGPLVM(latent_dim=latent_dim, **kind).fit(data, max_iters=max_iters, seed=seed, progress=progress)
     return model, time.perf_counter() - t0
 
 
@@ -149,27 +161,38 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
     """Solves the right-hand-tip path of ``test`` with its own skeleton;
     returns (result, targets)."""
     targets = test.skeleton.effector_positions(test.Y, "right_hand")
-    if method == "sgplvm":
-        solver = IKSolver(model, test.skeleton)
-        return solver.solve_trajectory(targets, progress=progress), targets
-    return DLSSolver(test.skeleton, _home_pose(train)).solve_trajectory(targets), targets
+    if method == "dls":
+        return DLSSolver(test.skeleton, _home_pose(train)).solve_trajectory(targets), targets
+    if method == "nn":
+        return NearestPoseSolver(train, test.skeleton).solve_trajectory(targets), targets
+    if method == "oracle":
+        return OracleSolver(model, test.skeleton).solve_trajectory(targets, test.Y), targets
+    solver = IKSolver(model, test.skeleton, restarts=0 if method == "paper" else 2)
+    return solver.solve_trajectory(targets, progress=progress), targets
+
+
+def _stats(values) -> dict:
+    return {"mean": float(np.mean(values)), "max": float(np.max(values))} if len(values) else {"mean": 0.0, "max": 0.0}
 
 
 def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, mm_per_unit: float,
                  model=None, train: Optional[PoseData] = None) -> dict:
     pose_err = evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y)
+    step_err = evaluation.pose_step_errors_deg(test.skeleton, result.Y, test.Y)
     jump = None
-    if method == "sgplvm":
+    if model is not None and result.X.shape[1] > 0:
         jump = evaluation.latent_jump_ratio(result.X, model.X, train.trials)
     hand = result.errors * mm_per_unit
+    ms = result.ms_per_frame
     return {
         "file": label,
         "frames": int(len(test.Y)),
-        "hand_err_mm": {"mean": float(np.mean(hand)), "max": float(np.max(hand))},
-        "pose_err_deg": {"mean": float(np.mean(pose_err)), "max": float(np.max(pose_err))},
+        "hand_err_mm": _stats(hand),
+        "pose_err_deg": _stats(pose_err),
+        "pose_step_err_deg": _stats(step_err),
         "latent_jump_ratio": jump,
-        "ms_per_frame": {"median": float(np.median(result.ms_per_frame)),
-                         "p95": float(np.percentile(result.ms_per_frame, 95))},
+        "ms_per_frame": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
+                         "p99": float(np.percentile(ms, 99)), "max": float(np.max(ms))},
         "converged_fraction": result.converged_fraction,
     }
 
@@ -196,8 +219,9 @@ def cmd_evaluate(args) -> int:
         print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({unit}); pass --mm-per-unit to set it",
               file=sys.stderr)
     model, seconds = None, 0.0
-    if args.method == "sgplvm":
-        model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet)
+    kind = MODEL_KINDS[args.method]
+    if kind is not None:
+        model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
            "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
     for spec, data in tests:
@@ -432,7 +456,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="train on some files, solve the hand paths of others, write JSON metrics")
     ev.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
     ev.add_argument("--test", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
-    ev.add_argument("--method", required=True, help="sgplvm or dls")
+    ev.add_argument("--method", required=True,
+                    help="sgplvm (the default IK), paper (restarts=0), dls (classical IK), nn (nearest training "
+                         "pose then DLS), bc (back constraints), gpdm, bgpdm (balanced GPDM), bc+gpdm, or oracle "
+                         "(diagnostic: the model's best pose, found knowing the truth)")
     ev.add_argument("--latent-dim", type=int, default=2)
     ev.add_argument("--max-train-frames", type=int, default=None, metavar="M")
     ev.add_argument("--max-iters", type=int, default=300)

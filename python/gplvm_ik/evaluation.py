@@ -27,6 +27,19 @@ def pose_errors_deg(skeleton: Skeleton, Y, Y_true) -> np.ndarray:
     return np.mean(angles, axis=0)
 
 
+def pose_steps_deg(skeleton: Skeleton, Y) -> np.ndarray:
+    """Per frame t >= 1 [T - 1], the mean geodesic angle over the modelled
+    joints between frame t and frame t - 1 (how much the pose moved)."""
+    Y = np.atleast_2d(Y)
+    return pose_errors_deg(skeleton, Y[1:], Y[:-1]) if len(Y) > 1 else np.zeros(0)
+
+
+def pose_step_errors_deg(skeleton: Skeleton, Y, Y_true) -> np.ndarray:
+    """Per frame t >= 1 [T - 1], |step(solved) - step(true)| (method.md
+    section 6): jitter and jumps against what the person really did."""
+    return np.abs(pose_steps_deg(skeleton, Y) - pose_steps_deg(skeleton, Y_true))
+
+
 def median_training_step(X, trials: Sequence) -> float:
     """The median latent step |x_t - x_{t-1}| within the training trials."""
     steps = [np.linalg.norm(np.diff(X[a:b], axis=0), axis=1) for a, b in trials if b - a > 1]

@@ -3,6 +3,7 @@ a thin layer over the C++ ``gplvm_ik::IkSolver`` (NLopt SLSQP)."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import List, Optional, Sequence
 
@@ -114,12 +115,18 @@ class IKSolver:
     under the goals; ``"joint"`` runs SLSQP over (x, y) with the goals as
     equality constraints (method.md section 4 as written). Both seek the same
     optimum; the reduced problem is far smaller.
+
+    With a model that has dynamics (``ScaledGPLVM(dynamics="gpdm")``),
+    ``solve_trajectory`` adds to each frame's L_IK the dynamics' negative log
+    predictive density of x_t given the solved x_{t-1} (and x_{t-2} for
+    order 2), and also starts from its mean; with back constraints, also from
+    g(y) of the previous frame's pose. The hand goal stays hard.
     """
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
                  weights=None, max_evaluations: int = 300, max_seconds: float = 1.0,
                  restarts: int = 2, formulation: str = "reduced", orientation_weights=None,
-                 home: Optional[np.ndarray] = None):
+                 home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -129,6 +136,7 @@ class IKSolver:
         opts.max_seconds = float(max_seconds)
         opts.restarts = int(restarts)
         opts.formulation = str(formulation)
+        opts.dynamics_weight = float(dynamics_weight)
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
@@ -195,6 +203,22 @@ class IKSolver:
             bar.update(min(a + chunk, len(t)), f"max error {np.max(r.errors):.3g}")
         bar.close()
         return TrajectoryResult.concatenate(parts)
+
+    def project(self, targets, X) -> TrajectoryResult:
+        """The pose the model gives at each fixed latent point X [T, q] that
+        puts the effectors on targets [T, 3] (or [T, E, 3]): f(x) projected
+        onto the goals exactly as the reduced formulation does, with no
+        search over x."""
+        t = _targets(targets, len(self.effectors))
+        Xf = as_matrix("X", X, shape_hint="[T, q]")
+        t0 = time.perf_counter()
+        Y, errors = self._core.project(t, self.weights, Xf)
+        ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
+        T = len(t)
+        statuses = ["converged" if e <= 1e-5 * self.scale else "infeasible" for e in errors]
+        return TrajectoryResult(X=np.asarray(Xf), Y=np.asarray(Y), errors=np.asarray(errors), statuses=statuses,
+                                iterations=np.ones(T, int), objectives=np.full(T, np.nan),
+                                ms_per_frame=np.full(T, ms))
 
     def solve_trajectories(self, targets_list, threads: Optional[int] = None) -> List[TrajectoryResult]:
         """Several trajectories at once on ``threads`` threads (default: all

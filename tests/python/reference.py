@@ -78,3 +78,49 @@ def gp_predict(Y, X, alpha, beta, gamma, Xnew):
         mean[m] = mu + Yc.T @ Kinv @ k
         var[m] = alpha + 1 / beta - k @ Kinv @ k
     return mean, var
+
+
+def gpdm_transitions(X, sequences, order=1):
+    """Dynamics inputs U [M, order q] (x_{t-1}, ..., x_{t-order}) and outputs
+    X_out [M, q] (x_t) over every sequence."""
+    U, out = [], []
+    for a, b in sequences:
+        for t in range(a + order, b):
+            U.append(np.concatenate([X[t - 1 - o] for o in range(order)]))
+            out.append(X[t])
+    return np.array(U), np.array(out)
+
+
+def dynamics_kernel(U1, U2, alpha, gamma, linear):
+    """alpha exp(-gamma/2 |u - u'|^2) + linear u.u' (no white term)."""
+    return rbf(U1, U2, alpha, gamma) + linear * U1 @ U2.T
+
+
+def gpdm_objective(X, sequences, alpha, gamma, linear, beta, weight=1.0, order=1):
+    """L_dyn = weight (q/2 ln|K_X| + 1/2 tr(K_X^-1 X_out X_out^T)) + ln(alpha gamma linear beta)."""
+    U, Xout = gpdm_transitions(X, sequences, order)
+    K = dynamics_kernel(U, U, alpha, gamma, linear) + np.eye(len(U)) / beta
+    q = X.shape[1]
+    _, logdet = np.linalg.slogdet(K)
+    return (weight * (0.5 * q * logdet + 0.5 * np.trace(np.linalg.inv(K) @ Xout @ Xout.T))
+            + np.log(alpha * gamma * linear * beta))
+
+
+def gpdm_predict(X, sequences, alpha, gamma, linear, beta, recent, order=1):
+    """Mean [q] and variance of x_t given recent = [x_{t-1}, ..., x_{t-order}]."""
+    U, Xout = gpdm_transitions(X, sequences, order)
+    K = dynamics_kernel(U, U, alpha, gamma, linear) + np.eye(len(U)) / beta
+    u = np.concatenate(recent)[None, :]
+    k = dynamics_kernel(U, u, alpha, gamma, linear)[:, 0]
+    Kinv = np.linalg.inv(K)
+    return Xout.T @ Kinv @ k, float(dynamics_kernel(u, u, alpha, gamma, linear)[0, 0] + 1 / beta - k @ Kinv @ k)
+
+
+def back_constraint_kernel(Ya, Yb, weights, gamma):
+    """exp(-gamma/2 |V (y - y')|^2) for every pair, V = diag(weights)."""
+    K = np.empty((len(Ya), len(Yb)))
+    for i in range(len(Ya)):
+        for j in range(len(Yb)):
+            d = weights * (Ya[i] - Yb[j])
+            K[i, j] = np.exp(-0.5 * gamma * d @ d)
+    return K

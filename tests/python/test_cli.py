@@ -12,8 +12,8 @@ from gplvm_ik import cli, datasets
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "tests"}
-TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "latent_jump_ratio", "ms_per_frame",
-             "converged_fraction"}
+TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
+             "ms_per_frame", "converged_fraction"}
 
 
 def run(*args):
@@ -38,10 +38,11 @@ def check_schema(out):
     for t in out["tests"]:
         assert set(t) == TEST_KEYS
         assert set(t["hand_err_mm"]) == {"mean", "max"} and set(t["pose_err_deg"]) == {"mean", "max"}
-        assert set(t["ms_per_frame"]) == {"median", "p95"}
+        assert set(t["pose_step_err_deg"]) == {"mean", "max"}
+        assert set(t["ms_per_frame"]) == {"median", "p95", "p99", "max"}
 
 
-@pytest.mark.parametrize("method", ["sgplvm", "dls"])
+@pytest.mark.parametrize("method", cli.METHODS)
 def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, method):
     args = ["evaluate", "--train", *catch_files[:3], "--test", catch_files[3], f"{catch_files[0]}:5-25",
             "--method", method, "--max-iters", "60", "--json", tmp_path / "out.json", "--quiet"]
@@ -55,7 +56,7 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
     for t in out["tests"]:
         assert t["hand_err_mm"]["max"] < 1.0
         assert t["converged_fraction"] == 1.0
-        assert (t["latent_jump_ratio"] is None) == (method == "dls")
+        assert (t["latent_jump_ratio"] is None) == (method in ("dls", "nn"))
     # A rerun with the same seed gives the same numbers (timings aside).
     r2 = run(*args[:-3], "--json", tmp_path / "again.json", "--quiet")
     again = json.loads((tmp_path / "again.json").read_text())

@@ -47,6 +47,9 @@ struct IkOptions {
   // (feasible first, then lowest L_IK). Seeds within one kernel length of
   // the answer so far are skipped. 0 gives the paper's method exactly.
   int restarts = 2;
+  // Scales the dynamics prior of a model with dynamics in solve_trajectory
+  // (1: the model's own predictive density; 0: dynamics ignored).
+  double dynamics_weight = 1.0;
 };
 
 // An effector goal: hard (weight 0: an equality constraint) or soft (a
