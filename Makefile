@@ -26,6 +26,7 @@ bench: install
 	$(PY) bench/bench_objective.py
 	$(PY) bench/bench_kinematics.py --cpp-bench $(BUILD)/bench/bench/gplvm_ik_bench_cpp
 	$(PY) bench/bench_ik.py
+	$(PY) bench/bench_fit.py
 
 system:
 	bash tools/system_deps.sh
