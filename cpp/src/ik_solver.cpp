@@ -15,6 +15,7 @@ const char* to_string(IkStatus status) {
     case IkStatus::Roundoff: return "roundoff";
     case IkStatus::MaxIterations: return "max_iterations";
     case IkStatus::Infeasible: return "infeasible";
+    case IkStatus::Deadline: return "deadline";
   }
   return "unknown";
 }
@@ -73,6 +74,7 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
                          wk[active[static_cast<size_t>(k)]];
     }
     (void)n;
+    if (w->opt && detail::past_deadline(*w)) nlopt_force_stop(w->opt);
     return value;
   } catch (...) {
     w->error = std::current_exception();
@@ -145,6 +147,7 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
       w->best_violation = hard;
       std::copy(z, z + n, w->best_z.begin());
     }
+    if (w->opt && detail::past_deadline(*w)) nlopt_force_stop(w->opt);
     // Where the projection cannot meet a hard goal, L(x, y*) is not on the
     // feasible set and would look falsely good: a steep penalty keeps the
     // line search away from such x.
@@ -182,7 +185,8 @@ nlopt_opt make_slsqp(unsigned n, nlopt_func f, Impl& w, const double* lower, con
   nlopt_set_ftol_rel(opt, o.ftol_rel);
   nlopt_set_xtol_rel(opt, o.xtol_rel);
   nlopt_set_maxeval(opt, o.max_evaluations);
-  nlopt_set_maxtime(opt, o.max_seconds);
+  if (w.has_deadline)  // NLopt's own clock as a second guard (0 would mean none)
+    nlopt_set_maxtime(opt, std::max(1e-6, std::chrono::duration<double>(w.deadline - Clock::now()).count()));
   return opt;
 }
 
@@ -214,6 +218,7 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
                                   skeleton.effectors()[static_cast<size_t>(effectors_.back())].offset.norm());
   }
   if (options_.max_evaluations < 1) detail::fail("max_evaluations must be >= 1");
+  if (options_.restart_evaluations < 1) detail::fail("restart_evaluations must be >= 1");
   y_fixed_ = model.mean();
   // Bounds on z = [x, ya]: the latent cloud and the pose range, widened.
   const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim();
@@ -253,16 +258,21 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
 }
 
 IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& workspace) const {
-  const auto start = std::chrono::steady_clock::now();
   check_goals(goals);
+  Impl& w = *workspace.impl_;
+  w.model_seconds = w.kinematics_seconds = 0;
+  w.projection_iterations = 0;
+  w.has_deadline = false;
+  return project_impl(goals, x, w);
+}
+
+IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const {
+  const auto start = std::chrono::steady_clock::now();
   const Index q = likelihood_.latent_dim();
   if (x.size() != q) detail::fail("x must have q = " + std::to_string(q) + " entries; got " + std::to_string(x.size()));
   detail::require_finite("x", x);
-  Impl& w = *workspace.impl_;
   reset(w, *this, goals);
   w.prior.weight = 0;
-  w.model_seconds = w.kinematics_seconds = 0;
-  w.projection_iterations = 0;
   w.final_projection = true;
   std::vector<double> z(static_cast<size_t>(q));
   for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * latent_scale_;
@@ -356,15 +366,39 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   }
   w.model_seconds = w.kinematics_seconds = 0;
   w.projection_iterations = 0;
-  IkResult best = solve_from(goals, x0, y0, workspace);
-  int evaluations = best.iterations;
+  w.start_options = options_;
+  w.cut = false;
+  w.has_deadline = std::isfinite(options_.max_seconds);
+  if (w.has_deadline)
+    w.deadline = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.max_seconds));
+  // With a budget, the anytime answer first: the warm start's latent point
+  // with f(x0) projected onto the goals (one GP evaluation).
+  IkResult best;
+  int evaluations = 0;
+  if (w.has_deadline) {
+    const bool had_prior = w.prior.active();
+    const LatentPrior kept = w.prior;
+    best = project_impl(goals, x0, w);
+    if (had_prior) {  // the objective of the frame includes its prior
+      w.prior = kept;
+      best.objective += latent_prior_value(w.prior, best.x);
+    }
+    evaluations = 1;
+  }
+  auto time_left = [&] { return !w.has_deadline || !detail::past_deadline(w); };
+  if (time_left()) {
+    IkResult r = solve_from(goals, x0, y0, workspace);
+    evaluations += r.iterations;
+    if (!w.has_deadline || better(r, best)) best = std::move(r);
+  }
   const double gamma = model_->kernel().gamma;
   // Where the motion would go next (the dynamics' mean) and where the
   // learned pose-to-latent map puts the previous pose: starts that know
   // the path, not only the last point of it.
   auto try_start = [&](const Vector& xs) {
-    if (gamma * (xs - best.x).squaredNorm() < 1e-2) return;
+    if (gamma * (xs - best.x).squaredNorm() < 1e-2 || !time_left()) return;
     const Vector ys = predicted_pose(xs);
+    w.start_options.max_evaluations = std::min(options_.max_evaluations, options_.restart_evaluations);
     IkResult r = solve_from(goals, xs, ys, workspace);
     evaluations += r.iterations;
     if (better(r, best)) best = std::move(r);
@@ -388,18 +422,21 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       const Index i = w.distance[c].second;
       // A seed within one kernel length of the answer so far adds nothing.
       if (gamma * (model_->X().row(i).transpose() - best.x).squaredNorm() < 1.0) continue;
+      if (!time_left()) break;
+      w.start_options.max_evaluations = std::min(options_.max_evaluations, options_.restart_evaluations);
       IkResult r = solve_from(goals, model_->X().row(i).transpose(), model_->Y().row(i).transpose(), workspace);
       evaluations += r.iterations;
       if (better(r, best)) best = std::move(r);
     }
   }
-  if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced) {
+  if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced && time_left()) {
     // The projection of f(x) onto the goals is Gauss-Newton and can stall
     // (a near-singular arm, a bound); the joint problem then decides.
     IkResult r = solve_joint(goals, x0, y0, workspace);
     evaluations += r.iterations;
     if (better(r, best)) best = std::move(r);
   }
+  if (w.cut && best.status != IkStatus::Infeasible) best.status = IkStatus::Deadline;
   best.iterations = evaluations;
   best.model_seconds = w.model_seconds;
   best.kinematics_seconds = w.kinematics_seconds;
@@ -424,7 +461,7 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
   std::copy(z, z + q, w.best_z.begin());
   const nlopt_result code =
-      run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, lower_.data(), upper_.data(), options_), z, w);
+      run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, lower_.data(), upper_.data(), w.start_options), z, w);
   // The pose at the answer; an infeasible end falls back to the closest point seen.
   const int evaluations = w.evaluations;
   w.final_projection = true;
@@ -443,7 +480,8 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   r.error = ev.position_error;
   r.orientation_error = ev.orientation_error;
   if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
-  else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
+  else if (code == NLOPT_MAXTIME_REACHED || (code == NLOPT_FORCED_STOP && w.cut)) r.status = IkStatus::Deadline;
+  else if (code == NLOPT_MAXEVAL_REACHED) r.status = IkStatus::MaxIterations;
   else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
   else r.status = IkStatus::Converged;
   r.objective = w.last_value;  // L_IK + soft terms at (x, y*), from the last evaluation (at z)
@@ -503,7 +541,8 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   scatter(*this, w.z.data(), w.y_full);
   const GoalEval ev = evaluate_goals(*this, w, false);
   if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
-  else if (code == NLOPT_MAXEVAL_REACHED || code == NLOPT_MAXTIME_REACHED) r.status = IkStatus::MaxIterations;
+  else if (code == NLOPT_MAXTIME_REACHED || (code == NLOPT_FORCED_STOP && w.cut)) r.status = IkStatus::Deadline;
+  else if (code == NLOPT_MAXEVAL_REACHED) r.status = IkStatus::MaxIterations;
   else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
   else r.status = IkStatus::Converged;
   r.error = ev.position_error;
@@ -545,7 +584,7 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
   out.model_seconds.resize(T);
   out.kinematics_seconds.resize(T);
   std::vector<IkGoal> goals(static_cast<size_t>(E));
-  Vector x = x0, y = y0;
+  IkStream stream(*this, x0, y0, &ws);  // the same frames a stream gives
   for (Index t = 0; t < T; ++t) {
     for (Index e = 0; e < E; ++e) {
       IkGoal& g = goals[static_cast<size_t>(e)];
@@ -558,10 +597,7 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
         g.orientation_weight = orientation_weights[e];
       }
     }
-    const int p = dynamics_order();
-    LatentPrior prior;
-    if (p > 0 && t >= p) prior = dynamics_prior(out.X.middleRows(t - p, p).colwise().reverse());
-    const IkResult r = solve(goals, x, y, ws, prior);
+    const IkResult r = stream.step(goals);
     out.X.row(t) = r.x.transpose();
     out.Y.row(t) = r.y.transpose();
     out.errors[t] = r.error;
@@ -573,8 +609,6 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
     out.model_seconds[t] = r.model_seconds;
     out.kinematics_seconds[t] = r.kinematics_seconds;
     out.projection_iterations.push_back(r.projection_iterations);
-    x = r.x;  // temporal coherence: start the next frame here
-    y = r.y;
   }
   return out;
 }
@@ -607,6 +641,49 @@ std::vector<TrajectoryResult> IkSolver::solve_trajectories(const std::vector<Mat
   for (const auto& e : errors)
     if (e) std::rethrow_exception(e);
   return out;
+}
+
+// --------------------------------------------------------------- stream ----
+
+IkStream::IkStream(const IkSolver& solver) : IkStream(solver, solver.home_latent(), solver.predicted_pose(solver.home_latent())) {}
+
+IkStream::IkStream(const IkSolver& solver, const VectorRef& x0, const VectorRef& y0)
+    : IkStream(solver, x0, y0, nullptr) {}
+
+IkStream::IkStream(const IkSolver& solver, const VectorRef& x0, const VectorRef& y0, IkWorkspace* ws)
+    : solver_(&solver), own_(ws ? nullptr : std::make_unique<IkWorkspace>(solver)), ws_(ws ? ws : own_.get()) {
+  reset(x0, y0);
+}
+
+void IkStream::reset(const VectorRef& x0, const VectorRef& y0) {
+  const Index q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
+  if (x0.size() != q) detail::fail("x0 must have q = " + std::to_string(q) + " entries; got " + std::to_string(x0.size()));
+  if (y0.size() != D) detail::fail("y0 must have D = " + std::to_string(D) + " entries; got " + std::to_string(y0.size()));
+  detail::require_finite("x0", x0);
+  detail::require_finite("y0", y0);
+  x0_ = x0;
+  y0_ = y0;
+  reset();
+}
+
+void IkStream::reset() {
+  x_ = x0_;
+  y_ = y0_;
+  recent_ = Matrix::Zero(std::max(solver_->dynamics_order(), 1), solver_->likelihood().latent_dim());
+  frames_ = 0;
+}
+
+IkResult IkStream::step(const std::vector<IkGoal>& goals) {
+  const int p = solver_->dynamics_order();
+  LatentPrior prior;
+  if (p > 0 && frames_ >= p) prior = solver_->dynamics_prior(recent_);
+  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior);
+  for (Index i = recent_.rows() - 1; i > 0; --i) recent_.row(i) = recent_.row(i - 1);
+  recent_.row(0) = r.x.transpose();
+  x_ = r.x;  // temporal coherence: the next frame starts here
+  y_ = r.y;
+  ++frames_;
+  return r;
 }
 
 }  // namespace gplvm_ik

@@ -71,6 +71,7 @@ void bind_ik(py::module_& m) {
       .def_readwrite("feasible_tol", &IkOptions::feasible_tol)
       .def_readwrite("max_seconds", &IkOptions::max_seconds)
       .def_readwrite("restarts", &IkOptions::restarts)
+      .def_readwrite("restart_evaluations", &IkOptions::restart_evaluations)
       .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
       .def_property(
           "formulation", [](const IkOptions& o) { return o.formulation == IkFormulation::Reduced ? "reduced" : "joint"; },
@@ -151,6 +152,29 @@ void bind_ik(py::module_& m) {
           py::arg("orientation_weights"))
       .def("solve_trajectories", &IkSolver::solve_trajectories, py::arg("targets"), py::arg("weights"),
            py::arg("x0"), py::arg("y0"), py::arg("threads") = 0, py::call_guard<py::gil_scoped_release>());
+
+  py::class_<IkStream>(m, "IkStream")
+      .def(py::init<const IkSolver&, const VectorRef&, const VectorRef&>(), py::arg("solver"), py::arg("x0"),
+           py::arg("y0"), py::keep_alive<1, 2>())
+      .def(
+          "step",
+          [](IkStream& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+             const VectorRef& orientation_weights) {
+            IkResult r;
+            {
+              py::gil_scoped_release release;
+              r = s.step(goals_from(targets, weights, orientations, orientation_weights));
+            }
+            return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
+                                  r.orientation_error);
+          },
+          py::arg("targets"), py::arg("weights"), py::arg("orientations"), py::arg("orientation_weights"))
+      .def("reset", py::overload_cast<>(&IkStream::reset))
+      .def("reset", py::overload_cast<const VectorRef&, const VectorRef&>(&IkStream::reset), py::arg("x0"),
+           py::arg("y0"))
+      .def_property_readonly("frames", &IkStream::frames)
+      .def_property_readonly("x", &IkStream::x)
+      .def_property_readonly("y", &IkStream::y);
 
   py::class_<DlsSolver>(m, "DlsSolver")
       .def(py::init([](const Skeleton& skel, const VectorRef& home, std::vector<std::string> effectors, double damping,

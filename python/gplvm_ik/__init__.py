@@ -6,7 +6,7 @@ with its hot paths in C++ (the private module ``gplvm_ik._core``).
 
 from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
-from gplvm_ik.ik import IKResult, IKSolver, TrajectoryResult, pose_objective
+from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
 from gplvm_ik.model import ScaledGPLVM, gpdm_objective, sgplvm_objective
 from gplvm_ik.skeleton import Skeleton
@@ -20,6 +20,7 @@ __all__ = [
     "FileFormatError",
     "IKResult",
     "IKSolver",
+    "IKStream",
     "Motion",
     "NumericalError",
     "PoseData",

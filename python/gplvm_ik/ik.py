@@ -20,8 +20,10 @@ from gplvm_ik.skeleton import Skeleton
 class IKResult:
     """One solved pose: latent point ``x`` [q], pose ``y`` [D], ``error`` (the
     largest effector distance to its target, file units), ``status``
-    ("converged", "roundoff", "max_iterations" or "infeasible"),
-    ``iterations`` (objective evaluations), ``objective`` (L_IK), ``seconds``,
+    ("converged", "roundoff", "max_iterations", "infeasible" or "deadline":
+    the budget cut the search short, the goals are met), ``iterations``
+    (objective evaluations), ``objective`` (L_IK, plus the dynamics prior on
+    a path), ``seconds``,
     ``orientation_error`` (largest angle to an orientation goal, radians)."""
     x: np.ndarray
     y: np.ndarray
@@ -31,6 +33,13 @@ class IKResult:
     objective: float
     seconds: float
     orientation_error: float = 0.0
+
+
+    @classmethod
+    def _from_tuple(cls, r) -> "IKResult":
+        x, y, err, obj, status, iters, secs, oerr = r
+        return cls(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs),
+                   float(oerr))
 
 
 @dataclass
@@ -104,6 +113,11 @@ class IKSolver:
     ``model`` a fitted ScaledGPLVM, ``skeleton`` the Skeleton whose pose
     layout the model was trained on (its bone lengths may differ: a test
     subject's own skeleton), ``effectors`` the goals' effector names.
+    ``max_ms`` is a per-frame time budget: when it runs out the frame
+    returns the best answer found that meets the hard goals (at least the
+    warm start's latent point with f(x) projected onto them), with status
+    ``"deadline"``; None (default) means no budget. ``restart_evaluations``
+    caps the objective evaluations of every start after the warm start.
     ``weights`` (one per effector, default 0): 0 makes a goal a hard
     equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
     that may be out of reach). Each frame starts from the previous answer
@@ -124,8 +138,8 @@ class IKSolver:
     """
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
-                 weights=None, max_evaluations: int = 300, max_seconds: float = 1.0,
-                 restarts: int = 2, formulation: str = "reduced", orientation_weights=None,
+                 weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
+                 restarts: int = 2, restart_evaluations: int = 15, formulation: str = "reduced", orientation_weights=None,
                  home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0):
         self.model = model
         self.skeleton = skeleton
@@ -133,8 +147,13 @@ class IKSolver:
         self.restarts, self.formulation = int(restarts), str(formulation)
         opts = _core.IkOptions()
         opts.max_evaluations = int(max_evaluations)
-        opts.max_seconds = float(max_seconds)
+        if max_ms is not None and not (isinstance(max_ms, (int, float, np.integer, np.floating))
+                                       and not isinstance(max_ms, bool) and max_ms >= 0 and np.isfinite(max_ms)):
+            raise ValueError(f"max_ms must be None (no budget) or a finite number of milliseconds >= 0; got {max_ms!r}")
+        self.max_ms = None if max_ms is None else float(max_ms)
+        opts.max_seconds = float("inf") if max_ms is None else float(max_ms) / 1e3
         opts.restarts = int(restarts)
+        opts.restart_evaluations = int(restart_evaluations)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
@@ -159,10 +178,8 @@ class IKSolver:
         y0 = self._core.predicted_pose(x0) if y0 is None else as_vector("y0", y0)
         return x0, y0
 
-    def solve(self, target, x0=None, y0=None, orientation=None) -> IKResult:
-        """One pose for target [3] (one effector) or [E, 3]; ``orientation`` an
-        optional world orientation [4] or [E, 4] (w, x, y, z) of each
-        effector's frame, met exactly unless ``orientation_weights`` soften it."""
+    def _goal_arrays(self, target, orientation):
+        """target [3] or [E, 3] and orientation None, [4] or [E, 4] as the core takes them."""
         t = np.atleast_2d(as_matrix("target", np.atleast_2d(np.asarray(target, float))))
         if t.shape != (len(self.effectors), 3):
             raise ValueError(f"target must be [3] or [{len(self.effectors)}, 3]; got shape {np.shape(target)}")
@@ -171,11 +188,24 @@ class IKSolver:
             o = np.asfortranarray(np.asarray(orientation, float).reshape(len(self.effectors), -1))
             if o.shape[1] != 4:
                 raise ValueError(f"orientation must be [4] or [E, 4] (w, x, y, z); got shape {np.shape(orientation)}")
+        return t, o
+
+    def solve(self, target, x0=None, y0=None, orientation=None) -> IKResult:
+        """One pose for target [3] (one effector) or [E, 3]; ``orientation`` an
+        optional world orientation [4] or [E, 4] (w, x, y, z) of each
+        effector's frame, met exactly unless ``orientation_weights`` soften it.
+        A single frame knows no path: no dynamics prior (see ``stream``)."""
+        t, o = self._goal_arrays(target, orientation)
         x0, y0 = self.start(x0, y0)
-        x, y, err, obj, status, iters, secs, oerr = self._core.solve(t, self.weights, x0, y0, o,
-                                                                     self.orientation_weights)
-        return IKResult(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs),
-                        float(oerr))
+        return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights))
+
+    def stream(self, x0=None, y0=None) -> "IKStream":
+        """A frame-by-frame solver for hosts that get one target per frame:
+        ``stream.step(target, orientation=None) -> IKResult``; it keeps the
+        warm start (and, with a dynamics model, the recent frames) inside, so
+        stepping through a path gives exactly what ``solve_trajectory`` gives.
+        ``stream.reset()`` forgets the path. Starts at (x0, y0), default home."""
+        return IKStream(self, *self.start(x0, y0))
 
     def solve_trajectory(self, targets, x0=None, y0=None, progress: bool = False,
                          chunk: int = 50, orientations=None) -> TrajectoryResult:
@@ -236,3 +266,29 @@ def pose_objective(model: ScaledGPLVM, x, y):
     the model (O(N^2)); IKSolver builds them once and evaluates without
     allocating."""
     return _core.pose_objective(model.core, as_vector("x", x), as_vector("y", y))
+
+
+class IKStream:
+    """Frame-by-frame IK (see ``IKSolver.stream``), a thin layer over the C++
+    ``gplvm_ik::IkStream``; one per thread."""
+
+    def __init__(self, solver: IKSolver, x0, y0):
+        self.solver = solver
+        self._core = _core.IkStream(solver._core, as_vector("x0", x0), as_vector("y0", y0))
+
+    def step(self, target, orientation=None) -> IKResult:
+        """The next frame: target [3] (or [E, 3]), optional orientation [4] (or [E, 4])."""
+        t, o = self.solver._goal_arrays(target, orientation)
+        return IKResult._from_tuple(self._core.step(t, self.solver.weights, o, self.solver.orientation_weights))
+
+    def reset(self, x0=None, y0=None) -> None:
+        """Forget the path: back to the start it was made with, or to (x0, y0)."""
+        if x0 is None and y0 is None:
+            self._core.reset()
+        else:
+            self._core.reset(*self.solver.start(x0, y0))
+
+    @property
+    def frames(self) -> int:
+        """Frames stepped since the last reset."""
+        return self._core.frames

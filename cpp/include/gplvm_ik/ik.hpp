@@ -8,6 +8,7 @@
 // makes parallel solves safe. Constant pose columns of the model (see
 // varying_columns) are not free variables: they stay at their value.
 #include <chrono>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -41,12 +42,22 @@ struct IkOptions {
   double xtol_rel = 1e-8;
   double constraint_tol = 1e-7;   // relative to the skeleton's size (see IkSolver::scale)
   double feasible_tol = 1e-5;     // relative: a goal within this counts as met
-  double max_seconds = 1.0;       // per solve, a guard against pathological inputs
+  // The frame's time budget (solve, and each frame of a path or stream):
+  // when it runs out the search stops and the best answer found that meets
+  // the hard goals is returned with status Deadline. The warm start
+  // projected onto the goals is computed first, so there is always one
+  // (also with a budget of 0). Infinity: no budget.
+  double max_seconds = std::numeric_limits<double>::infinity();
   // Besides the warm start, also start from the `restarts` training poses
   // whose effectors lie nearest the targets, and keep the best answer
   // (feasible first, then lowest L_IK). Seeds within one kernel length of
   // the answer so far are skipped. 0 gives the paper's method exactly.
   int restarts = 2;
+  // Objective evaluations each start after the warm start may take (the
+  // restarts, the dynamics' mean, the back projection). A start that has
+  // not settled by then is searching a flat region far from what the model
+  // knows; its best point so far still competes. Bounds the frame's tail.
+  int restart_evaluations = 15;
   // Scales the dynamics prior of a model with dynamics in solve_trajectory
   // (1: the model's own predictive density; 0: dynamics ignored).
   double dynamics_weight = 1.0;
@@ -81,6 +92,7 @@ struct LatentPrior {
 double latent_prior_value(const LatentPrior& prior, const VectorRef& x, Vector* grad = nullptr);
 
 class IkSolver;
+class IkStream;
 
 // Everything one solve needs; one per thread.
 class IkWorkspace {
@@ -157,12 +169,14 @@ class IkSolver {
 
  private:
   friend class IkWorkspace;
+  friend class IkStream;
   void check_goals(const std::vector<IkGoal>& goals) const;
   IkResult solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                       IkWorkspace& ws) const;
   IkResult solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& ws) const;
   IkResult solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                        IkWorkspace& ws) const;
+  IkResult project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const;
   IkResult finish_result(const std::vector<IkGoal>& goals, IkWorkspace& ws, int code) const;
   // Goals met first, then the lower objective (or, both unmet, the smaller error).
   static bool better(const IkResult& a, const IkResult& b);
@@ -180,6 +194,38 @@ class IkSolver {
   double objective_scale_ = 1.0;
   double latent_scale_ = 1.0;
   Vector pose_lower_, pose_upper_;
+};
+
+// Frame-by-frame IK for hosts that get one target per frame: it keeps the
+// warm start (the previous answer) and, for a model with dynamics, the
+// recent latent points inside. step() over a path gives exactly what
+// solve_trajectory gives on it. Owns its workspace: one stream per thread.
+class IkStream {
+ public:
+  explicit IkStream(const IkSolver& solver);  // starts at home
+  IkStream(const IkSolver& solver, const VectorRef& x0, const VectorRef& y0);
+  IkStream(const IkStream&) = delete;
+  IkStream& operator=(const IkStream&) = delete;
+
+  // The next frame (goals[E] as IkSolver::solve takes them).
+  IkResult step(const std::vector<IkGoal>& goals);
+  // Back to the start it was made with (or a new one), forgetting the path.
+  void reset();
+  void reset(const VectorRef& x0, const VectorRef& y0);
+
+  Index frames() const { return frames_; }
+  const Vector& x() const { return x_; }  // the last answer (or the start)
+  const Vector& y() const { return y_; }
+
+ private:
+  friend class IkSolver;
+  IkStream(const IkSolver& solver, const VectorRef& x0, const VectorRef& y0, IkWorkspace* ws);
+  const IkSolver* solver_;
+  std::unique_ptr<IkWorkspace> own_;  // null when the caller lends a workspace
+  IkWorkspace* ws_;
+  Vector x0_, y0_, x_, y_;
+  Matrix recent_;  // [p, q] the last solved latent points, latest first
+  Index frames_ = 0;
 };
 
 }  // namespace gplvm_ik

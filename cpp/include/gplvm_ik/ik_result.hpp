@@ -11,6 +11,8 @@ enum class IkStatus {
   Roundoff,       // SLSQP stopped on roundoff; the goals are met: the answer is usable
   MaxIterations,  // the evaluation limit came first; the goals are met
   Infeasible,     // a hard goal could not be met (out of reach): best effort returned
+  Deadline,       // the frame's budget (IkOptions::max_seconds) cut the search short; the goals are
+                  // met: the best answer found by then (at least the warm start projected onto them)
 };
 const char* to_string(IkStatus status);
 

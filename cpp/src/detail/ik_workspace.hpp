@@ -15,7 +15,12 @@
 
 namespace gplvm_ik {
 
+namespace detail {
+using Clock = std::chrono::steady_clock;
+}
+
 struct IkWorkspace::Impl {
+  using Clock = detail::Clock;
   explicit Impl(const IkSolver& s)
       : likelihood(s.likelihood()),
         skeleton(s.skeleton()),
@@ -97,6 +102,10 @@ struct IkWorkspace::Impl {
   int projection_iterations = 0;
   // The frame's latent prior (inactive: none).
   LatentPrior prior;
+  IkOptions start_options;
+  // The frame's budget: its deadline, and whether it cut anything short.
+  bool has_deadline = false, cut = false;
+  Clock::time_point deadline;
   // Per-solve state read by the NLopt callbacks.
   const IkSolver* solver = nullptr;
   const std::vector<IkGoal>* goals = nullptr;
@@ -109,7 +118,6 @@ struct IkWorkspace::Impl {
 namespace detail {
 
 using Impl = IkWorkspace::Impl;
-using Clock = std::chrono::steady_clock;
 
 inline double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -139,6 +147,14 @@ double project(const IkSolver& s, Impl& w, double s2);
 // The latent prior's term and gradient (added to gx) at x.
 inline double prior_term(const Impl& w, const Vector& x, Vector& gx, bool gradient) {
   return latent_prior_value(w.prior, x, gradient ? &gx : nullptr);
+}
+
+// Past the frame's deadline? Then the search stops (a forced stop of the
+// running SLSQP, remembered as a cut).
+inline bool past_deadline(Impl& w) {
+  if (!w.has_deadline || Clock::now() < w.deadline) return false;
+  w.cut = true;
+  return true;
 }
 
 // The reach of an effector chain: its bone lengths from the root (the
