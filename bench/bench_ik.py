@@ -20,7 +20,15 @@ in the GP (k(x), K^-1 k, f, sigma^2, L_IK's gradient), in the kinematics (FK,
 Jacobians, the reduced formulation's Gauss-Newton pose projection) and in
 SLSQP's own work, with Gauss-Newton iterations per frame.
 
-Usage: python bench/bench_ik.py [--sizes 250 500 1000] [--frames 50]
+Then the tail on paths the model never saw (the second half of the CMU
+catch trial when training on its first half; a Character Creator trial left
+out of training, N = 500 of the others): median, p95, p99 and max ms per
+frame of the default, of the default with a budget max_ms = 2x its own
+median (status "deadline" where the budget cut a frame short), of paper mode
+(restarts=0) and of scipy (one start, and with the default's restarts), with
+each one's mean pose error and largest hand error.
+
+Usage: python bench/bench_ik.py [--sizes 250 500 1000] [--frames 50] [--no-unseen]
 """
 
 from __future__ import annotations
@@ -172,6 +180,84 @@ class NumpyIK:
         return np.array(times) * 1e3, np.array(evals), np.array(errs), np.array(fun_ms), np.array(con_ms)
 
 
+def unseen_paths():
+    """(label, training PoseData, held-out PoseData) for the tail benchmark."""
+    out = []
+    catch = SHARED / "143_20_30fps.bvh"
+    if catch.is_file():
+        d = gplvm_ik.load_bvh(catch).to_features()
+        half = len(d.Y) // 2
+        out.append(("CMU catch 143_20, second half (trained on the first)",
+                    gplvm_ik.PoseData(Y=d.Y[:half], skeleton=d.skeleton, fps=d.fps, trials=[(0, half)], rig=d.rig),
+                    gplvm_ik.PoseData(Y=d.Y[half:], skeleton=d.skeleton, fps=d.fps, trials=[(0, len(d.Y) - half)],
+                                      rig=d.rig)))
+    files = sorted(SHARED.glob("0*.bvh")) if SHARED.is_dir() else []
+    if len(files) >= 2:
+        held = SHARED / "006_14.bvh"
+        train = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features() for f in files if f != held])
+        idx = np.linspace(0, len(train.Y) - 1, min(500, len(train.Y))).round().astype(int)
+        starts = sorted({int(np.searchsorted(idx, a)) for a, _ in train.trials})
+        seqs = [(s, e) for s, e in zip(starts, starts[1:] + [len(idx)]) if e > s]
+        train = gplvm_ik.PoseData(Y=train.Y[idx], skeleton=train.skeleton, fps=train.fps, trials=seqs, rig=train.rig)
+        out.append(("CC rig 006_14 (shot), left out of training, N = 500", train,
+                    gplvm_ik.load_bvh(held).to_features()))
+    if not out:
+        d = datasets.synthetic_catches(n_trials=12, seed=0)
+        a = d.trials[-1][0]
+        out.append(("synthetic catch, held out", gplvm_ik.PoseData(
+            Y=d.poses.Y[:a], skeleton=d.skeleton, fps=d.poses.fps, trials=d.trials[:-1]), d.poses.trial(11)))
+    return out
+
+
+def tail(ms):
+    return dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), p99=float(np.percentile(ms, 99)),
+                max=float(np.max(ms)))
+
+
+def bench_unseen():
+    from gplvm_ik.evaluation import pose_errors_deg
+    print()
+    print("Unseen paths: ms per frame (median / p95 / p99 / max, and p99 and max over the median), mean pose error, "
+          "largest hand error (file units)")
+    rows = []
+    for label, train, test in unseen_paths():
+        model = gplvm_ik.ScaledGPLVM(2).fit(train, max_iters=300, progress=False, seed=0)
+        sk = test.skeleton
+        targets = sk.effector_positions(test.Y)
+        default = gplvm_ik.IKSolver(model, sk)
+        default.solve_trajectory(targets[:5])  # warm caches
+        results = {"default": default.solve_trajectory(targets)}
+        budget = 2 * float(np.median(results["default"].ms_per_frame))
+        results[f"default, max_ms={budget:.2f}"] = gplvm_ik.IKSolver(model, sk, max_ms=budget).solve_trajectory(targets)
+        results["paper (restarts=0)"] = gplvm_ik.IKSolver(model, sk, restarts=0).solve_trajectory(targets)
+        x0, y0 = default.start()
+        ref = NumpyIK(model, sk, default)
+        print(f"  {label}: N = {len(train.Y)}, {len(targets)} frames")
+        lines = []
+        for name, r in results.items():
+            lines.append((name, r.ms_per_frame, r.Y, r.errors, r.statuses))
+        for name, restarts in (("scipy SLSQP, one start", 0), ("scipy SLSQP + the default's restarts", 2)):
+            ms, evals, errs, _, _ = ref.solve_trajectory(targets, x0, y0, restarts=restarts)
+            lines.append((name, ms, None, errs, None))
+        row = {"path": label, "N": len(train.Y), "frames": len(targets), "budget_ms": budget, "solvers": {}}
+        for name, ms, Y, errs, statuses in lines:
+            s = tail(ms)
+            pose = float(np.mean(pose_errors_deg(sk, Y, test.Y))) if Y is not None else float("nan")
+            deadline = statuses.count("deadline") if statuses else 0
+            row["solvers"][name] = {**s, "pose_err_deg": pose, "max_hand_err": float(np.max(errs)),
+                                    "deadline_frames": deadline}
+            note = f", {deadline} frames cut by the budget" if deadline else ""
+            shown = f"{pose:6.2f} deg" if Y is not None else "     - (poses not kept)"
+            print(f"    {name:38s} {s['median']:7.3f} {s['p95']:7.3f} {s['p99']:7.3f} {s['max']:7.3f}  "
+                  f"(p99 {s['p99'] / s['median']:.1f}x, max {s['max'] / s['median']:.1f}x)  pose "
+                  f"{shown}  hand {np.max(errs):.1g}{note}")
+        d, sx = row["solvers"]["default"], row["solvers"]["scipy SLSQP + the default's restarts"]
+        print(f"    like for like (three starts each): scipy/default {sx['median'] / d['median']:.1f}x median, "
+              f"{sx['max'] / d['max']:.1f}x max")
+        rows.append(row)
+    return rows
+
+
 def summary(ms, evals, errors, model_ms, kinematics_ms, projection_iterations=None):
     """Median and p95 ms per frame, median evaluations (and Gauss-Newton
     iterations), largest hand error, and the median share of a frame spent
@@ -193,6 +279,7 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000])
     ap.add_argument("--frames", type=int, default=50)
     ap.add_argument("--json", default=str(pathlib.Path(__file__).parent / "results" / "ik.json"))
+    ap.add_argument("--no-unseen", action="store_true", help="skip the unseen-path tail benchmark")
     args = ap.parse_args()
     data, what = training_data()
     print(f"IK benchmark on {what}: D = {data.Y.shape[1]}, {args.frames}-frame hand path of a training trial, "
@@ -245,9 +332,10 @@ def main():
               f"scipy {s['model_share']:.0%} in the numpy objective, {s['kinematics_share']:.0%} in the "
               f"constraints, the rest in SLSQP and Python. Max hand error (file units): joint "
               f"{p['max_err']:.2g}, reduced {r['max_err']:.2g}, default {d['max_err']:.2g}, scipy {s['max_err']:.2g}")
+    unseen = [] if args.no_unseen else bench_unseen()
     pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     with open(args.json, "w") as f:
-        json.dump(rows, f, indent=2)
+        json.dump({"training_paths": rows, "unseen_paths": unseen}, f, indent=2)
 
 
 if __name__ == "__main__":

@@ -389,7 +389,9 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   if (time_left()) {
     IkResult r = solve_from(goals, x0, y0, workspace);
     evaluations += r.iterations;
-    if (!w.has_deadline || better(r, best)) best = std::move(r);
+    // The anytime answer is only the fallback: a search that met the goals
+    // replaces it (so a budget that is never reached changes nothing).
+    if (!w.has_deadline || r.status != IkStatus::Infeasible || better(r, best)) best = std::move(r);
   }
   const double gamma = model_->kernel().gamma;
   // Where the motion would go next (the dynamics' mean) and where the

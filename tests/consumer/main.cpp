@@ -6,15 +6,20 @@
 //   gplvm_ik_consumer predict MODEL X.csv OUT.csv
 //       OUT.csv: per latent point the D predicted pose values, then the
 //       predictive variance.
-//   gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]
+//   gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B] [EFFECTOR]
 //       TARGETS.csv: one target (x, y, z) per row for EFFECTOR (default
-//       right_hand). OUT.csv: per frame the latent point, then the pose.
-//       Prints per-frame latency percentiles and effector errors.
+//       right_hand), fed one frame at a time to a gplvm_ik::IkStream (the
+//       warm start and a dynamics model's recent frames stay inside it),
+//       optionally with a per-frame budget of B ms (IkOptions::max_seconds).
+//       OUT.csv: per frame the latent point, then the pose. Prints per-frame
+//       latency percentiles, effector errors, the frames the budget cut
+//       short, and where the time goes. `ik` is the same without a budget.
 // Numbers are written with 17 significant digits (exact).
 #include <gplvm_ik/gplvm_ik.hpp>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -65,37 +70,47 @@ int main(int argc, char** argv) {
                 << pred.mean.rows() << " poses\n";
       return 0;
     }
-    if ((args.size() == 5 || args.size() == 6) && args[0] == "ik") {
+    if (args.size() >= 5 && (args[0] == "ik" || args[0] == "stream")) {
       const gplvm_ik::ScaledGplvm model = gplvm_ik::ScaledGplvm::load(args[1]);
       const gplvm_ik::Skeleton skeleton = gplvm_ik::Skeleton::load(args[2]);
       const gplvm_ik::Matrix targets = read_csv(args[3]);
-      const std::string effector = args.size() == 6 ? args[5] : "right_hand";
+      gplvm_ik::IkOptions options;
+      std::string effector = "right_hand";
+      for (size_t i = 5; i < args.size(); ++i) {
+        if (args[i] == "--max-ms" && i + 1 < args.size() && args[0] == "stream") {
+          options.max_seconds = std::stod(args[++i]) / 1e3;
+          if (!(options.max_seconds >= 0)) throw std::runtime_error("--max-ms must be >= 0");
+        } else if (args[i].rfind("--", 0) == 0) {
+          throw std::runtime_error("unknown option " + args[i]);
+        } else {
+          effector = args[i];
+        }
+      }
       if (targets.cols() != 3) throw std::runtime_error("targets must have 3 columns");
-      const gplvm_ik::IkSolver solver(model, skeleton, {effector});
-      gplvm_ik::IkWorkspace workspace(solver);  // allocated once, reused every frame
-      gplvm_ik::Vector x = solver.home_latent(), y = solver.predicted_pose(x);
+      const gplvm_ik::IkSolver solver(model, skeleton, {effector}, options);
+      gplvm_ik::IkStream stream(solver);  // allocated once (its workspace too), reused every frame
       std::vector<gplvm_ik::IkGoal> goals(1);
       std::vector<double> latency_ms, errors;
       std::FILE* out = std::fopen(args[4].c_str(), "w");
       if (!out) throw std::runtime_error("cannot write " + args[4]);
-      int infeasible = 0;
+      int infeasible = 0, deadline = 0;
       double model_s = 0, kinematics_s = 0, solve_s = 0;
       long evaluations = 0;
       for (gplvm_ik::Index t = 0; t < targets.rows(); ++t) {
         goals[0].target = targets.row(t).transpose();
         const auto start = std::chrono::steady_clock::now();
-        const gplvm_ik::IkResult r = solver.solve(goals, x, y, workspace);
+        const gplvm_ik::IkResult r = stream.step(goals);
         latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
         errors.push_back(r.error);
         infeasible += r.status == gplvm_ik::IkStatus::Infeasible;
+        deadline += r.status == gplvm_ik::IkStatus::Deadline;
         model_s += r.model_seconds;
         kinematics_s += r.kinematics_seconds;
         solve_s += r.seconds;
         evaluations += r.iterations;
-        x = r.x;  // warm start the next frame
-        y = r.y;
-        for (gplvm_ik::Index i = 0; i < x.size(); ++i) std::fprintf(out, "%.17g,", x[i]);
-        for (gplvm_ik::Index i = 0; i < y.size(); ++i) std::fprintf(out, i + 1 < y.size() ? "%.17g," : "%.17g\n", y[i]);
+        for (gplvm_ik::Index i = 0; i < r.x.size(); ++i) std::fprintf(out, "%.17g,", r.x[i]);
+        for (gplvm_ik::Index i = 0; i < r.y.size(); ++i)
+          std::fprintf(out, i + 1 < r.y.size() ? "%.17g," : "%.17g\n", r.y[i]);
       }
       std::fclose(out);
       std::vector<double> sorted = latency_ms;
@@ -113,6 +128,9 @@ int main(int argc, char** argv) {
                   sorted.back());
       std::printf("effector error (file units): mean %.3g  max %.3g; %d frame(s) out of reach\n", mean_err, max_err,
                   infeasible);
+      if (std::isfinite(options.max_seconds))
+        std::printf("budget %.3f ms per frame: %d frame(s) cut short (status deadline), the slowest %.2fx the budget\n",
+                    1e3 * options.max_seconds, deadline, sorted.back() / (1e3 * options.max_seconds));
       std::printf("where the time goes: %.1f objective evaluations per frame; GP model %.0f%%, kinematics %.0f%%, "
                   "SLSQP and the rest %.0f%%\n",
                   static_cast<double>(evaluations) / static_cast<double>(targets.rows()), 100 * model_s / solve_s,
@@ -120,6 +138,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n"
+                 "       gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B] [EFFECTOR]\n"
                  "       gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]\n";
     return 2;
   } catch (const std::exception& e) {

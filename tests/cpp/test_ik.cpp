@@ -128,3 +128,45 @@ TEST(IkSolver, MeetsOrientationGoalsInBothFormulations) {
     EXPECT_LE(free.objective, r.objective + 1e-6 * std::abs(r.objective) + 1e-6);  // fewer goals: no worse
   }
 }
+
+TEST(IkStream, StepsGiveWhatSolveTrajectoryGivesAndResetStartsOver) {
+  Fixture f = make_fixture();
+  IkSolver solver(f.model, f.skeleton, {"tip"});
+  const Matrix targets = f.skeleton.effector_positions(f.model.Y().middleRows(3, 20), 0);
+  IkWorkspace ws(solver);
+  const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+  const TrajectoryResult path = solver.solve_trajectory(targets, Vector::Zero(1), x0, y0, ws);
+  IkStream stream(solver);
+  for (int pass = 0; pass < 2; ++pass) {
+    for (Index t = 0; t < targets.rows(); ++t) {
+      const IkResult r = stream.step({{targets.row(t).transpose(), 0.0}});
+      EXPECT_EQ(r.x, path.X.row(t).transpose()) << t;
+      EXPECT_EQ(r.y, path.Y.row(t).transpose()) << t;
+    }
+    EXPECT_EQ(stream.frames(), targets.rows());
+    stream.reset();
+    EXPECT_EQ(stream.frames(), 0);
+    EXPECT_EQ(stream.x(), x0);
+  }
+  EXPECT_THROW(stream.reset(Vector::Zero(3), y0), std::invalid_argument);
+}
+
+TEST(IkSolver, AZeroBudgetReturnsTheWarmStartProjectedOntoTheGoal) {
+  Fixture f = make_fixture();
+  IkOptions o;
+  o.max_seconds = 0.0;
+  IkSolver budget(f.model, f.skeleton, {"tip"}, o), free(f.model, f.skeleton, {"tip"});
+  IkWorkspace wb(budget), wf(free);
+  const Vector x0 = f.model.X().row(10).transpose(), y0 = f.model.Y().row(10).transpose();
+  const Eigen::Vector3d target = f.skeleton.effector_positions(f.model.Y().row(12), 0).row(0).transpose();
+  const IkResult r = budget.solve({{target, 0.0}}, x0, y0, wb);
+  EXPECT_EQ(r.status, IkStatus::Deadline);
+  EXPECT_LT(r.error, 1e-6);
+  const IkResult p = free.project({{target, 0.0}}, x0, wf);
+  EXPECT_EQ(r.x, x0);
+  EXPECT_EQ(r.y, p.y);
+  // Without a budget the search moves on from there.
+  const IkResult s = free.solve({{target, 0.0}}, x0, y0, wf);
+  EXPECT_NE(s.status, IkStatus::Deadline);
+  EXPECT_LE(s.objective, r.objective + 1e-9);
+}
