@@ -139,8 +139,8 @@ class IKSolver:
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
                  weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
-                 restarts: int = 2, restart_evaluations: int = 15, formulation: str = "reduced", orientation_weights=None,
-                 home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0):
+                 restarts: int = 2, restart_evaluations: int = 15, formulation: str = "reduced",
+                 orientation_weights=None, home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
