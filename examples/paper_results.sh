@@ -12,7 +12,7 @@ cmu=../shared/data/cmu
 py=.venv/bin/python
 methods="sgplvm paper dls nn bc gpdm bgpdm bc+gpdm oracle"
 mkdir -p "$out"
-$py -m gplvm_ik demo --out "$out/synthetic" > "$out/demo.log"
+$py -m gplvm_ik demo --out "$out/synthetic" > "$out/demo.log" 2>&1
 if [ -d "$cmu" ]; then
   for m in $methods; do
     # Character Creator rig: train on three dribbling trials (400 frames at
