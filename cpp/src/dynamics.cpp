@@ -150,28 +150,23 @@ double GpdmPrior::value_and_gradient(const MatrixRef& X, const DynamicsKernel& k
 
 // ------------------------------------------------------ prediction (IK) ---
 
+void GpdmPrior::posterior(Matrix& Kinv, Matrix& B) const {
+  Kinv = K_;
+  detail::potri_lower(Kinv);
+  Kinv.triangularView<Eigen::StrictlyUpper>() = Kinv.transpose();
+  B = B_;
+}
+
 DynamicsPredictor::DynamicsPredictor(const MatrixRef& X, const std::vector<Sequence>& sequences,
                                      const DynamicsSpec& spec)
     : spec_(spec) {
+  // The training posterior through the prior's own factorisation (the same
+  // kernel matrix and jitter rule as learning).
   GpdmPrior prior(sequences, X.rows(), X.cols(), spec.order);
+  prior.value(X, spec.kernel, 1.0);
+  prior.posterior(Kinv_, B_);
   Matrix Xout;
   prior.gather_inputs(X, U_, Xout);
-  const Index m = U_.rows();
-  const DynamicsKernel& k = spec.kernel;
-  validate_dynamics_kernel(k);
-  Matrix K = k.linear * U_ * U_.transpose();
-  for (Index j = 0; j < m; ++j)
-    for (Index i = 0; i < m; ++i) K(i, j) += k.alpha * std::exp(-0.5 * k.gamma * (U_.row(i) - U_.row(j)).squaredNorm());
-  K.diagonal().array() += 1.0 / k.beta;
-  Eigen::LLT<Matrix> llt(K);
-  for (double jitter = 1e-10 * (k.alpha + 1.0 / k.beta); llt.info() != Eigen::Success; jitter *= 10) {
-    if (jitter > 1e-3 * (k.alpha + 1.0 / k.beta)) throw NumericalError("the dynamics kernel matrix K_X does not factor");
-    Matrix Kj = K;
-    Kj.diagonal().array() += jitter;
-    llt.compute(Kj);
-  }
-  Kinv_ = llt.solve(Matrix::Identity(m, m));
-  B_ = Kinv_ * Xout;
 }
 
 double DynamicsPredictor::predict(const MatrixRef& recent, Eigen::Ref<Vector> mean, Vector& scratch) const {

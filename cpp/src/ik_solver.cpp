@@ -397,16 +397,20 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   // Where the motion would go next (the dynamics' mean) and where the
   // learned pose-to-latent map puts the previous pose: starts that know
   // the path, not only the last point of it.
-  auto try_start = [&](const Vector& xs) {
-    if (gamma * (xs - best.x).squaredNorm() < 1e-2 || !time_left()) return;
-    const Vector ys = predicted_pose(xs);
+  // Every start after the warm one: skipped within sqrt(min_d2) kernel
+  // lengths of the answer so far, capped at restart_evaluations.
+  auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
+    if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
     w.start_options.max_evaluations = std::min(options_.max_evaluations, options_.restart_evaluations);
     IkResult r = solve_from(goals, xs, ys, workspace);
     evaluations += r.iterations;
     if (better(r, best)) best = std::move(r);
   };
-  if (prior.active()) try_start(prior.mean);
-  if (model_->back_constraints().enabled()) try_start(model_->back_project(y0.transpose()).row(0).transpose());
+  if (prior.active()) try_start(prior.mean, predicted_pose(prior.mean), 1e-2);
+  if (model_->back_constraints().enabled()) {
+    const Vector xs = model_->back_project(y0.transpose()).row(0).transpose();
+    try_start(xs, predicted_pose(xs), 1e-2);
+  }
   if (options_.restarts > 0) {
     // Also start from the training poses whose effectors lie nearest the
     // targets, and keep the best answer: a warm start alone cannot cross
@@ -421,14 +425,9 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
     std::partial_sort(w.distance.begin(), w.distance.begin() + static_cast<std::ptrdiff_t>(k), w.distance.end());
     for (size_t c = 0; c < k; ++c) {
-      const Index i = w.distance[c].second;
       // A seed within one kernel length of the answer so far adds nothing.
-      if (gamma * (model_->X().row(i).transpose() - best.x).squaredNorm() < 1.0) continue;
-      if (!time_left()) break;
-      w.start_options.max_evaluations = std::min(options_.max_evaluations, options_.restart_evaluations);
-      IkResult r = solve_from(goals, model_->X().row(i).transpose(), model_->Y().row(i).transpose(), workspace);
-      evaluations += r.iterations;
-      if (better(r, best)) best = std::move(r);
+      const Index i = w.distance[c].second;
+      try_start(model_->X().row(i).transpose(), model_->Y().row(i).transpose(), 1.0);
     }
   }
   if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced && time_left()) {

@@ -66,6 +66,11 @@ class GpdmPrior {
   double value_and_gradient(const MatrixRef& X, const DynamicsKernel& k, double weight, DynamicsGradient& grad);
   double value(const MatrixRef& X, const DynamicsKernel& k, double weight);
 
+  // After value() or value_and_gradient()'s value: K_X^-1 [M, M] and
+  // K_X^-1 X_out [M, q] at that point (what prediction needs). Valid only
+  // right after value(), before value_and_gradient() overwrites the factor.
+  void posterior(Matrix& Kinv, Matrix& B) const;
+
   Index num_transitions() const { return static_cast<Index>(out_.size()); }
   int order() const { return order_; }
   // The input of transition m: [x_{t-1}, ..., x_{t-order}] into u (p q).
