@@ -559,59 +559,8 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
 TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
                                             const VectorRef& y0, IkWorkspace& ws, const MatrixRef& orientations,
                                             const VectorRef& orientation_weights) const {
-  const Index E = static_cast<Index>(effectors_.size());
-  const bool oriented = orientations.size() > 0;
-  if (oriented && (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)) {
-    std::ostringstream s;
-    s << "orientations must be [T, 4 E] = [" << targets.rows() << ", " << 4 * E << "]; got " << detail::shape_of(orientations);
-    detail::fail(s.str());
-  }
-  if (oriented && orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
-  if (targets.cols() != 3 * E) {
-    std::ostringstream s;
-    s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
-    detail::fail(s.str());
-  }
-  if (weights.size() != E) detail::fail("weights must have one entry per effector");
-  detail::require_finite("targets", targets);
-  const Index T = targets.rows(), q = likelihood_.latent_dim(), D = skeleton_->feature_dim();
-  TrajectoryResult out;
-  out.X.resize(T, q);
-  out.Y.resize(T, D);
-  out.errors.resize(T);
-  out.orientation_errors.resize(T);
-  out.objectives.resize(T);
-  out.seconds.resize(T);
-  out.model_seconds.resize(T);
-  out.kinematics_seconds.resize(T);
-  std::vector<IkGoal> goals(static_cast<size_t>(E));
   IkStream stream(*this, x0, y0, &ws);  // the same frames a stream gives
-  for (Index t = 0; t < T; ++t) {
-    for (Index e = 0; e < E; ++e) {
-      IkGoal& g = goals[static_cast<size_t>(e)];
-      g.target = targets.row(t).segment<3>(3 * e).transpose();
-      g.weight = weights[e];
-      if (oriented) {
-        const auto o = orientations.row(t).segment<4>(4 * e);
-        g.has_orientation = true;
-        g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
-        g.orientation_weight = orientation_weights[e];
-      }
-    }
-    const IkResult r = stream.step(goals);
-    out.X.row(t) = r.x.transpose();
-    out.Y.row(t) = r.y.transpose();
-    out.errors[t] = r.error;
-    out.orientation_errors[t] = r.orientation_error;
-    out.objectives[t] = r.objective;
-    out.statuses.push_back(r.status);
-    out.iterations.push_back(r.iterations);
-    out.seconds[t] = r.seconds;
-    out.model_seconds[t] = r.model_seconds;
-    out.kinematics_seconds[t] = r.kinematics_seconds;
-    out.projection_iterations.push_back(r.projection_iterations);
-  }
-  return out;
+  return stream.steps(targets, weights, orientations, orientation_weights);
 }
 
 std::vector<TrajectoryResult> IkSolver::solve_trajectories(const std::vector<Matrix>& targets, const VectorRef& weights,
@@ -685,6 +634,62 @@ IkResult IkStream::step(const std::vector<IkGoal>& goals) {
   y_ = r.y;
   ++frames_;
   return r;
+}
+
+TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+                                 const VectorRef& orientation_weights) {
+  const Index E = static_cast<Index>(solver_->effectors().size());
+  const bool oriented = orientations.size() > 0;
+  if (oriented && (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)) {
+    std::ostringstream s;
+    s << "orientations must be [T, 4 E] = [" << targets.rows() << ", " << 4 * E << "]; got " << detail::shape_of(orientations);
+    detail::fail(s.str());
+  }
+  if (oriented && orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
+  if (targets.cols() != 3 * E) {
+    std::ostringstream s;
+    s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
+    detail::fail(s.str());
+  }
+  if (weights.size() != E) detail::fail("weights must have one entry per effector");
+  detail::require_finite("targets", targets);
+  const Index T = targets.rows(), q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
+  TrajectoryResult out;
+  out.X.resize(T, q);
+  out.Y.resize(T, D);
+  out.errors.resize(T);
+  out.orientation_errors.resize(T);
+  out.objectives.resize(T);
+  out.seconds.resize(T);
+  out.model_seconds.resize(T);
+  out.kinematics_seconds.resize(T);
+  std::vector<IkGoal> goals(static_cast<size_t>(E));
+  for (Index t = 0; t < T; ++t) {
+    for (Index e = 0; e < E; ++e) {
+      IkGoal& g = goals[static_cast<size_t>(e)];
+      g.target = targets.row(t).segment<3>(3 * e).transpose();
+      g.weight = weights[e];
+      if (oriented) {
+        const auto o = orientations.row(t).segment<4>(4 * e);
+        g.has_orientation = true;
+        g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
+        g.orientation_weight = orientation_weights[e];
+      }
+    }
+    const IkResult r = step(goals);
+    out.X.row(t) = r.x.transpose();
+    out.Y.row(t) = r.y.transpose();
+    out.errors[t] = r.error;
+    out.orientation_errors[t] = r.orientation_error;
+    out.objectives[t] = r.objective;
+    out.statuses.push_back(r.status);
+    out.iterations.push_back(r.iterations);
+    out.seconds[t] = r.seconds;
+    out.model_seconds[t] = r.model_seconds;
+    out.kinematics_seconds[t] = r.kinematics_seconds;
+    out.projection_iterations.push_back(r.projection_iterations);
+  }
+  return out;
 }
 
 }  // namespace gplvm_ik

@@ -169,6 +169,8 @@ void bind_ik(py::module_& m) {
                                   r.orientation_error);
           },
           py::arg("targets"), py::arg("weights"), py::arg("orientations"), py::arg("orientation_weights"))
+      .def("steps", &IkStream::steps, py::arg("targets"), py::arg("weights"), py::arg("orientations"),
+           py::arg("orientation_weights"), py::call_guard<py::gil_scoped_release>())
       .def("reset", py::overload_cast<>(&IkStream::reset))
       .def("reset", py::overload_cast<const VectorRef&, const VectorRef&>(&IkStream::reset), py::arg("x0"),
            py::arg("y0"))

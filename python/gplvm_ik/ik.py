@@ -225,11 +225,11 @@ class IKSolver:
                                                                            self.orientation_weights))
         bar = ProgressBar(len(t), label="solving IK")
         parts = []
-        for a in range(0, len(t), chunk):  # same answers: each chunk continues from the last frame
-            r = TrajectoryResult._from_core(self._core.solve_trajectory(
-                t[a:a + chunk], self.weights, x, y, o[a:a + chunk] if o.size else o, self.orientation_weights))
+        stream = _core.IkStream(self._core, x, y)
+        for a in range(0, len(t), chunk):  # same answers: the stream carries the path across chunks
+            r = TrajectoryResult._from_core(stream.steps(
+                t[a:a + chunk], self.weights, o[a:a + chunk] if o.size else o, self.orientation_weights))
             parts.append(r)
-            x, y = r.X[-1], r.Y[-1]
             bar.update(min(a + chunk, len(t)), f"max error {np.max(r.errors):.3g}")
         bar.close()
         return TrajectoryResult.concatenate(parts)

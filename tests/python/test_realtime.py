@@ -99,3 +99,15 @@ def test_cpp_host_streams_with_and_without_a_budget(catches, tmp_path, consumer_
     assert np.max(err) < 1e-6
     bad = subprocess.run([*map(str, args), str(tmp_path / "x.csv"), "--max-ms", "-3"], capture_output=True, text=True)
     assert bad.returncode != 0 and "--max-ms" in bad.stderr
+
+
+def test_progress_chunks_carry_the_dynamics_across(catches, model):
+    """solve_trajectory(progress=True) solves in chunks: the stream keeps the
+    recent frames across them, so the answers are the same."""
+    held = catches.poses.trial(4)
+    targets = catches.skeleton.effector_positions(held.Y)
+    solver = gplvm_ik.IKSolver(model, catches.skeleton)
+    whole = solver.solve_trajectory(targets)
+    chunked = solver.solve_trajectory(targets, progress=True, chunk=7)
+    np.testing.assert_array_equal(chunked.Y, whole.Y)
+    np.testing.assert_array_equal(chunked.X, whole.X)

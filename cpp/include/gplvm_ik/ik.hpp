@@ -209,6 +209,10 @@ class IkStream {
 
   // The next frame (goals[E] as IkSolver::solve takes them).
   IkResult step(const std::vector<IkGoal>& goals);
+  // The next T frames, targets[T, 3E] etc. as IkSolver::solve_trajectory
+  // takes them, continuing from where the stream is.
+  TrajectoryResult steps(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations = Matrix(),
+                         const VectorRef& orientation_weights = Vector());
   // Back to the start it was made with (or a new one), forgetting the path.
   void reset();
   void reset(const VectorRef& x0, const VectorRef& y0);
