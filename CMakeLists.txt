@@ -14,6 +14,9 @@ option(GPLVM_IK_BUILD_PYTHON "Build the gplvm_ik._core Python module" ${_gplvm_i
 option(GPLVM_IK_BUILD_TESTS "Build the GoogleTest suite (needs GTest)" ${_gplvm_ik_tests_default})
 option(GPLVM_IK_BUILD_BENCH "Build the C++ benchmarks (needs google-benchmark)" OFF)
 option(GPLVM_IK_WARNINGS_AS_ERRORS "Treat compiler warnings as errors in this project's targets" OFF)
+option(GPLVM_IK_BUILD_FUZZ "Build the libFuzzer targets of the file readers (needs clang)" OFF)
+set(GPLVM_IK_SANITIZE "" CACHE STRING
+    "Sanitizers for this project's own targets (-fsanitize=...), e.g. address,undefined or thread")
 
 if(NOT DEFINED CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -80,6 +83,16 @@ elseif(MSVC)
 endif()
 target_link_libraries(gplvm_ik PRIVATE $<BUILD_INTERFACE:gplvm_ik_warnings>)
 
+# Sanitizers for this project's targets only (the library, its tests and
+# fuzzers), never a global flag edit; `make sanitize` sets them.
+add_library(gplvm_ik_sanitizers INTERFACE)
+if(GPLVM_IK_SANITIZE)
+  target_compile_options(gplvm_ik_sanitizers INTERFACE -fsanitize=${GPLVM_IK_SANITIZE} -fno-omit-frame-pointer
+                                                       -fno-sanitize-recover=all -g)
+  target_link_options(gplvm_ik_sanitizers INTERFACE -fsanitize=${GPLVM_IK_SANITIZE})
+endif()
+target_link_libraries(gplvm_ik PUBLIC $<BUILD_INTERFACE:gplvm_ik_sanitizers>)
+
 if(GPLVM_IK_BUILD_PYTHON)
   add_subdirectory(python/bindings)
 endif()
@@ -87,6 +100,10 @@ endif()
 if(GPLVM_IK_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
+endif()
+
+if(GPLVM_IK_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(GPLVM_IK_BUILD_BENCH)

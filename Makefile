@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BUILD := build
 CMAKE_GEN := -G Ninja
 
-.PHONY: demo test bench system venv install cpp consumer clean
+.PHONY: demo test bench sanitize fuzz system venv install cpp consumer clean
 
 demo: install
 	$(PY) -m gplvm_ik demo --out out
@@ -27,6 +27,20 @@ bench: install
 	$(PY) bench/bench_kinematics.py --cpp-bench $(BUILD)/bench/bench/gplvm_ik_bench_cpp
 	$(PY) bench/bench_ik.py
 	$(PY) bench/bench_fit.py
+
+# The C++ library, its tests and the C++ host under ASan + UBSan, the host's
+# threads under TSan, and a 60 s fuzz run per file reader (tools/sanitize.sh).
+sanitize: install fuzz
+	bash tools/sanitize.sh
+
+# The libFuzzer targets (clang) and atheris for the BVH reader; run by
+# `make sanitize`, or by hand: build/fuzz/tests/fuzz/fuzz_model_file CORPUS.
+fuzz: install
+	bash tools/system_deps.sh --fuzz
+	$(PY) -m pip install -q atheris || echo "atheris unavailable: the BVH fuzz target is skipped"
+	CXX=clang++ cmake -S . -B $(BUILD)/fuzz $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGPLVM_IK_BUILD_TESTS=OFF \
+	  -DGPLVM_IK_BUILD_FUZZ=ON -DGPLVM_IK_SANITIZE=address,undefined,fuzzer-no-link
+	cmake --build $(BUILD)/fuzz -j2
 
 system:
 	bash tools/system_deps.sh

@@ -6,6 +6,8 @@ set -euo pipefail
 
 packages=(libeigen3-dev libnlopt-dev libopenblas-dev libgtest-dev cmake ninja-build g++ python3-venv)
 if [ "${1:-}" = "--bench" ]; then packages+=(libbenchmark-dev); fi
+# libFuzzer and clang's sanitizer runtimes for `make fuzz` / `make sanitize`.
+if [ "${1:-}" = "--fuzz" ]; then packages+=(clang libclang-rt-14-dev libfuzzer-14-dev); fi
 
 if ! command -v dpkg-query >/dev/null 2>&1; then
   cat >&2 <<'MSG'

@@ -25,19 +25,13 @@ constexpr char kMagic[8] = {'G', 'P', 'L', 'V', 'M', 'I', 'K', '\x1a'};
 }
 
 void write_container(const std::string& path, const char kind[4], const std::string& payload) {
-  ByteWriter w;
-  w.raw(std::string(kMagic, 8));
-  w.u32(kFormatVersion);
-  w.raw(std::string(kind, 4));
-  w.u64(payload.size());
-  w.raw(payload);
-  w.u64(fnv1a64(payload));
+  const std::string bytes = container_bytes(kind, payload);
 
   const std::string tmp = path + ".tmp" + std::to_string(GPLVM_IK_GETPID());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw std::runtime_error("cannot open '" + tmp + "' for writing");
-    out.write(w.bytes().data(), static_cast<std::streamsize>(w.bytes().size()));
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     out.flush();
     if (!out) {
       out.close();
@@ -55,7 +49,21 @@ std::string read_container(const std::string& path, const char kind[4]) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::invalid_argument("cannot open file '" + path + "'");
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string what = "file '" + path + "'";
+  return parse_container(bytes, kind, "file '" + path + "'");
+}
+
+std::string container_bytes(const char kind[4], const std::string& payload) {
+  ByteWriter w;
+  w.raw(std::string(kMagic, 8));
+  w.u32(kFormatVersion);
+  w.raw(std::string(kind, 4));
+  w.u64(payload.size());
+  w.raw(payload);
+  w.u64(fnv1a64(payload));
+  return w.bytes();
+}
+
+std::string parse_container(const std::string& bytes, const char kind[4], const std::string& what) {
   ByteReader r(bytes, what);
   if (bytes.size() < 8 || bytes.compare(0, 8, std::string(kMagic, 8)) != 0)
     throw FileFormatError(what + " is not a gplvm_ik file (bad magic)");
@@ -84,7 +92,9 @@ namespace {
 constexpr char kModelKind[4] = {'S', 'G', 'P', 'L'};
 }
 
-void save_model(const ScaledGplvm& model, const std::string& path) {
+namespace {
+
+std::string model_payload(const ScaledGplvm& model) {
   detail::ByteWriter w;
   w.matrix(model.Y());
   w.matrix(model.X());
@@ -114,12 +124,31 @@ void save_model(const ScaledGplvm& model, const std::string& path) {
   w.f64(bc.gamma);
   w.vector(bc.enabled() ? bc.weights : Vector());
   w.matrix(bc.enabled() ? bc.A : Matrix());
-  detail::write_container(path, kModelKind, w.bytes());
+  return w.bytes();
+}
+
+ScaledGplvm parse_model(const std::string& payload, const std::string& what);
+
+}  // namespace
+
+void save_model(const ScaledGplvm& model, const std::string& path) {
+  detail::write_container(path, kModelKind, model_payload(model));
 }
 
 ScaledGplvm load_model(const std::string& path) {
-  const std::string payload = detail::read_container(path, kModelKind);
-  detail::ByteReader r(payload, "model file '" + path + "'");
+  return parse_model(detail::read_container(path, kModelKind), "model file '" + path + "'");
+}
+
+std::string model_to_bytes(const ScaledGplvm& model) { return detail::container_bytes(kModelKind, model_payload(model)); }
+
+ScaledGplvm model_from_bytes(const std::string& bytes) {
+  return parse_model(detail::parse_container(bytes, kModelKind, "model bytes"), "model bytes");
+}
+
+namespace {
+
+ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
+  detail::ByteReader r(payload, what);
   const Matrix Y = r.matrix("Y");
   const Matrix X = r.matrix("X");
   KernelParams p;
@@ -145,7 +174,7 @@ ScaledGplvm load_model(const std::string& path) {
     }
     const std::uint32_t kind = r.u32();
     if (kind > static_cast<std::uint32_t>(DynamicsKind::Balanced))
-      throw FileFormatError("model file '" + path + "' names an unknown dynamics kind " + std::to_string(kind));
+      throw FileFormatError(what + " names an unknown dynamics kind " + std::to_string(kind));
     dyn.kind = static_cast<DynamicsKind>(kind);
     dyn.order = static_cast<int>(r.u32());
     dyn.weight = r.f64();
@@ -168,8 +197,10 @@ ScaledGplvm load_model(const std::string& path) {
     }
     return model;
   } catch (const std::invalid_argument& e) {
-    throw FileFormatError("model file '" + path + "' holds an invalid model: " + e.what());
+    throw FileFormatError(what + " holds an invalid model: " + e.what());
   }
 }
+
+}  // namespace
 
 }  // namespace gplvm_ik

@@ -265,7 +265,7 @@ Matrix Skeleton::effector_jacobian(const VectorRef& y, Index e) const {
   return J;
 }
 
-void Skeleton::save(const std::string& path) const {
+std::string Skeleton::payload() const {
   detail::ByteWriter w;
   w.u64(names_.size());
   for (size_t j = 0; j < names_.size(); ++j) {
@@ -284,15 +284,25 @@ void Skeleton::save(const std::string& path) const {
     w.u64(static_cast<std::uint64_t>(e.joint));
     for (int k = 0; k < 3; ++k) w.f64(e.offset[k]);
   }
-  detail::write_container(path, kSkeletonKind, w.bytes());
+  return w.bytes();
 }
 
+void Skeleton::save(const std::string& path) const { detail::write_container(path, kSkeletonKind, payload()); }
+std::string Skeleton::to_bytes() const { return detail::container_bytes(kSkeletonKind, payload()); }
+
 Skeleton Skeleton::load(const std::string& path) {
-  const std::string payload = detail::read_container(path, kSkeletonKind);
-  detail::ByteReader r(payload, "skeleton file '" + path + "'");
-  auto count = [&](const char* what) {
+  return parse(detail::read_container(path, kSkeletonKind), "skeleton file '" + path + "'");
+}
+
+Skeleton Skeleton::from_bytes(const std::string& bytes) {
+  return parse(detail::parse_container(bytes, kSkeletonKind, "skeleton bytes"), "skeleton bytes");
+}
+
+Skeleton Skeleton::parse(const std::string& payload, const std::string& what) {
+  detail::ByteReader r(payload, what);
+  auto count = [&](const char* field) {
     const std::uint64_t n = r.u64();
-    if (n > r.remaining()) r.truncated(what);
+    if (n > r.remaining()) r.truncated(field);
     return static_cast<size_t>(n);
   };
   const size_t J = count("joints");
@@ -318,7 +328,7 @@ Skeleton Skeleton::load(const std::string& path) {
   try {
     return Skeleton(names, parents, offsets, fixed, translated, rotated, effectors);
   } catch (const std::invalid_argument& e) {
-    throw FileFormatError("skeleton file '" + path + "' holds an invalid skeleton: " + e.what());
+    throw FileFormatError(what + " holds an invalid skeleton: " + e.what());
   }
 }
 

@@ -38,12 +38,21 @@ class _Joint:
     channels: List[str] = field(default_factory=list)
 
 
+# Larger magnitudes are no length or angle any capture holds (1e12 mm is a
+# million kilometres): they are corruption, and would overflow downstream.
+_ABSURD = 1e12
+
+
 def _floats(tokens, path, line, what):
     try:
-        return [float(t) for t in tokens]
+        values = [float(t) for t in tokens]
     except ValueError:
         bad = next(t for t in tokens if not _is_float(t))
         raise BvhError(path, line, f"{what}: '{bad}' is not a number") from None
+    for v in values:
+        if not abs(v) <= _ABSURD:
+            raise BvhError(path, line, f"{what}: {v:g} is not a finite number of plausible size (|x| <= 1e12)")
+    return values
 
 
 def _is_float(token) -> bool:
@@ -177,6 +186,8 @@ def _parse_bvh(text: str, path):
         n_frames = int(line.split(":", 1)[1]) if ":" in line else int(line.split()[1])
     except (ValueError, IndexError):
         raise BvhError(path, ln, "expected 'Frames: N' with an integer N") from None
+    if n_frames < 0:
+        raise BvhError(path, ln, f"Frames must be >= 0; got {n_frames}")
     line, ln = next_line()
     if line is None or not line.lower().startswith("frame time"):
         raise BvhError(path, ln, "expected 'Frame Time: seconds' after Frames")
@@ -184,10 +195,10 @@ def _parse_bvh(text: str, path):
         frame_time = float(line.split(":", 1)[1])
     except (ValueError, IndexError):
         raise BvhError(path, ln, "expected 'Frame Time: seconds' with a number") from None
-    if not frame_time > 0:
-        raise BvhError(path, ln, f"Frame Time must be > 0; got {frame_time}")
+    if not 0 < frame_time <= 3600:
+        raise BvhError(path, ln, f"Frame Time must be a number of seconds in (0, 3600]; got {frame_time}")
     n_channels = sum(len(j.channels) for j in joints)
-    values = np.empty((n_frames, n_channels))
+    rows = []  # not preallocated: the declared count is checked against the lines found
     t = 0
     while True:
         line, ln = next_line()
@@ -199,13 +210,11 @@ def _parse_bvh(text: str, path):
         if len(tokens) != n_channels:
             raise BvhError(path, ln, f"frame {t} has {len(tokens)} numbers; the hierarchy has "
                            f"{n_channels} channels")
-        values[t] = _floats(tokens, path, ln, f"frame {t}")
+        rows.append(_floats(tokens, path, ln, f"frame {t}"))
         t += 1
     if t != n_frames:
         raise BvhError(path, ln, f"the file declares {n_frames} frames but holds {t}")
-    if not np.all(np.isfinite(values)):
-        bad = np.argwhere(~np.isfinite(values))[0]
-        raise BvhError(path, ln, f"frame {bad[0]} channel {bad[1]} is not finite")
+    values = np.array(rows, dtype=float).reshape(n_frames, n_channels)
     return joints, end_sites, frame_time, values
 
 
@@ -407,6 +416,9 @@ def _resample(times, q, root_t, fps):
     duration = times[-1]
     if abs(1.0 / fps - (times[1] - times[0] if len(times) > 1 else 0)) < 1e-9 or len(times) == 1:
         return q, root_t
+    if duration * fps > 1e7:
+        raise ValueError(f"resampling {duration:g} s of motion to {fps:g} Hz would give {duration * fps:.3g} frames "
+                         "(more than 10 million); check the file's Frame Time or pass a lower fps")
     new_t = np.arange(0.0, duration + 1e-9, 1.0 / fps)
     pos = new_t / (times[1] - times[0])
     i0 = np.minimum(np.floor(pos).astype(int), len(times) - 2)

@@ -113,13 +113,16 @@ class ScaledGPLVM:
         provide; with it the result is deterministic. ``progress`` draws a
         progress bar on stderr (default: when stderr is a terminal).
         ``callback(info)`` is called after every iteration; returning False
-        stops early. ``sequences`` ((start, stop) frame ranges, one per source
+        stops early. A KeyboardInterrupt (Ctrl-C, or raised by the callback)
+        stops at the current iterate: the model holds it, ``fit_status`` is
+        ``"interrupted"``, and the KeyboardInterrupt is raised again saying so. ``sequences`` ((start, stop) frame ranges, one per source
         trial; ``trials`` is the same) mark the trials: IK starts at their
         mean first latent point, and GPDM dynamics run along each. With
         ``back_constraints="rbf"`` the latent points are X = K_bc(Y, Y) A,
         an RBF map of the poses weighted by 1/std, of width
         ``back_constraint_gamma`` (default: 1 / the median squared distance
-        between weighted poses). If fitting raises, this object is left as
+        between weighted poses). If fitting raises anything else (bad input, a
+        callback error), this object is left as
         it was.
         """
         if sequences is None:
@@ -133,29 +136,42 @@ class ScaledGPLVM:
             progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
         bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
 
-        def on_iteration(info):
-            if bar is not None:
-                bar.update(info.iteration, f"L_GP {info.objective:.6g}")
-            if callback is not None:
-                return callback(info)
-            return True
+        interrupted = []
 
-        use_callback = bar is not None or callback is not None
+        # Called after every iteration, with the GIL: Ctrl-C (a
+        # KeyboardInterrupt raised here, by the callback or by Python's
+        # signal handler) stops the optimiser at the iterate it has.
+        def on_iteration(info):
+            try:
+                if bar is not None:
+                    bar.update(info.iteration, f"L_GP {info.objective:.6g}")
+                if callback is not None:
+                    return callback(info)
+                return True
+            except KeyboardInterrupt:
+                interrupted.append(info.iteration)
+                return False
+
         alpha0, beta0, gamma0 = (as_float("init_kernel", v) for v in init_kernel)
         try:
             model, status, iters, evals, history = _core.fit_scaled_gplvm(
                 Yf, self.latent_dim, str(optimizer), int(max_iters), float(gtol), float(xtol),
                 float(ftol), _core.KernelParams(alpha0, beta0, gamma0), int(seed),
-                on_iteration if use_callback else None, seqs, self.back_constraints or "none",
+                on_iteration, seqs, self.back_constraints or "none",
                 float(self.back_constraint_gamma or 0.0), self.dynamics or "none", self.dynamics_order)
         finally:
             if bar is not None:
                 bar.close()
         self._model = model
+        if interrupted:
+            status = "interrupted"
         self.fit_status = status
         self.fit_iterations = iters
         self.fit_evaluations = evals
         self.history = np.asarray(history)
+        if interrupted:
+            raise KeyboardInterrupt(f"fit interrupted at iteration {interrupted[0]}: the model holds that "
+                                    "iterate (fit_status 'interrupted'); call fit again to train further")
         return self
 
     @classmethod

@@ -14,6 +14,12 @@
 //       OUT.csv: per frame the latent point, then the pose. Prints per-frame
 //       latency percentiles, effector errors, the frames the budget cut
 //       short, and where the time goes. `ik` is the same without a budget.
+//   gplvm_ik_consumer parallel MODEL SKELETON TARGETS.csv THREADS
+//       THREADS paths (the targets, each shifted a little), solved one by
+//       one, then at once: by IkSolver::solve_trajectories and by THREADS
+//       std::threads sharing one solver, each with its own IkStream. Exit 0
+//       when every answer is bit-identical to the serial one (the
+//       ThreadSanitizer run of `make sanitize` uses this).
 // Numbers are written with 17 significant digits (exact).
 #include <gplvm_ik/gplvm_ik.hpp>
 
@@ -25,6 +31,7 @@
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -137,9 +144,45 @@ int main(int argc, char** argv) {
                   100 * kinematics_s / solve_s, 100 * (1 - (model_s + kinematics_s) / solve_s));
       return 0;
     }
+    if (args.size() == 5 && args[0] == "parallel") {
+      const gplvm_ik::ScaledGplvm model = gplvm_ik::ScaledGplvm::load(args[1]);
+      const gplvm_ik::Skeleton skeleton = gplvm_ik::Skeleton::load(args[2]);
+      const gplvm_ik::Matrix targets = read_csv(args[3]);
+      const int threads = std::stoi(args[4]);
+      if (targets.cols() != 3 || threads < 1) throw std::runtime_error("targets must have 3 columns, THREADS >= 1");
+      const gplvm_ik::IkSolver solver(model, skeleton, {"right_hand"});
+      std::vector<gplvm_ik::Matrix> paths;
+      for (int i = 0; i < threads; ++i) {
+        gplvm_ik::Matrix p = targets;
+        p.rowwise() += Eigen::RowVector3d(0.002 * i, -0.001 * i, 0.0015 * i) * solver.scale();
+        paths.push_back(p);
+      }
+      const gplvm_ik::Vector w = gplvm_ik::Vector::Zero(1), x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+      std::vector<gplvm_ik::TrajectoryResult> serial;
+      gplvm_ik::IkWorkspace ws(solver);
+      for (const auto& p : paths) serial.push_back(solver.solve_trajectory(p, w, x0, y0, ws));
+      const std::vector<gplvm_ik::TrajectoryResult> pooled =
+          solver.solve_trajectories(paths, w, x0, y0, static_cast<unsigned>(threads));
+      std::vector<gplvm_ik::TrajectoryResult> streamed(paths.size());
+      std::vector<std::thread> pool;
+      for (size_t i = 0; i < paths.size(); ++i)
+        pool.emplace_back([&, i] {
+          gplvm_ik::IkStream stream(solver);
+          streamed[i] = stream.steps(paths[i], w);
+        });
+      for (auto& th : pool) th.join();
+      bool same = true;
+      for (size_t i = 0; i < paths.size(); ++i)
+        same = same && serial[i].Y == pooled[i].Y && serial[i].X == pooled[i].X && serial[i].Y == streamed[i].Y &&
+               serial[i].X == streamed[i].X;
+      std::printf("gplvm_ik %s: %d paths of %lld frames on %d threads: parallel = serial %s\n", gplvm_ik::kVersion,
+                  threads, static_cast<long long>(targets.rows()), threads, same ? "(bit-identical)" : "DIFFER");
+      return same ? 0 : 1;
+    }
     std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n"
                  "       gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B] [EFFECTOR]\n"
-                 "       gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]\n";
+                 "       gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]\n"
+                 "       gplvm_ik_consumer parallel MODEL SKELETON TARGETS.csv THREADS\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";

@@ -319,3 +319,28 @@ def test_rig_detection_by_naming_convention(tmp_path, rig, names, expected_tip):
     P = motion.joint_positions()
     tip_index = motion.joint_names.index(expected_tip)
     np.testing.assert_allclose(motion.skeleton.effector_positions(motion.features()), P[:, tip_index], atol=1e-9)
+
+
+@pytest.mark.parametrize("frames, frame_time, message", [
+    ("-3", "0.04", "Frames must be >= 0"),
+    ("2", "inf", "Frame Time must be a number of seconds"),
+    ("2", "1e300", "Frame Time must be a number of seconds"),
+    ("2", "nan", "Frame Time must be a number of seconds"),
+    ("99999999999", "0.04", "declares 99999999999 frames but holds 2"),
+])
+def test_absurd_frame_counts_and_times_are_bvh_errors(tmp_path, frames, frame_time, message):
+    text = ("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Yposition Zposition\n"
+            "  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\nMOTION\n"
+            f"Frames: {frames}\nFrame Time: {frame_time}\n0 0 0\n0 0 1\n")
+    (tmp_path / "a.bvh").write_text(text)
+    with pytest.raises(gplvm_ik.BvhError, match=message) as e:
+        gplvm_ik.load_bvh(tmp_path / "a.bvh")
+    assert "\n" not in str(e.value)
+
+
+def test_absurd_numbers_are_bvh_errors(tmp_path):
+    text = ("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Yposition Zposition\n"
+            "  End Site\n  {\n    OFFSET 0 1e300 0\n  }\n}\nMOTION\nFrames: 1\nFrame Time: 0.04\n0 0 0\n")
+    (tmp_path / "a.bvh").write_text(text)
+    with pytest.raises(gplvm_ik.BvhError, match="plausible size"):
+        gplvm_ik.load_bvh(tmp_path / "a.bvh")

@@ -19,5 +19,8 @@ inline constexpr std::uint32_t kFormatVersion = 1;
 
 void save_model(const ScaledGplvm& model, const std::string& path);
 ScaledGplvm load_model(const std::string& path);
+// The same file's bytes in memory (for hosts that embed models, and fuzzing).
+std::string model_to_bytes(const ScaledGplvm& model);
+ScaledGplvm model_from_bytes(const std::string& bytes);
 
 }  // namespace gplvm_ik

@@ -91,8 +91,13 @@ class Skeleton {
   // Versioned binary file, as for models (io.hpp); save is atomic.
   void save(const std::string& path) const;
   static Skeleton load(const std::string& path);
+  // The same file's bytes in memory.
+  std::string to_bytes() const;
+  static Skeleton from_bytes(const std::string& bytes);
 
  private:
+  std::string payload() const;
+  static Skeleton parse(const std::string& payload, const std::string& what);
   void check_pose(const VectorRef& y) const;
   void forward_joint(const VectorRef& y, Index j, SkeletonWorkspace& ws) const;
 

@@ -119,5 +119,9 @@ void write_container(const std::string& path, const char kind[4], const std::str
 
 // Reads and checks the container; returns the payload.
 std::string read_container(const std::string& path, const char kind[4]);
+// The same for bytes in memory (what names them in errors), and the
+// container around a payload.
+std::string parse_container(const std::string& bytes, const char kind[4], const std::string& what);
+std::string container_bytes(const char kind[4], const std::string& payload);
 
 }  // namespace gplvm_ik::detail

@@ -32,7 +32,10 @@ struct IkWorkspace::Impl {
         x(s.likelihood().latent_dim()),
         z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
         best_z(z.size()),
-        distance(static_cast<size_t>(s.model().num_points())) {
+        distance(static_cast<size_t>(s.model().num_points())),
+        // Sized in place: copying a fresh LDLT reads its unset info field.
+        soft_ldlt(6 * static_cast<Index>(s.effectors().size())),
+        hard_ldlt(6 * static_cast<Index>(s.effectors().size())) {
     // Up to 6 rows per effector: its position and its orientation.
     const Index da = s.likelihood().active_dim(), e3 = 6 * static_cast<Index>(s.effectors().size());
     Jh.resize(e3, da);
@@ -51,8 +54,6 @@ struct IkWorkspace::Impl {
     Jw.resize(3, s.skeleton().feature_dim());
     Jo.resize(3, s.skeleton().feature_dim());
     S.resize(e3, e3);
-    soft_ldlt = Eigen::LDLT<Matrix>(e3);
-    hard_ldlt = Eigen::LDLT<Matrix>(e3);
     C.resize(e3, e3);
     offset.resize(da);
     last_z.resize(static_cast<size_t>(s.likelihood().latent_dim()));

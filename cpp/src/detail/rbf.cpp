@@ -42,7 +42,11 @@ __attribute__((always_inline)) inline double exp_kernel(double x) {
   return x < -708.0 ? 0.0 : p * scale;
 }
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// target_clones dispatches through an ifunc resolver that the dynamic
+// loader runs before any sanitizer runtime is up: ThreadSanitizer builds
+// (GCC defines __SANITIZE_THREAD__) take the portable path only.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(__SANITIZE_THREAD__)
 #define GPLVM_IK_TARGET_CLONES __attribute__((target_clones("avx2,fma", "default")))
 #else
 #define GPLVM_IK_TARGET_CLONES

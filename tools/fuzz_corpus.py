@@ -1,0 +1,32 @@
+"""Writes seed inputs for the libFuzzer targets: small valid model and
+skeleton files (and their payloads alone, which the targets also wrap in a
+valid container). Usage: python tools/fuzz_corpus.py OUTDIR"""
+
+import pathlib
+import sys
+
+import gplvm_ik
+from gplvm_ik import datasets
+
+
+def main(out: str) -> int:
+    out = pathlib.Path(out)
+    (out / "model").mkdir(parents=True, exist_ok=True)
+    (out / "skeleton").mkdir(parents=True, exist_ok=True)
+    d = datasets.synthetic_catches(n_trials=2, seed=0)
+    Y = d.poses.Y[::6]
+    kinds = [{}, {"back_constraints": "rbf", "dynamics": "gpdm"}]
+    for i, kind in enumerate(kinds):
+        m = gplvm_ik.ScaledGPLVM(2, **kind).fit(Y, sequences=[(0, 8), (8, len(Y))], max_iters=5, progress=False)
+        path = out / "model" / f"model{i}.gplvm"
+        m.save(path)
+        raw = path.read_bytes()
+        (out / "model" / f"payload{i}").write_bytes(raw[24:-8])  # magic, version, kind, size | payload | checksum
+    d.skeleton.save(out / "skeleton" / "catch.skel")
+    raw = (out / "skeleton" / "catch.skel").read_bytes()
+    (out / "skeleton" / "payload").write_bytes(raw[24:-8])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))
