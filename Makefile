@@ -13,7 +13,7 @@ demo: install
 	$(PY) -m gplvm_ik demo --out out
 
 test: install cpp consumer
-	$(PY) -m ruff check python tests bench examples
+	$(PY) -m ruff check python tests bench examples tools
 	cd $(BUILD)/cpp && ctest --output-on-failure -j2
 	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) $(PY) -m pytest tests/python
 

@@ -115,8 +115,9 @@ class ScaledGPLVM:
         ``callback(info)`` is called after every iteration; returning False
         stops early. A KeyboardInterrupt (Ctrl-C, or raised by the callback)
         stops at the current iterate: the model holds it, ``fit_status`` is
-        ``"interrupted"``, and the KeyboardInterrupt is raised again saying so. ``sequences`` ((start, stop) frame ranges, one per source
-        trial; ``trials`` is the same) mark the trials: IK starts at their
+        ``"interrupted"``, and the KeyboardInterrupt is raised again saying
+        so. ``sequences`` ((start, stop) frame ranges, one per source trial;
+        ``trials`` is the same) mark the trials: IK starts at their
         mean first latent point, and GPDM dynamics run along each. With
         ``back_constraints="rbf"`` the latent points are X = K_bc(Y, Y) A,
         an RBF map of the poses weighted by 1/std, of width

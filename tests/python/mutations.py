@@ -31,7 +31,7 @@ def text_mutations(text: str, rng: np.random.Generator, n: int):
             out.append(text[: rng.integers(len(text))])
         elif kind == 1:  # dropped lines
             keep = rng.random(len(lines)) > rng.uniform(0.01, 0.2)
-            out.append("".join(l for l, k in zip(lines, keep) if k))
+            out.append("".join(line for line, k in zip(lines, keep) if k))
         elif kind == 2:  # duplicated lines
             i = rng.integers(len(lines))
             out.append("".join(lines[:i + 1] + [lines[i]] * int(rng.integers(1, 4)) + lines[i + 1:]))
