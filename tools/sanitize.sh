@@ -31,6 +31,19 @@ build() {  # name sanitizers [extra cmake args]
   cmake --build "$B/$name-consumer" >> "$B/$name.log"
 }
 
+# A fuzz run: a crash, a sanitizer report, a hang (10 s on one input) or an
+# out-of-memory input fails it; its log is shown then.
+fuzz() {  # log command... corpus
+  local log=$1
+  shift
+  if ! "$@" -max_total_time="$FUZZ_SECONDS" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 > "$log" 2>&1; then
+    tail -40 "$log" >&2
+    echo "sanitize: the fuzz run $* found a problem (log: $log)" >&2
+    exit 1
+  fi
+  grep -E "^stat::number_of_executed_units" "$log" | sed "s|^|  $(basename "$2"): |"
+}
+
 mkdir -p "$B"
 echo "sanitize: files for the C++ host"
 "$PY" - "$B/data" <<'PY'
@@ -76,9 +89,7 @@ if [ -x "$F/tests/fuzz/fuzz_model_file" ]; then
   echo "sanitize: libFuzzer, ${FUZZ_SECONDS} s per file reader"
   "$PY" tools/fuzz_corpus.py "$B/corpus"
   for t in model skeleton; do
-    "$F/tests/fuzz/fuzz_${t}_file" -max_total_time="$FUZZ_SECONDS" -rss_limit_mb=2048 -print_final_stats=1 \
-      "$B/corpus/$t" 2>&1 | grep -E "^(Done|stat::number_of_executed_units)" || true
-    test "${PIPESTATUS[0]}" -eq 0
+    fuzz "$B/fuzz_$t.log" "$F/tests/fuzz/fuzz_${t}_file" "$B/corpus/$t"
   done
 else
   echo "sanitize: no libFuzzer targets in $F (make fuzz builds them with clang): libFuzzer runs skipped"
@@ -87,9 +98,7 @@ if "$PY" -c "import atheris" 2> /dev/null; then
   echo "sanitize: atheris on the BVH reader, ${FUZZ_SECONDS} s"
   mkdir -p "$B/corpus/bvh"
   "$PY" -c "from gplvm_ik import datasets; datasets.synthetic_catches(n_trials=1, seed=0).poses.trial(0).to_bvh('$B/corpus/bvh/catch.bvh')"
-  "$PY" tests/fuzz/fuzz_bvh.py "$B/corpus/bvh" -max_total_time="$FUZZ_SECONDS" -rss_limit_mb=2048 \
-    -print_final_stats=1 2>&1 | grep -E "^(Done|stat::number_of_executed_units)" || true
-  test "${PIPESTATUS[0]}" -eq 0
+  fuzz "$B/fuzz_bvh.log" "$PY" tests/fuzz/fuzz_bvh.py "$B/corpus/bvh"
 else
   echo "sanitize: atheris not installed: the BVH fuzz run skipped (make fuzz installs it)"
 fi

@@ -198,6 +198,8 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
     return model;
   } catch (const std::invalid_argument& e) {
     throw FileFormatError(what + " holds an invalid model: " + e.what());
+  } catch (const NumericalError& e) {  // its K does not factor with the jitter it was saved with
+    throw FileFormatError(what + " holds an invalid model: " + e.what());
   }
 }
 

@@ -1,5 +1,6 @@
 #include "gplvm_ik/scaled_gplvm.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -174,6 +175,19 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
   check_data(Y, X.cols());
   if (w.size() != Y.cols())
     detail::fail("w must have D = " + std::to_string(Y.cols()) + " entries; got " + std::to_string(w.size()));
+  // Past this size squares and sums overflow (a corrupt file, not data).
+  constexpr double kLargest = 1e100;
+  auto bounded = [&](const char* name, double largest) {
+    if (!(largest <= kLargest)) {
+      std::ostringstream s;
+      s << name << " entries must be at most 1e100 in magnitude; got " << largest;
+      detail::fail(s.str());
+    }
+  };
+  bounded("Y", Y.cwiseAbs().maxCoeff());
+  bounded("X", X.cwiseAbs().maxCoeff());
+  bounded("w", w.cwiseAbs().maxCoeff());
+  bounded("kernel parameter", std::max({kernel.alpha, kernel.beta, kernel.gamma}));
   active_ = varying_columns(Y);
   if (active_.empty()) detail::fail("Y has no varying column: every column is constant");
   const Index n = Y.rows(), da = static_cast<Index>(active_.size());
@@ -195,6 +209,9 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
   Kinv_ = L_;
   detail::potri_lower(Kinv_);
   Kinv_.triangularView<Eigen::StrictlyUpper>() = Kinv_.transpose();
+  if (!std::isfinite(objective_) || !A_.allFinite() || !Kinv_.allFinite())
+    detail::fail("the model's numbers overflow (L_GP, K^-1 or K^-1 (Y - mean) is not finite): check Y, X, w and the "
+                 "kernel parameters");
 }
 
 void ScaledGplvm::set_trial_starts(std::vector<Index> starts) {

@@ -1,5 +1,6 @@
 #include "gplvm_ik/skeleton.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -310,7 +311,10 @@ Skeleton Skeleton::parse(const std::string& payload, const std::string& what) {
   std::vector<Index> parents(J);
   for (size_t j = 0; j < J; ++j) {
     names[j] = r.text("joint name");
-    parents[j] = static_cast<Index>(r.u64()) - 1;
+    // Stored as parent + 1 (0: a root); an index past the joints is left for
+    // the constructor to reject.
+    const std::uint64_t p = r.u64();
+    parents[j] = p == 0 ? -1 : static_cast<Index>(std::min<std::uint64_t>(p - 1, J));
   }
   const Matrix offsets = r.matrix("offsets");
   const Matrix fixed = r.matrix("fixed rotations");

@@ -14,9 +14,9 @@ ABSURD = ["-1", "0", "1e308", "-1e308", "inf", "nan", "99999999999", "1e-320", "
 
 
 def fnv1a64(data: bytes) -> int:
-    h = 1469598103934665603
+    h = 0xCBF29CE484222325
     for b in data:
-        h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
     return h
 
 

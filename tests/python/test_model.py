@@ -86,13 +86,16 @@ def test_lbfgs_and_callback(fitted):
 def test_failed_fit_leaves_the_model_and_the_data_intact(fitted):
     _, Y = fitted
     model = gplvm_ik.ScaledGPLVM(2).fit(Y, max_iters=10, progress=False)
-    X_before, Y_copy = model.X, Y.copy()
+    Y_copy = Y.copy()
 
     def interrupt(info):
         raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
+    # Ctrl-C keeps the interrupted fit's iterate and says so (test_robustness.py).
+    with pytest.raises(KeyboardInterrupt, match="interrupted at iteration 1"):
         model.fit(Y, max_iters=50, progress=False, callback=interrupt)
+    assert model.fit_status == "interrupted"
+    X_before = model.X
     bad = Y.copy()
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="finite"):

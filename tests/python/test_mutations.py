@@ -75,4 +75,4 @@ def test_mutated_model_and_skeleton_files(files, tmp_path, name, reader):
             assert np.all(np.isfinite(mean)) and np.all(np.isfinite(var))
         else:
             assert np.all(np.isfinite(obj.offsets))
-    assert loaded < CASES
+    assert 0 < loaded < CASES  # the payload edits reach the parser behind a valid checksum

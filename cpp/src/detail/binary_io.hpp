@@ -79,11 +79,13 @@ class ByteReader {
     for (Index i = 0; i < v.size(); ++i) v[i] = f64();
     return v;
   }
+  // A string field; it must be UTF-8 (names end up in Python strings).
   std::string text(const char* name) {
     const std::uint64_t size = u64();
     if (size > remaining()) truncated(name);
     std::string s = bytes_.substr(pos_, size);
     pos_ += size;
+    if (!valid_utf8(s)) throw FileFormatError(what_ + " is corrupted (" + name + " is not UTF-8 text)");
     return s;
   }
   std::string raw(std::size_t n, const char* name) {
@@ -98,8 +100,36 @@ class ByteReader {
   }
 
  private:
+  // rows * cols doubles must fit in what is left; and neither dimension may
+  // exceed the bytes left (an empty matrix of 2^62 columns would still cost
+  // a loop over them).
   void need_elements(std::uint64_t rows, std::uint64_t cols, const char* name) {
-    if (cols != 0 && rows > remaining() / 8 / cols) truncated(name);
+    if (rows > remaining() || cols > remaining() || (cols != 0 && rows > remaining() / 8 / cols)) truncated(name);
+  }
+  // Well-formed UTF-8 as Python decodes it: no overlong forms, no
+  // surrogates, nothing past U+10FFFF.
+  static bool valid_utf8(const std::string& s) {
+    const std::size_t size = s.size();
+    for (std::size_t i = 0; i < size;) {
+      const auto c = static_cast<unsigned char>(s[i]);
+      if (c < 0x80) {
+        ++i;
+        continue;
+      }
+      int n = 0;
+      unsigned char lo = 0x80, hi = 0xbf;  // the allowed range of the second byte
+      if (c >= 0xc2 && c <= 0xdf) n = 1;
+      else if (c >= 0xe0 && c <= 0xef) n = 2, lo = c == 0xe0 ? 0xa0 : 0x80, hi = c == 0xed ? 0x9f : 0xbf;
+      else if (c >= 0xf0 && c <= 0xf4) n = 3, lo = c == 0xf0 ? 0x90 : 0x80, hi = c == 0xf4 ? 0x8f : 0xbf;
+      else return false;
+      if (i + static_cast<std::size_t>(n) >= size) return false;
+      for (int k = 1; k <= n; ++k) {
+        const auto b = static_cast<unsigned char>(s[i + static_cast<std::size_t>(k)]);
+        if (k == 1 ? (b < lo || b > hi) : (b >> 6) != 0x2) return false;
+      }
+      i += static_cast<std::size_t>(n) + 1;
+    }
+    return true;
   }
   std::uint64_t get(int n) {
     if (remaining() < static_cast<std::size_t>(n)) truncated("a field");
