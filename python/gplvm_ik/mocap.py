@@ -174,6 +174,8 @@ def _parse_bvh(text: str, path):
         else:
             raise BvhError(path, ln, f"unexpected '{tokens[0]}' in HIERARCHY")
         if opens:
+            if pending is None:  # "OFFSET 0 1 0 {": a brace that opens nothing
+                raise BvhError(path, ln, "unexpected '{'")
             stack.append(pending)
             pending = None
     if not joints:

@@ -344,3 +344,13 @@ def test_absurd_numbers_are_bvh_errors(tmp_path):
     (tmp_path / "a.bvh").write_text(text)
     with pytest.raises(gplvm_ik.BvhError, match="plausible size"):
         gplvm_ik.load_bvh(tmp_path / "a.bvh")
+
+
+def test_a_brace_after_an_offset_is_a_bvh_error(tmp_path):
+    """Found by the atheris fuzz run: '{' at the end of an OFFSET line used to
+    push nothing onto the joint stack and fail later with a TypeError."""
+    text = ("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0 {\n  CHANNELS 3 Xposition Yposition Zposition\n"
+            "}\nMOTION\nFrames: 1\nFrame Time: 0.04\n0 0 0\n")
+    (tmp_path / "a.bvh").write_text(text)
+    with pytest.raises(gplvm_ik.BvhError, match=":4: unexpected '{'"):
+        gplvm_ik.load_bvh(tmp_path / "a.bvh")
