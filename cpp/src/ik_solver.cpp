@@ -394,9 +394,6 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     if (!w.has_deadline || r.status != IkStatus::Infeasible || better(r, best)) best = std::move(r);
   }
   const double gamma = model_->kernel().gamma;
-  // Where the motion would go next (the dynamics' mean) and where the
-  // learned pose-to-latent map puts the previous pose: starts that know
-  // the path, not only the last point of it.
   // Every start after the warm one: skipped within sqrt(min_d2) kernel
   // lengths of the answer so far, capped at restart_evaluations.
   auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
@@ -406,6 +403,9 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     evaluations += r.iterations;
     if (better(r, best)) best = std::move(r);
   };
+  // Where the motion would go next (the dynamics' mean) and where the
+  // learned pose-to-latent map puts the previous pose: starts that know
+  // the path, not only the last point of it.
   if (prior.active()) try_start(prior.mean, predicted_pose(prior.mean), 1e-2);
   if (model_->back_constraints().enabled()) {
     const Vector xs = model_->back_project(y0.transpose()).row(0).transpose();
