@@ -195,3 +195,22 @@ def test_constant_columns_are_left_out_and_predicted_exactly(fitted, rng):
     assert a.objective() == pytest.approx(b.objective(), rel=1e-10)
     mean, _ = a.predict(rng.normal(size=(3, 2)))
     np.testing.assert_allclose(mean[:, 2], 0.1, atol=1e-15)
+
+
+def test_model_files_from_before_sequences_still_load(fitted, tmp_path):
+    """Files written before sequences, dynamics and back constraints were
+    stored (the record ended after the trial starts) load as plain models."""
+    import struct
+    from mutations import fnv1a64
+    model, _ = fitted
+    model.save(tmp_path / "new.gplvm")
+    raw = (tmp_path / "new.gplvm").read_bytes()
+    payload = raw[24:-8]
+    n_seq = len(model.sequences)
+    extension = 8 + 16 * n_seq + 4 + 4 + 5 * 8 + 8 + 8 + 16  # sequences, dynamics, back constraints (none)
+    old = payload[:-extension]
+    (tmp_path / "old.gplvm").write_bytes(raw[:16] + struct.pack("<Q", len(old)) + old + struct.pack("<Q", fnv1a64(old)))
+    back = gplvm_ik.ScaledGPLVM.load(tmp_path / "old.gplvm")
+    np.testing.assert_array_equal(back.X, model.X)
+    assert not back.has_dynamics and not back.has_back_constraints
+    assert back.sequences[0][0] == 0
