@@ -79,9 +79,13 @@ grep -q "bad magic" "$B/data/err.txt"
 
 echo "sanitize: ThreadSanitizer build (library, tests, host with threads)"
 build tsan thread -DGPLVM_IK_BUILD_TESTS=ON
-(cd "$B/tsan" && ctest --output-on-failure -j2 | tail -3)
+# GCC 12's ThreadSanitizer cannot map its shadow memory under some kernels'
+# address-space randomisation: run its binaries with randomisation off.
+norandom=()
+if command -v setarch > /dev/null && setarch "$(uname -m)" -R true 2> /dev/null; then norandom=(setarch "$(uname -m)" -R); fi
+(cd "$B/tsan" && "${norandom[@]}" ctest --output-on-failure -j2 | tail -3)
 for m in plain structured; do
-  "$B/tsan-consumer/gplvm_ik_consumer" parallel "$B/data/$m.gplvm" "$B/data/catch.skel" "$B/data/targets.csv" 8
+  "${norandom[@]}" "$B/tsan-consumer/gplvm_ik_consumer" parallel "$B/data/$m.gplvm" "$B/data/catch.skel" "$B/data/targets.csv" 8
 done
 
 F=build/fuzz  # built by `make fuzz`
