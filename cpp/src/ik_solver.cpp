@@ -406,10 +406,13 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   // Where the motion would go next (the dynamics' mean) and where the
   // learned pose-to-latent map puts the previous pose: starts that know
   // the path, not only the last point of it.
-  if (prior.active()) try_start(prior.mean, predicted_pose(prior.mean), 1e-2);
+  // The reduced formulation starts from x alone; only the joint one needs a
+  // start pose (f(x), one more GP prediction).
+  const bool joint = options_.formulation == IkFormulation::Joint;
+  if (prior.active()) try_start(prior.mean, joint ? predicted_pose(prior.mean) : Vector(y0), 1e-2);
   if (model_->back_constraints().enabled()) {
     const Vector xs = model_->back_project(y0.transpose()).row(0).transpose();
-    try_start(xs, predicted_pose(xs), 1e-2);
+    try_start(xs, joint ? predicted_pose(xs) : Vector(y0), 1e-2);
   }
   if (options_.restarts > 0) {
     // Also start from the training poses whose effectors lie nearest the
