@@ -53,7 +53,7 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     const Clock::time_point t0 = Clock::now();
     if (grad) value = s.likelihood().value_and_gradient(x, w->ya, w->likelihood, w->gx, w->gy);
     else value = s.likelihood().value(x, w->ya, w->likelihood);
-    value += detail::prior_term(*w, x, w->gx, grad != nullptr);
+    value += latent_prior_value(w->prior, x, grad ? &w->gx : nullptr);
     w->model_seconds += since(t0);
     value *= c;
     if (grad) {
@@ -137,7 +137,7 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
     const double hard = project(s, *w, s2);
     const Clock::time_point t2 = Clock::now();
     const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft +
-                         detail::prior_term(*w, w->x, w->gx, true);
+                         latent_prior_value(w->prior, w->x, &w->gx);
     w->last_value = value;
     w->model_seconds += std::chrono::duration<double>(t1 - t0).count() + since(t2);
     w->kinematics_seconds += std::chrono::duration<double>(t2 - t1).count();
@@ -263,6 +263,7 @@ IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x,
   w.model_seconds = w.kinematics_seconds = 0;
   w.projection_iterations = 0;
   w.has_deadline = false;
+  w.prior.weight = 0;  // a lone latent point: no path, no dynamics
   return project_impl(goals, x, w);
 }
 
@@ -272,7 +273,6 @@ IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRe
   if (x.size() != q) detail::fail("x must have q = " + std::to_string(q) + " entries; got " + std::to_string(x.size()));
   detail::require_finite("x", x);
   reset(w, *this, goals);
-  w.prior.weight = 0;
   w.final_projection = true;
   std::vector<double> z(static_cast<size_t>(q));
   for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * latent_scale_;
@@ -306,14 +306,19 @@ int IkSolver::dynamics_order() const { return dynamics_ ? dynamics_->order() : 0
 
 LatentPrior IkSolver::dynamics_prior(const MatrixRef& recent) const {
   LatentPrior p;
-  if (!dynamics_ || recent.rows() < dynamics_->order()) return p;
+  Vector scratch;
+  dynamics_prior(recent, p, scratch);
+  return p;
+}
+
+void IkSolver::dynamics_prior(const MatrixRef& recent, LatentPrior& p, Vector& scratch) const {
+  p.weight = 0;
+  if (!dynamics_ || recent.rows() < dynamics_->order()) return;
   if (recent.cols() != likelihood_.latent_dim()) detail::fail("recent latent points must be [p, q]");
   detail::require_finite("recent latent points", recent);
-  p.mean.resize(likelihood_.latent_dim());
-  Vector scratch = dynamics_->make_scratch();
+  p.mean.resize(likelihood_.latent_dim());  // no-ops once sized
   p.variance = dynamics_->predict(recent, p.mean, scratch);
   p.weight = dynamics_->weight() * options_.dynamics_weight;
-  return p;
 }
 
 Vector IkSolver::home_latent() const {
@@ -376,13 +381,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   IkResult best;
   int evaluations = 0;
   if (w.has_deadline) {
-    const bool had_prior = w.prior.active();
-    const LatentPrior kept = w.prior;
-    best = project_impl(goals, x0, w);
-    if (had_prior) {  // the objective of the frame includes its prior
-      w.prior = kept;
-      best.objective += latent_prior_value(w.prior, best.x);
-    }
+    best = project_impl(goals, x0, w);  // its objective includes the frame's prior
     evaluations = 1;
   }
   auto time_left = [&] { return !w.has_deadline || !detail::past_deadline(w); };
@@ -628,9 +627,9 @@ void IkStream::reset() {
 
 IkResult IkStream::step(const std::vector<IkGoal>& goals) {
   const int p = solver_->dynamics_order();
-  LatentPrior prior;
-  if (p > 0 && frames_ >= p) prior = solver_->dynamics_prior(recent_);
-  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior);
+  prior_.weight = 0;
+  if (p > 0 && frames_ >= p) solver_->dynamics_prior(recent_, prior_, scratch_);
+  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior_);
   for (Index i = recent_.rows() - 1; i > 0; --i) recent_.row(i) = recent_.row(i - 1);
   recent_.row(0) = r.x.transpose();
   x_ = r.x;  // temporal coherence: the next frame starts here

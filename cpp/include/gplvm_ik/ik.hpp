@@ -131,6 +131,8 @@ class IkSolver {
   // solved latent points (row 0 the latest); inactive when the model has no
   // dynamics or fewer than `order` rows are given.
   LatentPrior dynamics_prior(const MatrixRef& recent) const;
+  // The same into prior, with the caller's scratch (no allocation once sized).
+  void dynamics_prior(const MatrixRef& recent, LatentPrior& prior, Vector& scratch) const;
   bool has_dynamics() const { return dynamics_ != nullptr; }
   int dynamics_order() const;
 
@@ -177,7 +179,6 @@ class IkSolver {
   IkResult solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                        IkWorkspace& ws) const;
   IkResult project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const;
-  IkResult finish_result(const std::vector<IkGoal>& goals, IkWorkspace& ws, int code) const;
   // Goals met first, then the lower objective (or, both unmet, the smaller error).
   static bool better(const IkResult& a, const IkResult& b);
   Matrix train_effectors_;   // [N, 3E] effector positions of the training poses
@@ -229,6 +230,8 @@ class IkStream {
   IkWorkspace* ws_;
   Vector x0_, y0_, x_, y_;
   Matrix recent_;  // [p, q] the last solved latent points, latest first
+  LatentPrior prior_;  // the next frame's dynamics prior, and its scratch
+  Vector scratch_;
   Index frames_ = 0;
 };
 

@@ -145,11 +145,6 @@ GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians);
 // w.y_full, returns the largest hard goal residual (see ik_projection.cpp).
 double project(const IkSolver& s, Impl& w, double s2);
 
-// The latent prior's term and gradient (added to gx) at x.
-inline double prior_term(const Impl& w, const Vector& x, Vector& gx, bool gradient) {
-  return latent_prior_value(w.prior, x, gradient ? &gx : nullptr);
-}
-
 // Past the frame's deadline? Then the search stops (a forced stop of the
 // running SLSQP, remembered as a cut).
 inline bool past_deadline(Impl& w) {
