@@ -1,6 +1,8 @@
 #include "gplvm_ik/io.hpp"
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -29,19 +31,28 @@ void write_container(const std::string& path, const char kind[4], const std::str
 
   const std::string tmp = path + ".tmp" + std::to_string(GPLVM_IK_GETPID());
   {
+    errno = 0;
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot open '" + tmp + "' for writing");
+    if (!out) {
+      const int err = errno;
+      throw FileWriteError("cannot write '" + path + "': " + (err ? std::strerror(err) : "cannot create a file there"),
+                           path, err);
+    }
     out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     out.flush();
     if (!out) {
+      const int err = errno;
       out.close();
       std::remove(tmp.c_str());
-      throw std::runtime_error("writing '" + tmp + "' failed (disk full?)");
+      throw FileWriteError("writing '" + path + "' failed: " + (err ? std::strerror(err) : "disk full?") +
+                               " (the previous file, if any, is unchanged)",
+                           path, err);
     }
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
     std::remove(tmp.c_str());
-    throw std::runtime_error("cannot replace '" + path + "'");
+    throw FileWriteError("cannot replace '" + path + "': " + std::strerror(err), path, err);
   }
 }
 

@@ -4,7 +4,6 @@ experiment end to end. ``gplvm-ik SUBCOMMAND --help`` describes each."""
 from __future__ import annotations
 
 import argparse
-import html
 import json
 import os
 import pathlib
@@ -16,7 +15,7 @@ from typing import Optional
 
 import numpy as np
 
-from gplvm_ik import datasets, evaluation
+from gplvm_ik import datasets, evaluation, report
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.ik import IKSolver, TrajectoryResult
 from gplvm_ik.mocap import PoseData, load_bvh
@@ -224,15 +223,34 @@ def cmd_evaluate(args) -> int:
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
            "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
-    for spec, data in tests:
-        result, _ = solve_test(args.method, model, train, data, progress=not args.quiet)
+    for k, (spec, data) in enumerate(tests):
+        result, targets = solve_test(args.method, model, train, data, progress=not args.quiet)
         out["tests"].append(test_metrics(args.method, result, data, spec.label, mm, model, train))
+        if args.plot:
+            path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
+                               None if len(tests) == 1 else k)
+            print(f"wrote {path}")
     _write_json(args.json, out)
     for t in out["tests"]:
         print(f"{t['file']}: hand error {t['hand_err_mm']['mean']:.3g} mm mean / {t['hand_err_mm']['max']:.3g} max, "
               f"pose error {t['pose_err_deg']['mean']:.3g} deg mean, {t['ms_per_frame']['median']:.3g} ms/frame "
               f"({how} units)")
     return 0
+
+
+def _plot_poses(folder, method, result, train, test, targets, label, index=None) -> pathlib.Path:
+    """fig4_poses.png in ``folder`` (fig4_poses_K_LABEL.png for the K-th of several
+    test files): the truth, ``method``'s poses and DLS's at evenly spaced frames."""
+    from gplvm_ik import plots
+    folder = pathlib.Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = {"truth": test.Y, method: result.Y}
+    if method != "dls":
+        figures["DLS"] = solve_test("dls", None, train, test)[0].Y
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", label)
+    name = "fig4_poses.png" if index is None else f"fig4_poses_{index + 1}_{safe}.png"
+    plots.pose_strip(folder / name, test.skeleton, figures, targets, title=f"Poses on {label} ({method})")
+    return folder / name
 
 
 def cmd_train(args) -> int:
@@ -290,24 +308,27 @@ def _demo_data(args):
         specs = [parse_spec(s) for s in args.bvh]
         loaded = [load_spec(s) for s in specs]
         if len(loaded) >= 2:
-            return PoseData.concatenate(loaded[:-1]), loaded[-1], specs[-1].label, "real motion capture"
+            return (PoseData.concatenate(loaded[:-1]), loaded[-1], specs[-1].label, "real motion capture",
+                {"train": None, "test": None})
         data = loaded[0]
         cut = int(0.7 * len(data.Y))
         train = PoseData(Y=data.Y[:cut], skeleton=data.skeleton, fps=data.fps, trials=[(0, cut)],
                          rig=data.rig, sources=data.sources)
         test = PoseData(Y=data.Y[cut:], skeleton=data.skeleton, fps=data.fps, trials=[(0, len(data.Y) - cut)],
                         rig=data.rig, sources=data.sources)
-        return train, test, f"{specs[0].label} (last 30%)", "real motion capture"
+        return train, test, f"{specs[0].label} (last 30%)", "real motion capture", {"train": None, "test": None}
     d = datasets.synthetic_catches(n_trials=args.trials + 1, seed=args.seed)
     train = PoseData(Y=d.poses.Y[: d.trials[-1][0]], skeleton=d.skeleton, fps=d.poses.fps,
                      trials=d.trials[:-1], rig=d.poses.rig, sources=d.poses.sources[:-1])
-    return train, d.poses.trial(len(d.trials) - 1), "held-out synthetic catch", "the built-in synthetic catches"
+    balls = {"train": d.ball[slice(*d.trials[0])], "test": d.ball[slice(*d.trials[-1])]}
+    return (train, d.poses.trial(len(d.trials) - 1), "held-out synthetic catch", "the built-in synthetic catches",
+            balls)
 
 
 def cmd_demo(args) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    train, test, test_label, what = _demo_data(args)
+    train, test, test_label, what, balls = _demo_data(args)
     print(f"gplvm-ik demo on {what}: {len(train.trials)} training trial(s), {len(train.Y)} frames, "
           f"D = {train.Y.shape[1]}; held out: {test_label} ({len(test.Y)} frames)")
     if args.bvh:
@@ -347,15 +368,30 @@ def cmd_demo(args) -> int:
             "sgplvm": test_metrics("sgplvm", ours, data, label, mm, model, train),
             "dls": test_metrics("dls", dls, data, label, mm),
         }
+    test_data, test_label, test_targets, test_ours, test_dls = runs["test"]
+    plots.pose_strip(out / "fig4_poses.png", test_data.skeleton,
+                     {"truth": test_data.Y, "scaled GPLVM IK": test_ours.Y, "DLS": test_dls.Y}, test_targets,
+                     title=f"Poses on {test_label}")
     _write_json(out / "metrics.json", metrics)
-    _write_report(out / "report.html", metrics, what)
+    views = [report.trajectory_view(label, data.skeleton, data.fps, targets,
+                                    {"truth": data.Y, "scaled GPLVM IK": ours.Y, "DLS": dls.Y}, ball=balls[name])
+             for name, (data, label, targets, ours, dls) in reversed(runs.items())]  # the held-out path first
+    figures = [(out / "fig1_latent.png", "the learned latent space",
+                "Background: the model's predictive precision (lighter = more certain). Coloured lines: the "
+                "training trials; red crosses: training points; cyan and yellow: the latent paths IK chose for "
+                "the training and held-out trajectories."),
+               (out / "fig2_train_ik.png", "IK on a training trajectory", ""),
+               (out / "fig3_test_ik.png", "IK on a held-out trajectory", ""),
+               (out / "fig4_poses.png", "poses on the held-out trajectory",
+                "Stick figures at evenly spaced frames: the truth, our IK and DLS, the true pose in grey behind.")]
+    report.write_report(out / "report.html", metrics, what, views, figures)
     for name in ("train", "test"):
         r = metrics["results"][name]
         s, d = r["sgplvm"], r["dls"]
         print(f"{r['label']}: scaled GPLVM IK hand error max {s['hand_err_mm']['max']:.3g} mm, pose error "
               f"{s['pose_err_deg']['mean']:.3g} deg mean, latent jump ratio {s['latent_jump_ratio']:.3g}, "
               f"{s['ms_per_frame']['median']:.3g} ms/frame; DLS pose error {d['pose_err_deg']['mean']:.3g} deg")
-    print(f"wrote {out}/: fig1_latent.png fig2_train_ik.png fig3_test_ik.png metrics.json model.gplvm "
+    print(f"wrote {out}/: fig1_latent.png fig2_train_ik.png fig3_test_ik.png fig4_poses.png metrics.json model.gplvm "
           f"model.skel *_ik.bvh *_dls.bvh *_truth.bvh report.html")
     return 0
 
@@ -366,50 +402,6 @@ def _write_json(path, obj):
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(obj, indent=2) + "\n")
     os.replace(tmp, path)
-
-
-def _write_report(path, metrics, what):
-    rows = []
-    for name in ("train", "test"):
-        r = metrics["results"][name]
-        for method in ("sgplvm", "dls"):
-            m = r[method]
-            jump = "-" if m["latent_jump_ratio"] is None else f"{m['latent_jump_ratio']:.3g}"
-            name = "scaled GPLVM IK" if method == "sgplvm" else "DLS, no prior"
-            rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{name}</td>"
-                        f"<td>{m['hand_err_mm']['mean']:.3g} / {m['hand_err_mm']['max']:.3g}</td>"
-                        f"<td>{m['pose_err_deg']['mean']:.3g} / {m['pose_err_deg']['max']:.3g}</td>"
-                        f"<td>{jump}</td><td>{m['ms_per_frame']['median']:.3g}</td>"
-                        f"<td>{m['converged_fraction']:.2f}</td></tr>")
-    page = f"""<!doctype html>
-<html><head><meta charset="utf-8"><title>gplvm_ik: scaled GPLVM inverse kinematics</title>
-<style>body{{font-family:sans-serif;max-width:980px;margin:2em auto;line-height:1.45}}
-table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:4px 8px;text-align:right}}
-td:first-child,td:nth-child(2){{text-align:left}}img{{max-width:100%}}</style></head><body>
-<h1>Scaled GPLVM inverse kinematics</h1>
-<p>A scaled Gaussian Process Latent Variable Model (q = {metrics['latent_dim']}) was trained on
-{metrics['train_frames']} frames of {html.escape(what)} in {metrics['train_seconds']:.1f} s. Inverse kinematics
-then asks, frame by frame, for the most likely pose under the model whose right hand tip lies exactly on the
-target (NLopt SLSQP, each frame warm-started from the previous answer). The targets are the hand paths of a
-training trial and of a held-out trial; the true poses are known, so the pose error says how close the answer
-is to what was really done. DLS is classical IK without a learned prior (least change from the home pose).</p>
-<table><tr><th>trajectory</th><th>method</th><th>hand error mm (mean / max)</th><th>pose error deg (mean / max)</th>
-<th>latent jump ratio</th><th>ms per frame</th><th>goals met</th></tr>
-{''.join(rows)}</table>
-<p>Latent jump ratio: the largest step of the solved latent path over the median step of the training paths
-(large values: the path jumps around the latent space, the paper's failure on new trajectories).</p>
-<h2>Figure 1: the learned latent space</h2><img src="fig1_latent.png" alt="latent space">
-<p>Background: the model's predictive precision (lighter = more certain). Coloured lines: the training trials;
-red crosses: training points; cyan and yellow: the latent paths IK chose for the training and held-out
-trajectories.</p>
-<h2>Figure 2: IK on a training trajectory</h2><img src="fig2_train_ik.png" alt="training trajectory">
-<h2>Figure 3: IK on a held-out trajectory</h2><img src="fig3_test_ik.png" alt="held-out trajectory">
-<p>The solved motions are in <code>train_ik.bvh</code> and <code>test_ik.bvh</code> (the truth in
-<code>*_truth.bvh</code>, the baseline in <code>*_dls.bvh</code>) for any BVH viewer; the model is
-<code>model.gplvm</code> with its skeleton <code>model.skel</code>.</p>
-</body></html>
-"""
-    pathlib.Path(path).write_text(page)
 
 
 # -- the parser -----------------------------------------------------------------
@@ -466,6 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     ev.add_argument("--json", required=True, metavar="OUT")
+    ev.add_argument("--plot", metavar="DIR", help="also write fig4_poses.png there: the truth, this method and DLS "
+                                                 "as stick figures at evenly spaced frames of each test path")
     ev.add_argument("--quiet", action="store_true")
     ev.set_defaults(func=cmd_evaluate)
     return p

@@ -525,7 +525,13 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
     """Write poses Y [T, D] of ``skeleton`` as BVH: the root (and any translated
     joint) with position channels, every joint with Z, Y, X rotation channels
     (degrees), End Sites at effector offsets or zero. Written to a temporary
-    file and renamed, so a failure leaves an existing file intact."""
+    file and renamed, so a failure leaves an existing file intact.
+
+    A joint with position channels gets OFFSET 0 0 0 and its whole local
+    position (bone offset plus translation) in the channels. BVH readers
+    disagree on whether position channels add to the OFFSET (we add them,
+    Blender's importer replaces the OFFSET with them); with a zero OFFSET
+    every reader places the character where we do."""
     Y = np.atleast_2d(np.asarray(Y, float))
     if Y.shape[1] != skeleton.feature_dim:
         raise ValueError(f"Y must be [T, {skeleton.feature_dim}]; got {list(Y.shape)}")
@@ -550,7 +556,8 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
         pad = "  " * depth
         lines.append(f"{pad}{'ROOT' if parents[j] < 0 else 'JOINT'} {names[j]}")
         lines.append(pad + "{")
-        lines.append(f"{pad}  OFFSET {offsets[j][0]:.9g} {offsets[j][1]:.9g} {offsets[j][2]:.9g}")
+        o = np.zeros(3) if j in translated else offsets[j]
+        lines.append(f"{pad}  OFFSET {o[0]:.9g} {o[1]:.9g} {o[2]:.9g}")
         ch = (["Xposition", "Yposition", "Zposition"] if j in translated else []) + \
              ["Zrotation", "Yrotation", "Xrotation"]
         lines.append(f"{pad}  CHANNELS {len(ch)} " + " ".join(ch))
@@ -585,6 +592,8 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
         s = core.translation_slot(j)
         if s >= 0:
             trans[:, j] = Y[:, s:s + 3]
+        if j in translated:
+            trans[:, j] += offsets[j]
     euler = np.degrees(rotations.to_euler("ZYX", quats))
     lines.extend(["MOTION", f"Frames: {T}", f"Frame Time: {frame_time:.9g}"])
     for t in range(T):

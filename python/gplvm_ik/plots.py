@@ -75,3 +75,55 @@ def ik_result(path, fps, targets, achieved, pose_err, title, baseline=None, base
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _oblique(P, yaw=-0.6, pitch=0.3):
+    """An orthographic view of points [..., 3] (y up) turned by ``yaw`` about
+    the vertical and tilted by ``pitch``: screen (x, y) [..., 2]."""
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    x, y, z = P[..., 0], P[..., 1], P[..., 2]
+    x1, z1 = cy * x + sy * z, -sy * x + cy * z
+    return np.stack([x1, cp * y - sp * z1], axis=-1)
+
+
+def pose_strip(path, skeleton, figures, targets, n_frames=6, title="Poses", truth="truth"):
+    """The poses of each entry of ``figures`` (name -> poses [T, D], truth
+    first) as stick figures at ``n_frames`` evenly spaced frames: one row per
+    figure, one column per frame, the hand target as a red dot. Rows other
+    than the truth draw the true pose faintly behind their own."""
+    plt = _pyplot()
+    targets = np.asarray(targets, float)
+    T = len(targets)
+    frames = np.unique(np.linspace(0, T - 1, min(n_frames, T)).round().astype(int))
+    parents = skeleton.parents
+    views = {name: _oblique(skeleton.joint_positions(np.asarray(Y, float))[frames]) for name, Y in figures.items()}
+    goal = _oblique(targets[frames])
+    every = np.concatenate([v.reshape(-1, 2) for v in views.values()] + [goal])
+    centre = 0.5 * (every.min(0) + every.max(0))
+    half = 0.55 * np.ptp(every, axis=0).max() + 1e-9
+    colours = ["#444444", "#1f5fbf", "#2a9a3a", "#9a3ab0", "#c07a10"]
+    rows, cols = len(views), len(frames)
+    fig, axes = plt.subplots(rows, cols, figsize=(1.9 * cols + 0.6, 2.3 * rows + 0.4), squeeze=False)
+    for r, (name, V) in enumerate(views.items()):
+        for c, f in enumerate(frames):
+            ax = axes[r, c]
+            for j, p in enumerate(parents):
+                if p < 0:
+                    continue
+                if name != truth and truth in views:
+                    ax.plot(*views[truth][c, [p, j]].T, "-", color="#bbbbbb", lw=3, solid_capstyle="round")
+                ax.plot(*V[c, [p, j]].T, "-", color=colours[r % len(colours)], lw=2, solid_capstyle="round")
+            ax.plot(*goal[c], "o", color="#d04040", ms=4)
+            ax.set_xlim(centre[0] - half, centre[0] + half)
+            ax.set_ylim(centre[1] - half, centre[1] + half)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"frame {f}", fontsize=9)
+            if c == 0:
+                ax.set_ylabel(name, fontsize=9)
+    fig.suptitle(title + " (grey: the true pose; red: the hand target)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

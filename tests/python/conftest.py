@@ -1,5 +1,7 @@
 import os
 import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -22,3 +24,14 @@ def consumer_binary():
     if not os.access(path, os.X_OK):
         pytest.fail(f"GPLVM_IK_CONSUMER={path} is not an executable")
     return path
+
+
+@pytest.fixture(scope="session")
+def demo_dir(tmp_path_factory):
+    """The output folder of `gplvm-ik demo` with its default settings (what
+    `make demo` writes), made once per test run."""
+    out = tmp_path_factory.mktemp("demo") / "out"
+    r = subprocess.run([sys.executable, "-m", "gplvm_ik", "demo", "--out", str(out)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.fail(f"gplvm-ik demo failed:\n{r.stderr}")
+    return out

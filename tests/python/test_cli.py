@@ -105,15 +105,27 @@ def test_bad_command_lines_give_one_line_errors(catch_files, tmp_path, args, mes
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
-def test_demo_writes_every_file(tmp_path):
-    r = run("demo", "--out", tmp_path / "demo", "--trials", "3", "--max-iters", "40")
-    assert r.returncode == 0, r.stderr
-    names = {p.name for p in (tmp_path / "demo").iterdir()}
-    assert {"fig1_latent.png", "fig2_train_ik.png", "fig3_test_ik.png", "metrics.json", "model.gplvm",
-            "model.skel", "train_ik.bvh", "test_ik.bvh", "report.html"} <= names
-    metrics = json.loads((tmp_path / "demo" / "metrics.json").read_text())
+def test_demo_writes_every_file(demo_dir):
+    names = {p.name for p in demo_dir.iterdir()}
+    assert {"fig1_latent.png", "fig2_train_ik.png", "fig3_test_ik.png", "fig4_poses.png", "metrics.json",
+            "model.gplvm", "model.skel", "train_ik.bvh", "test_ik.bvh", "report.html"} <= names
+    assert not [n for n in names if ".tmp" in n]
+    metrics = json.loads((demo_dir / "metrics.json").read_text())
     assert metrics["results"]["train"]["sgplvm"]["hand_err_mm"]["max"] < 1.0
-    assert (tmp_path / "demo" / "fig1_latent.png").read_bytes()[:4] == b"\x89PNG"
+    for fig in ("fig1_latent.png", "fig4_poses.png"):
+        assert (demo_dir / fig).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_evaluate_plot_writes_the_pose_strips(catch_files, tmp_path):
+    r = run("evaluate", "--train", *catch_files[:3], "--test", catch_files[3], "--method", "nn",
+            "--json", tmp_path / "m.json", "--plot", tmp_path / "figs", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "figs" / "fig4_poses.png").read_bytes()[:4] == b"\x89PNG"
+    r = run("evaluate", "--train", *catch_files[:2], "--test", catch_files[2], catch_files[3], "--method", "dls",
+            "--json", tmp_path / "m2.json", "--plot", tmp_path / "figs2", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "figs2").iterdir()) == ["fig4_poses_1_catch2.bvh.png",
+                                                                        "fig4_poses_2_catch3.bvh.png"]
 
 
 def test_train_and_solve(catch_files, tmp_path):

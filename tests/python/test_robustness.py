@@ -71,10 +71,26 @@ def test_a_save_that_fails_halfway_leaves_the_previous_file_intact(catches, tmp_
     assert len(before) > 4096
     r = subprocess.run([sys.executable, "-c", SAVE_UNDER_A_FILE_SIZE_LIMIT, str(path)], capture_output=True, text=True)
     assert r.returncode == 3, r.stderr
-    assert "failed" in r.stdout or "disk full" in r.stdout, r.stdout
+    assert r.stdout.startswith("OSError") and "failed" in r.stdout and str(path) in r.stdout, r.stdout
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.gplvm"]  # no temporary file left behind
     np.testing.assert_array_equal(gplvm_ik.ScaledGPLVM.load(path).X, old.X)
+
+
+def test_saving_where_a_file_cannot_be_written_is_an_oserror_naming_the_path(catches, tmp_path):
+    model = gplvm_ik.ScaledGPLVM(2).fit(catches.poses, max_iters=1)
+    missing = tmp_path / "no such folder" / "model.gplvm"
+    for save, path in [(model.save, missing), (catches.skeleton.save, missing.with_suffix(".skel"))]:
+        with pytest.raises(FileNotFoundError) as info:
+            save(path)
+        assert info.value.filename == str(path) and str(path) in str(info.value)
+    folder = tmp_path / "a folder"
+    folder.mkdir()
+    with pytest.raises(OSError) as info:  # the path is a folder: the rename onto it fails
+        model.save(folder)
+    assert info.value.filename == str(folder)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a folder"]  # no temporary file left behind
+    assert list(folder.iterdir()) == []
 
 
 def test_one_solver_shared_by_eight_threads_gives_the_serial_answers(catches):

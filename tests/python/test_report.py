@@ -1,0 +1,161 @@
+"""The demo's report.html: self-contained, and its pose viewer runs in a real
+browser (headless Chromium, when installed: `make test` installs Debian's
+chromium; elsewhere these tests skip and say why)."""
+
+import json
+import re
+import shutil
+import socket
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+
+from gplvm_ik import datasets, report
+
+CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")) if p), None)
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (make test installs Debian's "
+                                                              "chromium; apt-get install chromium)")
+
+
+def _viewer_data(page: str) -> dict:
+    m = re.search(r'<script type="application/json" id="viewer-data">(.*?)</script>', page, re.S)
+    assert m, "no viewer data in the page"
+    return json.loads(m.group(1))
+
+
+def test_the_report_is_one_file_that_loads_nothing(demo_dir):
+    page = (demo_dir / "report.html").read_text()
+    assert not re.search(r"""(src|href)\s*=\s*["'](?!data:|#)""", page), "the page refers to another file"
+    assert not re.search(r"https?://", page), "the page names a network address"
+    assert "<script src" not in page and "<link" not in page
+    assert page.count("<img") == 4 and page.count('src="data:image/png;base64,') == 4
+    data = _viewer_data(page)
+    test, train = data["trajectories"]  # the held-out path first
+    assert [f["name"] for f in test["figures"]] == ["truth", "scaled GPLVM IK", "DLS"]
+    metrics = json.loads((demo_dir / "metrics.json").read_text())
+    assert len(test["targets"]) == metrics["results"]["test"]["sgplvm"]["frames"]
+    assert len(train["targets"]) == metrics["results"]["train"]["sgplvm"]["frames"]
+    for traj in (test, train):
+        T, J = len(traj["targets"]), len(traj["parents"])
+        assert np.asarray(traj["ball"]).shape == (T, 3)
+        for f in traj["figures"]:
+            assert np.asarray(f["joints"]).shape == (T, J, 3)
+        truth = traj["figures"][0]
+        assert truth["pose_err_deg"] is None and len(traj["figures"][1]["pose_err_deg"]) == T
+    # The page's mean pose errors are the metrics' (rounded to 0.01 degree per frame).
+    ours = np.mean(test["figures"][1]["pose_err_deg"])
+    assert ours == pytest.approx(metrics["results"]["test"]["sgplvm"]["pose_err_deg"]["mean"], abs=0.01)
+
+
+def test_the_viewer_record_holds_the_true_joint_positions():
+    d = datasets.synthetic_catches(n_trials=2, seed=3)
+    trial = d.poses.trial(1)
+    targets = trial.effector_positions()
+    view = report.trajectory_view("a </script> label", trial.skeleton, trial.fps, targets,
+                                  {"truth": trial.Y, "shifted": np.roll(trial.Y, 3, axis=0)})
+    P = trial.skeleton.joint_positions(trial.Y)
+    np.testing.assert_allclose(view["figures"][0]["joints"], P, atol=1e-5 * np.ptp(P))
+    assert max(view["figures"][1]["pose_err_deg"]) > 1 and view["figures"][0]["pose_err_deg"] is None
+    with pytest.raises(ValueError, match="figure 'short' has 3 frames"):
+        report.trajectory_view("x", trial.skeleton, 25, targets, {"truth": trial.Y, "short": trial.Y[:3]})
+    metrics = {"latent_dim": 2, "train_frames": 1, "train_seconds": 0.0, "results": {}}
+    page = report.render(metrics, "a <test>", [view])
+    assert "a </script> label" not in page and _viewer_data(page)["trajectories"][0]["label"] == "a </script> label"
+    assert "a &lt;test&gt;" in page
+
+
+class _Recorder:
+    """A proxy that answers nothing and records every connection made to it:
+    the browser is pointed at it, so any network load the page makes lands here."""
+
+    def __init__(self):
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.port = self.sock.getsockname()[1]
+        self.requests = []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            with conn:
+                conn.settimeout(2)
+                try:
+                    self.requests.append(conn.recv(200).decode("latin-1").split("\r\n")[0])
+                except OSError:
+                    self.requests.append("(no request line)")
+
+    def close(self):
+        self.sock.close()
+
+
+# The browser's own services (component updates, sign-in, network time), which
+# it calls whatever page it shows: not the page's loads.
+BROWSER_OWN = {"update.googleapis.com", "accounts.google.com", "clients2.google.com"}
+
+
+def _host(request_line: str) -> str:
+    target = request_line.split()[1] if len(request_line.split()) > 1 else ""
+    return re.sub(r"^[a-z]+://", "", target).split("/")[0].split(":")[0]
+
+
+def _chromium(tmp_path, url, *mode):
+    recorder = _Recorder()
+    try:
+        r = subprocess.run(
+            [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             "--disable-extensions", "--disable-features=NetworkTimeServiceQuerying,OptimizationHints,Translate",
+             "--enable-logging=stderr", "--v=0", f"--user-data-dir={tmp_path / 'profile'}",
+             f"--proxy-server=http://127.0.0.1:{recorder.port}", "--proxy-bypass-list=<-loopback>",
+             "--window-size=1100,900", "--virtual-time-budget=3000", *mode, url],
+            capture_output=True, text=True, timeout=120)
+    finally:
+        recorder.close()
+    # An empty line: a connection opened and closed with nothing asked (the
+    # browser's speculative preconnect at shutdown), so nothing was loaded.
+    return r, [q for q in recorder.requests if q and _host(q) not in BROWSER_OWN]
+
+
+@needs_chromium
+def test_the_network_check_sees_a_page_that_loads_from_the_network(tmp_path):
+    page = tmp_path / "loads.html"
+    page.write_text('<html><body><img src="http://example.com/x.png">'
+                    '<script src="https://cdn.jsdelivr.net/npm/three"></script></body></html>')
+    _, requests = _chromium(tmp_path, page.as_uri(), "--dump-dom")
+    assert sorted(_host(q) for q in requests) == ["cdn.jsdelivr.net", "example.com"]
+
+
+@needs_chromium
+def test_the_viewer_runs_in_headless_chromium(demo_dir, tmp_path):
+    url = (demo_dir / "report.html").as_uri()
+    r, requests = _chromium(tmp_path, url, "--dump-dom")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert requests == [], f"the page made network requests: {requests}"
+    assert "Uncaught" not in r.stderr, [line for line in r.stderr.splitlines() if "CONSOLE" in line]
+    frames = json.loads((demo_dir / "metrics.json").read_text())["results"]["test"]["sgplvm"]["frames"]
+    m = re.search(r'<div id="viewer"[^>]*data-viewer-frames="(\d+)"', r.stdout)
+    assert m, "the viewer did not load: no data-viewer-frames on #viewer"
+    assert int(m.group(1)) == frames
+    assert re.search(r"frame \d+ / %d" % frames, r.stdout)  # the readout was written
+
+    shot = tmp_path / "report.png"
+    r, requests = _chromium(tmp_path, url, f"--screenshot={shot}")
+    assert r.returncode == 0 and shot.exists(), r.stderr[-2000:]
+    assert requests == []
+    import matplotlib.image
+    rgb = (matplotlib.image.imread(str(shot))[..., :3] * 255).round().astype(int)
+    assert rgb.shape[:2] == (900, 1100)
+    flat = rgb.reshape(-1, 3)
+    assert len(np.unique(flat, axis=0)) > 100, "the screenshot is (nearly) blank"
+    # Each figure's colour is on the canvas: the truth, our IK and DLS were drawn.
+    for name, hexcode in zip(("truth", "scaled GPLVM IK", "DLS"), report.COLOURS):
+        colour = np.array([int(hexcode[k:k + 2], 16) for k in (1, 3, 5)])
+        near = np.sum(np.abs(flat - colour).max(axis=1) <= 12)
+        assert near > 300, f"the {name} figure is not on the screenshot ({near} pixels of {hexcode})"
