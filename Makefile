@@ -7,15 +7,22 @@ PY := $(VENV)/bin/python
 BUILD := build
 CMAKE_GEN := -G Ninja
 
-.PHONY: demo test bench sanitize fuzz system venv install cpp consumer clean
+.PHONY: demo test interop bench sanitize fuzz system venv install cpp consumer clean
 
 demo: install
 	$(PY) -m gplvm_ik demo --out out
 
 test: install cpp consumer
+	bash tools/system_deps.sh --browser
 	$(PY) -m ruff check python tests bench examples tools
+	$(PY) -m mypy
 	cd $(BUILD)/cpp && ctest --output-on-failure -j2
 	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) $(PY) -m pytest tests/python
+
+# Our BVH export against Blender's own importer (installs Debian's blender).
+interop: install
+	bash tools/system_deps.sh --blender
+	$(PY) -m pytest tests/python/test_interop_blender.py -ra
 
 bench: install
 	bash tools/system_deps.sh --bench
@@ -48,7 +55,7 @@ system:
 $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" numpy scipy nlopt pytest matplotlib ruff
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy nlopt pytest matplotlib ruff mypy
 	touch $@
 
 venv: $(VENV)/.deps

@@ -2,12 +2,19 @@
 # Installs the system libraries gplvm_ik builds against, when they are
 # missing: Eigen, NLopt, OpenBLAS (BLAS + LAPACK), GoogleTest, CMake, Ninja.
 # Debian/Ubuntu only (apt-get); elsewhere it says what to install and stops.
+# Optional programs the tests use when present (--browser: Chromium for the
+# report's viewer test; --blender: Blender for the BVH interop test) are
+# installed the same way; when that fails the script says so and succeeds,
+# and those tests skip.
 set -euo pipefail
 
 packages=(libeigen3-dev libnlopt-dev libopenblas-dev libgtest-dev cmake ninja-build g++ python3-venv)
 if [ "${1:-}" = "--bench" ]; then packages+=(libbenchmark-dev); fi
 # libFuzzer and clang's sanitizer runtimes for `make fuzz` / `make sanitize`.
 if [ "${1:-}" = "--fuzz" ]; then packages+=(clang libclang-rt-14-dev libfuzzer-14-dev); fi
+optional=""
+if [ "${1:-}" = "--browser" ]; then packages=(chromium); optional="the report's browser test"; fi
+if [ "${1:-}" = "--blender" ]; then packages=(blender); optional="the Blender BVH test"; fi
 
 if ! command -v dpkg-query >/dev/null 2>&1; then
   cat >&2 <<'MSG'
@@ -28,5 +35,12 @@ done
 echo "gplvm_ik: installing system packages: ${missing[*]}"
 sudo=""
 [ "$(id -u)" -eq 0 ] || sudo="sudo"
+if [ -n "$optional" ]; then
+  if ! { $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends \
+         "${missing[@]}" >/dev/null; }; then
+    echo "gplvm_ik: could not install ${missing[*]}: $optional will be skipped" >&2
+  fi
+  exit 0
+fi
 $sudo apt-get update -qq
 DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

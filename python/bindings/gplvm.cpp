@@ -64,6 +64,24 @@ void bind_gplvm(py::module_& m) {
       py::arg("Y"), py::arg("X"), py::arg("alpha"), py::arg("beta"), py::arg("gamma"), py::arg("w"),
       "L_GP (method.md section 2) and its gradient: (value, {X, alpha, beta, gamma, w}, jitter).");
 
+  // Parameter types first, so the signatures below name them (the stubs use them).
+  py::class_<KernelParams>(m, "KernelParams")
+      .def(py::init<double, double, double>(), py::arg("alpha") = 1.0, py::arg("beta") = 100.0,
+           py::arg("gamma") = 1.0)
+      .def_readwrite("alpha", &KernelParams::alpha)
+      .def_readwrite("beta", &KernelParams::beta)
+      .def_readwrite("gamma", &KernelParams::gamma);
+
+  py::class_<DynamicsKernel>(m, "DynamicsKernel")
+      .def(py::init([](double alpha, double gamma, double linear, double beta) {
+             return DynamicsKernel{alpha, gamma, linear, beta};
+           }),
+           py::arg("alpha") = 0.2, py::arg("gamma") = 1.0, py::arg("linear") = 1.0, py::arg("beta") = 1000.0)
+      .def_readwrite("alpha", &DynamicsKernel::alpha)
+      .def_readwrite("gamma", &DynamicsKernel::gamma)
+      .def_readwrite("linear", &DynamicsKernel::linear)
+      .def_readwrite("beta", &DynamicsKernel::beta);
+
   py::class_<Prediction>(m, "Prediction")
       .def_readonly("mean", &Prediction::mean)
       .def_readonly("variance", &Prediction::variance);
@@ -101,22 +119,6 @@ void bind_gplvm(py::module_& m) {
       .def("save", &ScaledGplvm::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())
       .def_static("load", &ScaledGplvm::load, py::arg("path"), py::call_guard<py::gil_scoped_release>());
 
-  py::class_<KernelParams>(m, "KernelParams")
-      .def(py::init<double, double, double>(), py::arg("alpha") = 1.0, py::arg("beta") = 100.0,
-           py::arg("gamma") = 1.0)
-      .def_readwrite("alpha", &KernelParams::alpha)
-      .def_readwrite("beta", &KernelParams::beta)
-      .def_readwrite("gamma", &KernelParams::gamma);
-
-  py::class_<DynamicsKernel>(m, "DynamicsKernel")
-      .def(py::init([](double alpha, double gamma, double linear, double beta) {
-             return DynamicsKernel{alpha, gamma, linear, beta};
-           }),
-           py::arg("alpha") = 0.2, py::arg("gamma") = 1.0, py::arg("linear") = 1.0, py::arg("beta") = 1000.0)
-      .def_readwrite("alpha", &DynamicsKernel::alpha)
-      .def_readwrite("gamma", &DynamicsKernel::gamma)
-      .def_readwrite("linear", &DynamicsKernel::linear)
-      .def_readwrite("beta", &DynamicsKernel::beta);
 
   m.def(
       "gpdm_objective",
@@ -197,7 +199,7 @@ void bind_gplvm(py::module_& m) {
       py::arg("xtol"), py::arg("ftol"), py::arg("initial_kernel"), py::arg("seed"), py::arg("callback"),
       py::arg("sequences") = std::vector<Sequence>(), py::arg("back_constraints") = "none",
       py::arg("back_constraint_gamma") = 0.0, py::arg("dynamics") = "none", py::arg("dynamics_order") = 1,
-      py::arg("initial_dynamics") = DynamicsKernel(),
+      py::arg_v("initial_dynamics", DynamicsKernel(), "DynamicsKernel()"),
       "Fits a scaled GPLVM: (model, status, iterations, evaluations, history).");
 }
 

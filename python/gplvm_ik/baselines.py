@@ -65,7 +65,8 @@ class NearestPoseSolver:
         lookup_ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         r = TrajectoryResult._from_core(self._core.solve_trajectory(t, np.asfortranarray(self.Y[idx])))
         r.ms_per_frame = r.ms_per_frame + lookup_ms
-        r.kinematics_ms = r.kinematics_ms + lookup_ms
+        if r.kinematics_ms is not None:
+            r.kinematics_ms = r.kinematics_ms + lookup_ms
         return r
 
 
@@ -91,7 +92,7 @@ class OracleSolver:
         """x [q] minimising |W (y_true - f(x))|^2."""
         y = np.asarray(y_true, float)[self._active]
         d = np.sum(((self._train_f - y) * self._w) ** 2, axis=1)
-        best_x, best = None, np.inf
+        best_x, best = self.model.X[int(np.argmin(d))], np.inf
         for i in np.argsort(d)[: self.starts]:
             def cost(x):
                 f = self.model.predict(x[None, :])[0][0, self._active]

@@ -11,7 +11,7 @@ import re
 import sys
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -77,7 +77,7 @@ def parse_spec(text: str) -> FileSpec:
 
 def load_spec(spec: FileSpec, fps: float = 25.0) -> PoseData:
     data = load_bvh(spec.path).to_features(fps=fps)
-    if spec.start is not None:
+    if spec.start is not None and spec.stop is not None:
         n = len(data.Y)
         if spec.start >= n or spec.stop > n:
             raise CommandError(f"frame range {spec.start}-{spec.stop} is outside {spec.path} "
@@ -96,7 +96,7 @@ def infer_mm_per_unit(skeleton: Skeleton):
     parents = skeleton.parents
     lengths = np.linalg.norm(skeleton.offsets, axis=1)
     head = next((j for j, n in enumerate(names) if n.split(":")[-1].endswith("head")), None)
-    adj = {j: [] for j in range(len(names))}
+    adj: Dict[int, List[Tuple[int, float]]] = {j: [] for j in range(len(names))}
     for j, p in enumerate(parents):
         if p >= 0:
             adj[j].append((p, lengths[j]))
@@ -179,7 +179,7 @@ def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, m
     pose_err = evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y)
     step_err = evaluation.pose_step_errors_deg(test.skeleton, result.Y, test.Y)
     jump = None
-    if model is not None and result.X.shape[1] > 0:
+    if model is not None and train is not None and result.X.shape[1] > 0:
         jump = evaluation.latent_jump_ratio(result.X, model.X, train.trials)
     hand = result.errors * mm_per_unit
     ms = result.ms_per_frame

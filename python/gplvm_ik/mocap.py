@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field, replace
-from typing import List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -85,7 +85,7 @@ def _parse_bvh(text: str, path):
     if first is None or first.split()[0].upper() != "HIERARCHY":
         raise BvhError(path, ln, "a BVH file starts with HIERARCHY")
     joints: List[_Joint] = []
-    end_sites: List[Tuple[int, np.ndarray]] = []
+    end_sites: List[Tuple[int, Optional[np.ndarray]]] = []
     stack: List[Tuple[str, int]] = []  # ("joint", index) or ("end", index into end_sites)
     pending: Optional[Tuple[str, int]] = None
     while True:
@@ -242,7 +242,7 @@ class Motion:
         for c in self.channels:
             self._columns.append(list(range(start, start + len(c))))
             start += len(c)
-        self._skeleton = None
+        self._skeleton: Optional[Skeleton] = None
 
     # -- basic facts ----------------------------------------------------------
     @property
@@ -541,11 +541,11 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
     J = len(names)
     translated = set(skeleton.translated_joints) | {j for j in range(J) if parents[j] < 0}
     core = skeleton.core
-    children = {j: [] for j in range(J)}
+    children: Dict[int, List[int]] = {j: [] for j in range(J)}
     for j in range(J):
         if parents[j] >= 0:
             children[parents[j]].append(j)
-    ends = {}
+    ends: Dict[int, np.ndarray] = {}
     for name in skeleton.effectors:
         jname, off = skeleton.effector(name)
         ends.setdefault(names.index(jname), off)

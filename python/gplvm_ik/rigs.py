@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+# A parent index per joint (-1: a root), as a list or an integer array.
+Parents = Union[Sequence[int], np.ndarray]
 
 # Normalised names (see _norm) for each role, in order of preference.
 ROLES = {
@@ -41,7 +46,7 @@ class RigJoints:
     tip: Optional[int]
 
 
-def _path_to_root(parents: Sequence[int], j: int) -> List[int]:
+def _path_to_root(parents: Parents, j: int) -> List[int]:
     path = []
     while j >= 0:
         path.append(j)
@@ -62,7 +67,7 @@ def _rig_name(names: Sequence[str]) -> str:
 
 
 def _find_tip(names, parents, wrist: int) -> Optional[int]:
-    children = {}
+    children: Dict[int, List[int]] = {}
     for j, p in enumerate(parents):
         children.setdefault(p, []).append(j)
     below, stack = [], list(children.get(wrist, []))
@@ -78,7 +83,7 @@ def _find_tip(names, parents, wrist: int) -> Optional[int]:
     return None
 
 
-def detect(names: Sequence[str], parents: Sequence[int]) -> RigJoints:
+def detect(names: Sequence[str], parents: Parents) -> RigJoints:
     """The paper's joint set: the torso chain from the root, neck and head,
     right clavicle, shoulder, elbow and wrist (legs and left arm left out),
     as the union of the paths root -> head and root -> right wrist."""
@@ -105,7 +110,7 @@ def detect(names: Sequence[str], parents: Sequence[int]) -> RigJoints:
                      _find_tip(names, parents, found["right_wrist"]))
 
 
-def select(names: Sequence[str], parents: Sequence[int], joints=None, hand=None, tip=None) -> RigJoints:
+def select(names: Sequence[str], parents: Parents, joints=None, hand=None, tip=None) -> RigJoints:
     """Detection, overridden by explicit joint names where given."""
     def index(name, what):
         try:

@@ -4,7 +4,7 @@ layer over the C++ ``gplvm_ik::Skeleton`` (method.md sections 1 and 4)."""
 from __future__ import annotations
 
 import os
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
@@ -22,7 +22,7 @@ class Skeleton:
     detected right hand tip is always ``"right_hand"``.
     """
 
-    def __init__(self, names: Sequence[str], parents: Sequence[int], offsets, fixed_rotations=None,
+    def __init__(self, names: Sequence[str], parents: Union[Sequence[int], np.ndarray], offsets, fixed_rotations=None,
                  translated_joints: Sequence[int] = (0,), rotated_joints: Optional[Sequence[int]] = None,
                  effectors=()):
         names = [str(n) for n in names]
