@@ -52,6 +52,8 @@ add_library(gplvm_ik
   cpp/src/ik_solver.cpp
   cpp/src/dls.cpp
   cpp/src/dynamics.cpp
+  cpp/src/sparse_objective.cpp
+  cpp/src/inducing.cpp
   cpp/src/detail/rbf.cpp
   cpp/src/detail/packed_symmetric.cpp
   cpp/src/detail/cross_product.cpp

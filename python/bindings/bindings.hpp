@@ -7,5 +7,6 @@ namespace gplvm_ik::python {
 void bind_gplvm(pybind11::module_& m);
 void bind_skeleton(pybind11::module_& m);
 void bind_ik(pybind11::module_& m);
+void bind_sparse(pybind11::module_& m);
 
 }  // namespace gplvm_ik::python

@@ -27,6 +27,7 @@ PYBIND11_MODULE(_core, m) {
     }
   });
   gplvm_ik::python::bind_gplvm(m);
+  gplvm_ik::python::bind_sparse(m);
   gplvm_ik::python::bind_skeleton(m);
   gplvm_ik::python::bind_ik(m);
 }

@@ -17,6 +17,12 @@ void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, con
 void dsymm_(const char* side, const char* uplo, const int* m, const int* n, const double* alpha, const double* a,
             const int* lda, const double* b, const int* ldb, const double* beta, double* c, const int* ldc,
             std::size_t, std::size_t);
+void dgemm_(const char* ta, const char* tb, const int* m, const int* n, const int* k, const double* alpha,
+            const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
+            const int* ldc, std::size_t, std::size_t);
+void dtrsm_(const char* side, const char* uplo, const char* transa, const char* diag, const int* m, const int* n,
+            const double* alpha, const double* a, const int* lda, double* b, const int* ldb, std::size_t,
+            std::size_t, std::size_t, std::size_t);
 }
 
 namespace gplvm_ik::detail {
@@ -61,6 +67,23 @@ inline void symm_lower(const Matrix& s, const Matrix& b, Matrix& c) {
   const int ldc = static_cast<int>(c.outerStride());
   const double one = 1.0, zero = 0.0;
   dsymm_("L", "L", &m, &n, &one, s.data(), &lds, b.data(), &ldb, &zero, c.data(), &ldc, 1, 1);
+}
+
+// c <- alpha op(a) op(b) + beta c, op = transpose when t is 'T'.
+inline void gemm(char ta, char tb, double alpha, const Matrix& a, const Matrix& b, double beta, Matrix& c) {
+  const int m = static_cast<int>(c.rows()), n = static_cast<int>(c.cols());
+  const int k = static_cast<int>(ta == 'T' ? a.rows() : a.cols());
+  const int lda = static_cast<int>(a.outerStride()), ldb = static_cast<int>(b.outerStride());
+  const int ldc = static_cast<int>(c.outerStride());
+  dgemm_(&ta, &tb, &m, &n, &k, &alpha, a.data(), &lda, b.data(), &ldb, &beta, c.data(), &ldc, 1, 1);
+}
+
+// b <- L^-1 b (trans 'N') or L^-T b (trans 'T'), L the lower triangle of l.
+inline void trsm_lower(char trans, const Matrix& l, Matrix& b) {
+  const int m = static_cast<int>(b.rows()), n = static_cast<int>(b.cols());
+  const int lda = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
+  const double one = 1.0;
+  dtrsm_("L", "L", &trans, "N", &m, &n, &one, l.data(), &lda, b.data(), &ldb, 1, 1, 1, 1);
 }
 
 }  // namespace gplvm_ik::detail

@@ -1,0 +1,122 @@
+#pragma once
+// Sparse scaled GPLVMs (method.md section 7): M inducing inputs Z replace
+// the N x N kernel matrix K by Q = K_nm K_mm^-1 K_mn (noise-free kernel)
+// plus a diagonal Lambda, so that one objective+gradient costs
+// O(N M^2 + N M D) instead of O(N^3):
+//
+//   C = Q + Lambda,  Lambda = 1/beta I                      (DTC, VFE)
+//                    Lambda = diag(K_nn - Q_nn) + 1/beta I  (FITC)
+//   L = D/2 ln|C| + 1/2 sum_k w_k^2 Yc_k^T C^-1 Yc_k
+//       [+ beta D/2 tr(K_nn - Q_nn)                          (VFE only)]
+//       + 1/2 sum_i |x_i|^2 + ln(alpha beta gamma) - N sum_k ln w_k
+//
+// Each output dimension keeps its own scale: dimension k has covariance
+// C / w_k^2 (and VFE's trace penalty, divided by its noise 1/(beta w_k^2),
+// is the same beta/2 tr(K - Q) for every k). With Z = X every one of them
+// equals the exact L_GP (sgplvm_objective); the VFE value is an upper bound
+// on the exact negative log posterior (Titsias 2009).
+//
+// Everything goes through two M x M Cholesky factors: K_mm = L_m L_m^T and
+// B = I + V Lambda^-1 V^T = L_B L_B^T with V = L_m^-1 K_mn.
+#include <cstdint>
+#include <string>
+
+#include "gplvm_ik/scaled_gplvm.hpp"
+
+namespace gplvm_ik {
+
+enum class Approximation { Exact, Dtc, Vfe, Fitc };
+const char* to_string(Approximation a);                   // "exact" | "dtc" | "vfe" | "fitc"
+Approximation approximation_from_string(const std::string& name);
+
+// Derivatives of the sparse objective: those of L_GP plus dL/dZ [M, q].
+struct SparseGradient {
+  SgplvmGradient base;  // X [N, q], alpha, beta, gamma, w [D]
+  Matrix Z;             // [M, q]
+};
+
+// How K_mm (which has no noise term) is kept factorable: first without
+// jitter, accepted only when every pivot of its Cholesky factor squared is
+// at least floor * alpha (a condition number below about 1 / floor); then
+// with jitter initial * alpha, growing by factor, up to max * alpha; then
+// NumericalError.
+struct InducingJitterPolicy {
+  double floor = 1e-10;
+  double initial = 1e-10;
+  double factor = 10.0;
+  double max = 1e-3;
+};
+
+// The sparse objective for a fixed data set, holding every buffer (about
+// 4 N M + N D + 6 M^2 doubles): after construction no evaluation allocates.
+// Not thread-safe; one per thread.
+class SparseObjective {
+ public:
+  // Y[N, D] finite; M inducing inputs in q dimensions; approximation Dtc,
+  // Vfe or Fitc.
+  SparseObjective(const MatrixRef& Y, Index latent_dim, Index num_inducing, Approximation approximation,
+                  InducingJitterPolicy jitter = {});
+
+  double value(const MatrixRef& X, const MatrixRef& Z, const KernelParams& params, const VectorRef& w);
+  double value_and_gradient(const MatrixRef& X, const MatrixRef& Z, const KernelParams& params, const VectorRef& w,
+                            SparseGradient& grad);
+  // The value with exactly this K_mm jitter (no retries: NumericalError if it
+  // does not factor; jitter < 0 means the policy, as value()).
+  double value_at_jitter(const MatrixRef& X, const MatrixRef& Z, const KernelParams& params, const VectorRef& w,
+                         double jitter);
+
+  // After an evaluation: what prediction needs (method.md section 3 with the
+  // inducing points as support), f(x) = mean + A^T k_m(x) and
+  // sigma^2(x) = alpha + 1/beta - k_m(x)^T P k_m(x), with
+  //   A = Sigma K_mn Lambda^-1 Yc [M, D],  P = K_mm^-1 - Sigma [M, M],
+  //   Sigma = (K_mm + K_mn Lambda^-1 K_nm)^-1.
+  void prediction_terms(Matrix& A, Matrix& P) const;
+
+  double last_jitter() const { return jitter_used_; }
+  Index num_points() const { return Yc_.rows(); }
+  Index output_dim() const { return Yc_.cols(); }
+  Index latent_dim() const { return latent_dim_; }
+  Index num_inducing() const { return m_; }
+  Approximation approximation() const { return approximation_; }
+  const Vector& mean() const { return mean_; }
+
+ private:
+  void check_arguments(const MatrixRef& X, const MatrixRef& Z, const KernelParams& p, const VectorRef& w) const;
+  double evaluate(const MatrixRef& X, const MatrixRef& Z, const KernelParams& p, const VectorRef& w,
+                  double fixed_jitter, SparseGradient* grad);
+  void factor_inducing(const KernelParams& p, double fixed_jitter);
+
+  Index latent_dim_, m_;
+  Approximation approximation_;
+  InducingJitterPolicy jitter_policy_;
+  Vector mean_;             // [D]
+  Matrix Yc_, Ys_, av_;     // [N, D]: Y - mean; Lambda^-1/2 Yc W; C^-1 Yc W
+  Matrix Kmn_, V_, W_, U_;  // [M, N]: K_mn; L_m^-1 K_mn; V Lambda^-1/2, then dL/dK_mn; FITC scratch
+  Matrix Emm_, Lm_, LB_, Binv_, T_;  // [M, M]
+  Matrix c_, H_;            // [M, D]
+  Vector lam_, qn_, gnn_, colsum_, rowsum_;  // [N], [N], [N], [N], [max(M, N)]
+  Vector w_last_;           // [D] the scales of the last evaluation
+  Matrix gZbuf_;            // [M, q]
+  double jitter_used_ = 0.0;
+  double beta_ = 1.0;
+  bool have_terms_ = false;
+};
+
+struct SparseObjectiveResult {
+  double value = 0;
+  SparseGradient gradient;
+  double jitter = 0;
+};
+
+// One-shot form for tests and research.
+SparseObjectiveResult sparse_objective(const MatrixRef& Y, const MatrixRef& X, const MatrixRef& Z,
+                                       const KernelParams& params, const VectorRef& w, Approximation approximation);
+
+// Inducing inputs [M, q] chosen among latent points X[N, q] (M <= N):
+// "kmeans": Lloyd's k-means (k-means++ seeding from seed, at most 50
+// iterations), each centre then moved to its cluster's mean; "farthest": the
+// point nearest the mean of X, then repeatedly the point farthest from
+// those chosen (deterministic; covers the extremes of the latent cloud).
+Matrix initial_inducing(const MatrixRef& X, Index num_inducing, const std::string& method, std::uint64_t seed = 0);
+
+}  // namespace gplvm_ik
