@@ -252,9 +252,16 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
   if (model.dynamics().enabled())
     dynamics_ = std::make_shared<const DynamicsPredictor>(model.X(), model.sequences(), model.dynamics());
   const Index E = static_cast<Index>(effectors_.size());
-  train_effectors_.resize(model.num_points(), 3 * E);
+  if (model.is_sparse()) {
+    candidate_X_ = model.inducing();
+    candidate_Y_ = model.predict(candidate_X_).mean;
+  } else {
+    candidate_X_ = model.X();
+    candidate_Y_ = model.Y();
+  }
+  train_effectors_.resize(candidate_X_.rows(), 3 * E);
   for (Index e = 0; e < E; ++e)
-    train_effectors_.middleCols<3>(3 * e) = skeleton.effector_positions(model.Y(), effectors_[static_cast<size_t>(e)]);
+    train_effectors_.middleCols<3>(3 * e) = skeleton.effector_positions(candidate_Y_, effectors_[static_cast<size_t>(e)]);
 }
 
 IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& workspace) const {
@@ -417,7 +424,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     // Also start from the training poses whose effectors lie nearest the
     // targets, and keep the best answer: a warm start alone cannot cross
     // between distant parts of the latent space.
-    const Index n = model_->num_points(), E = static_cast<Index>(goals.size());
+    const Index n = num_candidates(), E = static_cast<Index>(goals.size());
     for (Index i = 0; i < n; ++i) {
       double d = 0;
       for (Index e = 0; e < E; ++e)
@@ -429,7 +436,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     for (size_t c = 0; c < k; ++c) {
       // A seed within one kernel length of the answer so far adds nothing.
       const Index i = w.distance[c].second;
-      try_start(model_->X().row(i).transpose(), model_->Y().row(i).transpose(), 1.0);
+      try_start(candidate_X_.row(i).transpose(), candidate_Y_.row(i).transpose(), 1.0);
     }
   }
   if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced && time_left()) {

@@ -135,6 +135,10 @@ std::string model_payload(const ScaledGplvm& model) {
   w.f64(bc.gamma);
   w.vector(bc.enabled() ? bc.weights : Vector());
   w.matrix(bc.enabled() ? bc.A : Matrix());
+  // Since 0.3 (files without this part still load): sparse models'
+  // approximation and inducing inputs.
+  w.u32(static_cast<std::uint32_t>(model.approximation()));
+  w.matrix(model.inducing());
   return w.bytes();
 }
 
@@ -197,9 +201,20 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
     bc.weights = r.vector("back-constraint pose weights");
     bc.A = r.matrix("back-constraint A");
   }
+  Approximation approximation = Approximation::Exact;
+  Matrix Z;
+  if (extended && r.remaining() != 0) {
+    const std::uint32_t kind = r.u32();
+    if (kind > static_cast<std::uint32_t>(Approximation::Fitc))
+      throw FileFormatError(what + " names an unknown approximation " + std::to_string(kind));
+    approximation = static_cast<Approximation>(kind);
+    Z = r.matrix("inducing inputs Z");
+    if (approximation == Approximation::Exact && Z.size() != 0)
+      throw FileFormatError(what + " holds inducing inputs for an exact model");
+  }
   if (r.remaining() != 0) r.truncated("the end of the model record");
   try {
-    ScaledGplvm model(Y, X, p, w, jitter);
+    ScaledGplvm model(Y, X, p, w, jitter, Z, approximation);
     model.set_trial_starts(std::move(starts));
     if (extended) {
       model.set_sequences(std::move(sequences));

@@ -10,8 +10,8 @@
 namespace gplvm_ik {
 
 PoseLikelihood::PoseLikelihood(const ScaledGplvm& model)
-    : model_(&model), active_(model.active_columns()), X_(model.X()) {
-  const Index n = model.num_points(), da = static_cast<Index>(active_.size());
+    : model_(&model), active_(model.active_columns()), X_(model.support_points()) {
+  const Index n = X_.rows(), da = static_cast<Index>(active_.size());  // n: support points
   A_.resize(n, da);
   mean_.resize(da);
   w2_.resize(da);

@@ -10,6 +10,7 @@
 #include "detail/validate.hpp"
 #include "gplvm_ik/errors.hpp"
 #include "gplvm_ik/io.hpp"
+#include "gplvm_ik/sparse.hpp"
 
 namespace gplvm_ik {
 
@@ -214,6 +215,53 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
                  "kernel parameters");
 }
 
+ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
+                         double jitter, const MatrixRef& Z, Approximation approximation)
+    : Y_(Y), X_(X), kernel_(kernel), w_(w), jitter_(jitter), approximation_(approximation), Z_(Z) {
+  if (approximation == Approximation::Exact) {
+    *this = ScaledGplvm(Y, X, kernel, w, jitter);
+    return;
+  }
+  if (!(std::isfinite(jitter) && jitter >= 0))
+    detail::fail("jitter must be finite and >= 0; got " + std::to_string(jitter));
+  if (X.cols() < 1) detail::fail("X must be [N, q] with q >= 1; got " + detail::shape_of(X));
+  check_data(Y, X.cols());
+  if (w.size() != Y.cols())
+    detail::fail("w must have D = " + std::to_string(Y.cols()) + " entries; got " + std::to_string(w.size()));
+  constexpr double kLargest = 1e100;
+  for (const auto& [name, largest] : {std::pair<const char*, double>{"Y", Y.cwiseAbs().maxCoeff()},
+                                      {"X", X.cwiseAbs().maxCoeff()},
+                                      {"Z", Z.size() ? Z.cwiseAbs().maxCoeff() : 0.0},
+                                      {"w", w.cwiseAbs().maxCoeff()},
+                                      {"kernel parameter", std::max({kernel.alpha, kernel.beta, kernel.gamma})}}) {
+    if (!(largest <= kLargest)) {
+      std::ostringstream s;
+      s << name << " entries must be at most 1e100 in magnitude; got " << largest;
+      detail::fail(s.str());
+    }
+  }
+  active_ = varying_columns(Y);
+  if (active_.empty()) detail::fail("Y has no varying column: every column is constant");
+  const Index n = Y.rows(), da = static_cast<Index>(active_.size());
+  Matrix Ya(n, da);
+  Vector wa(da);
+  for (Index k = 0; k < da; ++k) {
+    Ya.col(k) = Y.col(active_[static_cast<size_t>(k)]);
+    wa[k] = w[active_[static_cast<size_t>(k)]];
+  }
+  SparseObjective objective(Ya, X.cols(), Z.rows(), approximation);
+  objective_ = objective.value_at_jitter(X, Z, kernel, wa, jitter);
+  mean_ = Y.colwise().mean().transpose();
+  Matrix Aa;
+  objective.prediction_terms(Aa, Kinv_);
+  A_ = Matrix::Zero(Z.rows(), Y.cols());
+  for (Index k = 0; k < da; ++k) A_.col(active_[static_cast<size_t>(k)]) = Aa.col(k);
+  sequences_ = {{0, n}};
+  if (!std::isfinite(objective_) || !A_.allFinite() || !Kinv_.allFinite())
+    detail::fail("the model's numbers overflow (the objective or its inducing-point terms are not finite): check Y, "
+                 "X, Z, w and the kernel parameters");
+}
+
 void ScaledGplvm::set_trial_starts(std::vector<Index> starts) {
   if (starts.empty() || starts.front() != 0) detail::fail("trial starts must begin with 0");
   for (size_t i = 0; i < starts.size(); ++i) {
@@ -239,6 +287,7 @@ void ScaledGplvm::set_sequences(std::vector<Sequence> sequences) {
 
 void ScaledGplvm::set_dynamics(const DynamicsSpec& spec) {
   if (spec.enabled()) {
+    if (is_sparse()) detail::fail("dynamics are not available for sparse models (their N x N dynamics kernel)");
     if (spec.order != 1 && spec.order != 2) detail::fail("dynamics order must be 1 or 2");
     validate_dynamics_kernel(spec.kernel);
     detail::require_positive("dynamics weight", spec.weight);
@@ -251,6 +300,7 @@ void ScaledGplvm::set_back_constraints(BackConstraints bc) {
   if (!(bc.gamma == 0.0 || (std::isfinite(bc.gamma) && bc.gamma > 0)))
     detail::fail("the back-constraint width gamma must be 0 (none) or finite and > 0");
   if (bc.enabled()) {
+    if (is_sparse()) detail::fail("back constraints are not available for sparse models (their N x N kernel)");
     if (!std::isfinite(bc.gamma)) detail::fail("the back-constraint width gamma must be finite and > 0");
     if (bc.A.rows() != num_points() || bc.A.cols() != latent_dim()) {
       std::ostringstream s;
@@ -284,9 +334,14 @@ Prediction ScaledGplvm::predict(const MatrixRef& Xnew) const {
     detail::fail(s.str());
   }
   detail::require_finite("Xnew", Xnew);
-  const Matrix Kx = cross_kernel(Xnew, X_, kernel_);  // [M, N]
+  const Matrix Kx = cross_kernel(Xnew, support_points(), kernel_);  // [M, S]
   Prediction out;
   out.mean = (Kx * A_).rowwise() + mean_.transpose();
+  if (is_sparse()) {  // sigma^2 = kxx - k^T P k, guarded like the IK's
+    const double kxx = kernel_.alpha + 1.0 / kernel_.beta;
+    out.variance = (kxx - ((Kx * Kinv_).array() * Kx.array()).rowwise().sum()).max(1e-12 * kxx).matrix();
+    return out;
+  }
   const Matrix V = L_.triangularView<Eigen::Lower>().solve(Kx.transpose());  // [N, M]
   const double kxx = kernel_.alpha + 1.0 / kernel_.beta;
   out.variance = (kxx - V.colwise().squaredNorm().array()).transpose();

@@ -343,8 +343,24 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
       nx_(n_ * q_),
       nk_(nx_ + 3 + da_),
       dynamic_(options.dynamics != DynamicsKind::None),
-      constrained_(options.back_constraints == BackConstraintKind::Rbf),
-      objective_(active_part(Y_, active_), q_) {
+      constrained_(options.back_constraints == BackConstraintKind::Rbf) {
+  if (options.inducing < 0) detail::fail("inducing must be >= 0 (0: the exact model)");
+  if (options.inducing > 0) {
+    if (options.approximation == Approximation::Exact)
+      detail::fail("a sparse model needs an approximation: 'vfe', 'dtc' or 'fitc'");
+    if (dynamic_ || constrained_)
+      detail::fail("inducing points cannot be combined with dynamics or back constraints (their N x N kernels); "
+                   "use one or the other");
+    if (options.inducing > n_) {
+      std::ostringstream s;
+      s << "inducing = " << options.inducing << " is more than the N = " << n_ << " training frames";
+      detail::fail(s.str());
+    }
+    nz_ = options.inducing * q_;
+    sparse_.emplace(active_part(Y_, active_), q_, options.inducing, options.approximation);
+  } else {
+    dense_.emplace(active_part(Y_, active_), q_);
+  }
   if (sequences_.empty()) sequences_ = {{0, n_}};
   validate_sequences(sequences_, n_, dynamic_ ? options.dynamics_order + 1 : 1);
   const Matrix Ya = active_part(Y_, active_);
@@ -366,7 +382,7 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
     R.diagonal().array() += 1e-3;
     start = Eigen::LLT<Matrix>(R).solve(X0);
   }
-  theta0_.resize(nk_ + (dynamic_ ? 4 : 0));
+  theta0_.resize(nk_ + (dynamic_ ? 4 : 0) + nz_);
   theta0_.head(nx_) = Eigen::Map<const Vector>(start.data(), nx_);
   theta0_[nx_] = std::log(options.initial_kernel.alpha);
   theta0_[nx_ + 1] = std::log(options.initial_kernel.beta);
@@ -374,7 +390,11 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
   theta0_.segment(nx_ + 3, da_) = (1.0 / stdev.array()).log();
   if (dynamic_) {
     const DynamicsKernel& k0 = options.initial_dynamics;
-    theta0_.tail(4) << std::log(k0.alpha), std::log(k0.gamma), std::log(k0.linear), std::log(k0.beta);
+    theta0_.segment(nk_, 4) << std::log(k0.alpha), std::log(k0.gamma), std::log(k0.linear), std::log(k0.beta);
+  }
+  if (nz_ > 0) {
+    const Matrix Z0 = initial_inducing(X0, options.inducing, options.inducing_init, options.seed);
+    theta0_.tail(nz_) = Eigen::Map<const Vector>(Z0.data(), nz_);
   }
   w_.resize(da_);
   X_.resize(n_, q_);
@@ -413,14 +433,29 @@ double TrainingObjective::operator()(const Vector& t, Vector* g) {
   for (double v : {p.alpha, p.beta, p.gamma, dk.alpha, dk.gamma, dk.linear, dk.beta})
     if (!(std::isfinite(v) && v > 0)) return kInf;
   X_ = latent(t);
-  if (!g) return objective_.value(X_, p, w_) + (dynamic_ ? prior_->value(X_, dk, dyn_weight_) : 0.0);
-  double v = objective_.value_and_gradient(X_, p, w_, grad_);
-  gX_ = grad_.X;
+  const Eigen::Map<const Matrix> Z(t.data() + t.size() - nz_, nz_ > 0 ? options_.inducing : 0, q_);
+  if (!g) {
+    if (sparse_) return sparse_->value(X_, Z, p, w_);
+    return dense_->value(X_, p, w_) + (dynamic_ ? prior_->value(X_, dk, dyn_weight_) : 0.0);
+  }
   g->resize(t.size());
+  double v = 0;
+  if (sparse_) {
+    v = sparse_->value_and_gradient(X_, Z, p, w_, sgrad_);
+    grad_.alpha = sgrad_.base.alpha;
+    grad_.beta = sgrad_.base.beta;
+    grad_.gamma = sgrad_.base.gamma;
+    grad_.w = sgrad_.base.w;
+    gX_ = sgrad_.base.X;
+    g->tail(nz_) = Eigen::Map<const Vector>(sgrad_.Z.data(), nz_);
+  } else {
+    v = dense_->value_and_gradient(X_, p, w_, grad_);
+    gX_ = grad_.X;
+  }
   if (dynamic_) {
     v += prior_->value_and_gradient(X_, dk, dyn_weight_, dgrad_);
     gX_ += dgrad_.X;
-    g->tail(4) << dgrad_.alpha * dk.alpha, dgrad_.gamma * dk.gamma, dgrad_.linear * dk.linear, dgrad_.beta * dk.beta;
+    g->segment(nk_, 4) << dgrad_.alpha * dk.alpha, dgrad_.gamma * dk.gamma, dgrad_.linear * dk.linear, dgrad_.beta * dk.beta;
   }
   if (constrained_) {
     Eigen::Map<Matrix> gA(g->data(), n_, q_);
@@ -440,10 +475,17 @@ ScaledGplvm TrainingObjective::model(const Vector& t) {
   DynamicsKernel dk;
   unpack(t, p, w_, dk);
   X_ = latent(t);
-  objective_.value(X_, p, w_);  // find the jitter this point needs
   Vector w_full = Vector::Ones(Y_.cols());  // constant columns keep w = 1 (unused)
   for (size_t k = 0; k < active_.size(); ++k) w_full[active_[k]] = w_[static_cast<Index>(k)];
-  ScaledGplvm model(Y_, X_, p, w_full, objective_.last_jitter());
+  if (sparse_) {
+    const Matrix Z = Eigen::Map<const Matrix>(t.data() + t.size() - nz_, options_.inducing, q_);
+    sparse_->value(X_, Z, p, w_);  // find the jitter this point needs
+    ScaledGplvm model(Y_, X_, p, w_full, sparse_->last_jitter(), Z, options_.approximation);
+    model.set_sequences(sequences_);
+    return model;
+  }
+  dense_->value(X_, p, w_);  // find the jitter this point needs
+  ScaledGplvm model(Y_, X_, p, w_full, dense_->last_jitter());
   model.set_sequences(sequences_);
   if (dynamic_) {
     DynamicsSpec spec;

@@ -90,6 +90,18 @@ void bind_gplvm(py::module_& m) {
       .def(py::init<const MatrixRef&, const MatrixRef&, const KernelParams&, const VectorRef&, double>(),
            py::arg("Y"), py::arg("X"), py::arg("kernel"), py::arg("w"), py::arg("jitter") = 0.0,
            py::call_guard<py::gil_scoped_release>())
+      .def(py::init([](const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
+                       double jitter, const MatrixRef& Z, const std::string& approximation) {
+             const Approximation a = approximation_from_string(approximation);
+             py::gil_scoped_release release;
+             return ScaledGplvm(Y, X, kernel, w, jitter, Z, a);
+           }),
+           py::arg("Y"), py::arg("X"), py::arg("kernel"), py::arg("w"), py::arg("jitter"), py::arg("Z"),
+           py::arg("approximation"))
+      .def_property_readonly("approximation", [](const ScaledGplvm& s) { return std::string(to_string(s.approximation())); })
+      .def_property_readonly("is_sparse", &ScaledGplvm::is_sparse)
+      .def_property_readonly("inducing", &ScaledGplvm::inducing, py::return_value_policy::copy)
+      .def_property_readonly("num_inducing", [](const ScaledGplvm& s) { return s.inducing().rows(); })
       .def_property_readonly("num_points", &ScaledGplvm::num_points)
       .def_property_readonly("output_dim", &ScaledGplvm::output_dim)
       .def_property_readonly("latent_dim", &ScaledGplvm::latent_dim)
@@ -162,8 +174,12 @@ void bind_gplvm(py::module_& m) {
       [](const MatrixRef& Y, Index latent_dim, const std::string& optimizer, int max_iters, double gtol,
          double xtol, double ftol, const KernelParams& initial_kernel, std::uint64_t seed, py::object callback,
          std::vector<Sequence> sequences, const std::string& back_constraints, double back_constraint_gamma,
-         const std::string& dynamics, int dynamics_order, const DynamicsKernel& initial_dynamics) {
+         const std::string& dynamics, int dynamics_order, const DynamicsKernel& initial_dynamics, Index inducing,
+         const std::string& approximation, const std::string& inducing_init) {
         FitOptions o;
+        o.inducing = inducing;
+        o.approximation = approximation_from_string(approximation);
+        o.inducing_init = inducing_init;
         o.sequences = std::move(sequences);
         o.back_constraints = back_constraint_from_string(back_constraints);
         o.back_constraint_gamma = back_constraint_gamma;
@@ -199,7 +215,8 @@ void bind_gplvm(py::module_& m) {
       py::arg("xtol"), py::arg("ftol"), py::arg("initial_kernel"), py::arg("seed"), py::arg("callback"),
       py::arg("sequences") = std::vector<Sequence>(), py::arg("back_constraints") = "none",
       py::arg("back_constraint_gamma") = 0.0, py::arg("dynamics") = "none", py::arg("dynamics_order") = 1,
-      py::arg_v("initial_dynamics", DynamicsKernel(), "DynamicsKernel()"),
+      py::arg_v("initial_dynamics", DynamicsKernel(), "DynamicsKernel()"), py::arg("inducing") = 0,
+      py::arg("approximation") = "vfe", py::arg("inducing_init") = "kmeans",
       "Fits a scaled GPLVM: (model, status, iterations, evaluations, history).");
 }
 

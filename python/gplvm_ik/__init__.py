@@ -8,7 +8,7 @@ from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
 from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
-from gplvm_ik.model import ScaledGPLVM, gpdm_objective, sgplvm_objective
+from gplvm_ik.model import ScaledGPLVM, gpdm_objective, initial_inducing, sgplvm_objective
 from gplvm_ik.skeleton import Skeleton
 from gplvm_ik import baselines, datasets, evaluation  # submodules reachable as gplvm_ik.NAME
 
@@ -31,5 +31,6 @@ __all__ = [
     "pose_objective",
     "gpdm_objective",
     "sgplvm_objective",
+    "initial_inducing",
     "write_bvh",
 ]

@@ -91,13 +91,24 @@ def catch_skeleton() -> Skeleton:
                     [("right_hand", names.index("right_hand"), HAND_TIP)])
 
 
+# Per modelled joint, the axis (0 X, 1 Y, 2 Z) of each of its three Euler turns.
+_EULER_AXES = np.array([["XYZ".index(a) for a in JOINT_RANGES[n][0]] for n in MODELLED])
+
+
 def angles_to_pose(root_t, angles: Dict[str, np.ndarray]) -> np.ndarray:
     """Pose vectors [T, D] from root translations [T, 3] and per-joint angles [T, 3]."""
-    parts = [np.atleast_2d(root_t)]
-    for name in MODELLED:
-        order = JOINT_RANGES[name][0]
-        parts.append(rotations.from_euler(order, np.atleast_2d(angles[name])))
-    return np.hstack(parts)
+    a = np.stack([np.atleast_2d(angles[name]) for name in MODELLED], axis=1)  # [T, J, 3]
+    # rotations.from_euler for every joint at once (the same products, the
+    # same numbers): q = R_o0 R_o1 R_o2 as three axis turns.
+    q = np.zeros(a.shape[:2] + (4,))
+    q[..., 0] = 1.0
+    J = len(MODELLED)
+    for k in range(3):
+        turn = np.zeros(a.shape[:2] + (4,))
+        turn[..., 0] = np.cos(a[..., k] / 2)
+        turn[:, np.arange(J), 1 + _EULER_AXES[:, k]] = np.sin(a[..., k] / 2)
+        q = rotations.multiply(q, turn)
+    return np.hstack([np.atleast_2d(root_t), q.reshape(len(q), -1)])
 
 
 def _root_shift(torso_angles):

@@ -14,23 +14,43 @@ from gplvm_ik._arrays import as_float, as_matrix, as_vector
 from gplvm_ik._progress import ProgressBar
 
 
-def sgplvm_objective(Y, X, alpha, beta, gamma, w):
+APPROXIMATIONS = ("vfe", "dtc", "fitc")
+INDUCING_INITS = ("kmeans", "farthest")
+
+
+def sgplvm_objective(Y, X, alpha, beta, gamma, w, Z=None, approximation: str = "vfe"):
     """L_GP of method.md section 2 and its gradient.
 
     Y[N, D] poses, X[N, q] latent points, alpha, beta, gamma > 0 kernel
     parameters, w[D] > 0 scales. Returns ``(value, grads)`` where ``grads``
     holds the derivatives with respect to the raw parameters (not their
     logs): ``X`` [N, q], ``alpha``, ``beta``, ``gamma`` (floats), ``w`` [D].
+
+    With inducing inputs ``Z`` [M, q], the sparse objective of
+    ``approximation`` "vfe" (Titsias's bound: never below the exact value),
+    "dtc" or "fitc", in O(N M^2 + N M D), and ``grads`` also holds ``"Z"``
+    [M, q]. With Z = X every approximation equals the exact L_GP.
     """
-    value, grads, _jitter = _core.sgplvm_objective(
-        as_matrix("Y", Y, shape_hint="[N, D]"),
-        as_matrix("X", X, shape_hint="[N, q]"),
-        as_float("alpha", alpha),
-        as_float("beta", beta),
-        as_float("gamma", gamma),
-        as_vector("w", w),
-    )
+    Ym = as_matrix("Y", Y, shape_hint="[N, D]")
+    Xm = as_matrix("X", X, shape_hint="[N, q]")
+    args = (as_float("alpha", alpha), as_float("beta", beta), as_float("gamma", gamma), as_vector("w", w))
+    if Z is None:
+        value, grads, _jitter = _core.sgplvm_objective(Ym, Xm, *args)
+        return value, grads
+    if approximation not in APPROXIMATIONS:
+        raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
+    value, grads, _jitter = _core.sparse_objective(Ym, Xm, as_matrix("Z", Z, shape_hint="[M, q]"), *args,
+                                                   approximation)
     return value, grads
+
+
+def initial_inducing(X, num_inducing: int, method: str = "kmeans", seed: int = 0):
+    """Inducing inputs [M, q] for latent points X [N, q]: ``"kmeans"`` (k-means++
+    seeding from ``seed``, then Lloyd's iterations) or ``"farthest"`` (the
+    point nearest the mean, then repeatedly the farthest from those chosen)."""
+    if method not in INDUCING_INITS:
+        raise ValueError(f"inducing_init must be 'kmeans' or 'farthest'; got {method!r}")
+    return _core.initial_inducing(as_matrix("X", X, shape_hint="[N, q]"), int(num_inducing), method, int(seed))
 
 
 BACK_CONSTRAINTS = (None, "rbf")
@@ -72,11 +92,22 @@ class ScaledGPLVM:
 
     After ``fit`` (or ``load``): ``X`` [N, q], ``alpha``, ``beta``,
     ``gamma``, ``w`` [D], ``mean`` [D], ``Y`` [N, D] and ``objective()``.
+
+    ``inducing=M`` makes a sparse model for large data (tens of thousands of
+    frames): M inducing inputs ``Z`` [M, q], learned with X and the kernel,
+    and the likelihood of ``approximation`` "vfe" (default; Titsias's
+    variational bound), "dtc" or "fitc". Training costs O(N M^2 + N M D) per
+    iteration instead of O(N^3), and prediction (so IK) O(M D + M^2) per
+    point instead of O(N D + N^2). Z starts at k-means centres of the PCA
+    latent points (``inducing_init="kmeans"``) or at a farthest-point
+    subset of them (``"farthest"``). Sparse models have no back constraints
+    or dynamics.
     """
 
     def __init__(self, latent_dim: int = 2, *, back_constraints: Optional[str] = None,
                  dynamics: Optional[str] = None, dynamics_order: int = 1,
-                 back_constraint_gamma: Optional[float] = None):
+                 back_constraint_gamma: Optional[float] = None, inducing: Optional[int] = None,
+                 approximation: str = "vfe", inducing_init: str = "kmeans"):
         if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)):
             raise ValueError(f"latent_dim must be an integer; got {latent_dim!r}")
         if latent_dim < 1:
@@ -89,6 +120,19 @@ class ScaledGPLVM:
             raise ValueError(f"dynamics_order must be 1 or 2; got {dynamics_order!r}")
         if back_constraint_gamma is not None and not (np.isfinite(back_constraint_gamma) and back_constraint_gamma > 0):
             raise ValueError(f"back_constraint_gamma must be finite and > 0; got {back_constraint_gamma!r}")
+        if inducing is not None:
+            if isinstance(inducing, bool) or not isinstance(inducing, (int, np.integer)) or inducing < 1:
+                raise ValueError(f"inducing must be a positive integer (or None: the exact model); got {inducing!r}")
+            if back_constraints is not None or dynamics is not None:
+                raise ValueError("inducing points cannot be combined with back constraints or dynamics (their N x N "
+                                 "kernels); use one or the other")
+        if approximation not in APPROXIMATIONS:
+            raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
+        if inducing_init not in INDUCING_INITS:
+            raise ValueError(f"inducing_init must be 'kmeans' or 'farthest'; got {inducing_init!r}")
+        self.inducing = None if inducing is None else int(inducing)
+        self.approximation = approximation
+        self.inducing_init = inducing_init
         self.latent_dim = int(latent_dim)
         self.back_constraints = back_constraints
         self.dynamics = dynamics
@@ -159,7 +203,8 @@ class ScaledGPLVM:
                 Yf, self.latent_dim, str(optimizer), int(max_iters), float(gtol), float(xtol),
                 float(ftol), _core.KernelParams(alpha0, beta0, gamma0), int(seed),
                 on_iteration, seqs, self.back_constraints or "none",
-                float(self.back_constraint_gamma or 0.0), self.dynamics or "none", self.dynamics_order)
+                float(self.back_constraint_gamma or 0.0), self.dynamics or "none", self.dynamics_order,
+                _core.DynamicsKernel(), int(self.inducing or 0), self.approximation, self.inducing_init)
         finally:
             if bar is not None:
                 bar.close()
@@ -176,15 +221,22 @@ class ScaledGPLVM:
         return self
 
     @classmethod
-    def from_parameters(cls, Y, X, alpha, beta, gamma, w, jitter: float = 0.0) -> "ScaledGPLVM":
-        """A model with the given parameters (no training)."""
+    def from_parameters(cls, Y, X, alpha, beta, gamma, w, jitter: float = 0.0, Z=None,
+                        approximation: str = "vfe") -> "ScaledGPLVM":
+        """A model with the given parameters (no training); with inducing
+        inputs ``Z`` [M, q], a sparse model of ``approximation``."""
         Xf = as_matrix("X", X, shape_hint="[N, q]")
         self = cls(latent_dim=max(Xf.shape[1], 1))
-        self._model = _core.ScaledGplvm(
-            as_matrix("Y", Y, shape_hint="[N, D]"), Xf,
-            _core.KernelParams(as_float("alpha", alpha), as_float("beta", beta),
-                               as_float("gamma", gamma)),
-            as_vector("w", w), as_float("jitter", jitter))
+        kernel = _core.KernelParams(as_float("alpha", alpha), as_float("beta", beta), as_float("gamma", gamma))
+        Yf, wf = as_matrix("Y", Y, shape_hint="[N, D]"), as_vector("w", w)
+        if Z is None:
+            self._model = _core.ScaledGplvm(Yf, Xf, kernel, wf, as_float("jitter", jitter))
+        else:
+            if approximation not in APPROXIMATIONS:
+                raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
+            Zf = as_matrix("Z", Z, shape_hint="[M, q]")
+            self._model = _core.ScaledGplvm(Yf, Xf, kernel, wf, as_float("jitter", jitter), Zf, approximation)
+            self.inducing, self.approximation = len(Zf), approximation
         return self
 
     # -- the learned model ----------------------------------------------
@@ -208,6 +260,8 @@ class ScaledGPLVM:
     gamma = property(lambda self: self.core.gamma, doc="Kernel inverse squared length scale.")
     jitter = property(lambda self: self.core.jitter, doc="Diagonal jitter K needed (normally 0).")
 
+    Z = property(lambda self: self.core.inducing, doc="Inducing inputs [M, q] of a sparse model ([0, 0] if dense).")
+    is_sparse = property(lambda self: self.core.is_sparse, doc="True for a model with inducing points.")
     sequences = property(lambda self: [tuple(s) for s in self.core.sequences],
                          doc="The training sequences, (start, stop) frame ranges.")
 
@@ -259,6 +313,8 @@ class ScaledGPLVM:
         self.back_constraints = "rbf" if core.has_back_constraints else None
         self.dynamics = None if core.dynamics == "none" else core.dynamics
         self.dynamics_order = core.dynamics_order
+        if core.is_sparse:
+            self.inducing, self.approximation = core.num_inducing, core.approximation
         return self
 
     def __repr__(self) -> str:
@@ -266,7 +322,8 @@ class ScaledGPLVM:
             return f"ScaledGPLVM(latent_dim={self.latent_dim}, not fitted)"
         m = self._model
         extra = "".join([", back_constraints='rbf'" if m.has_back_constraints else "",
-                         f", dynamics='{m.dynamics}'" if m.dynamics != "none" else ""])
+                         f", dynamics='{m.dynamics}'" if m.dynamics != "none" else "",
+                         f", inducing={m.num_inducing}, approximation='{m.approximation}'" if m.is_sparse else ""])
         return (f"ScaledGPLVM(latent_dim={m.latent_dim}{extra}, N={m.num_points}, D={m.output_dim}, "
                 f"alpha={m.alpha:.4g}, beta={m.beta:.4g}, gamma={m.gamma:.4g}, "
                 f"L_GP={m.objective():.6g})")

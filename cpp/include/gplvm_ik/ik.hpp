@@ -157,6 +157,7 @@ class IkSolver {
   Vector predicted_pose(const VectorRef& x) const;
 
   const PoseLikelihood& likelihood() const { return likelihood_; }
+  Index num_candidates() const { return candidate_X_.rows(); }
   const ScaledGplvm& model() const { return *model_; }
   double objective_scale() const { return objective_scale_; }
   double latent_scale() const { return latent_scale_; }
@@ -181,7 +182,11 @@ class IkSolver {
   IkResult project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const;
   // Goals met first, then the lower objective (or, both unmet, the smaller error).
   static bool better(const IkResult& a, const IkResult& b);
-  Matrix train_effectors_;   // [N, 3E] effector positions of the training poses
+  // Restart candidates: the training points (X, Y) of a dense model, the
+  // inducing points and their predicted poses (Z, f(Z)) of a sparse one, so
+  // that a frame's cost does not grow with N.
+  Matrix candidate_X_, candidate_Y_;  // [C, q], [C, D]
+  Matrix train_effectors_;   // [C, 3E] effector positions of the candidates' poses
   std::shared_ptr<const DynamicsPredictor> dynamics_;  // null without dynamics
 
   const ScaledGplvm* model_;

@@ -50,7 +50,7 @@ class PoseLikelihood {
   const ScaledGplvm* model_;
   std::vector<Index> active_;
   std::shared_ptr<const detail::PackedSymmetric> kinv_;  // K^-1, lower-triangle tiles
-  Matrix X_, A_;     // [N, q], [N, Da]
+  Matrix X_, A_;     // [S, q] support points (X, or a sparse model's Z), [S, Da]
   Vector mean_, w2_; // [Da]
   double alpha_, gamma_, kxx_;
 };

@@ -14,6 +14,12 @@
 
 namespace gplvm_ik {
 
+// Which likelihood a model uses: the exact GP, or a sparse approximation
+// through inducing points (sparse.hpp).
+enum class Approximation { Exact, Dtc, Vfe, Fitc };
+const char* to_string(Approximation a);  // "exact" | "dtc" | "vfe" | "fitc"
+Approximation approximation_from_string(const std::string& name);
+
 // Derivatives of L_GP with respect to the raw parameters (not their logs).
 struct SgplvmGradient {
   Matrix X;          // [N, q]
@@ -119,6 +125,12 @@ class ScaledGplvm {
   ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
               double jitter = 0.0);
 
+  // A sparse model (sparse.hpp): inducing inputs Z[M, q] and an
+  // approximation (Dtc, Vfe or Fitc); jitter is K_mm's. Prediction then
+  // goes through the M inducing points only: O(M D + M^2) per point.
+  ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w, double jitter,
+              const MatrixRef& Z, Approximation approximation);
+
   // Trial boundaries: the first frame of each trial in Y (default {0}).
   // IK starts a trajectory at the mean latent point of these ("home").
   const std::vector<Index>& trial_starts() const { return trial_starts_; }
@@ -144,6 +156,14 @@ class ScaledGplvm {
   Index output_dim() const { return Y_.cols(); }
   Index latent_dim() const { return X_.cols(); }
 
+  // Sparse models: the approximation and the inducing inputs Z[M, q]
+  // (Exact and an empty Z for dense models).
+  Approximation approximation() const { return approximation_; }
+  bool is_sparse() const { return approximation_ != Approximation::Exact; }
+  const Matrix& inducing() const { return Z_; }
+  // The latent points prediction is built on: X (dense) or Z (sparse).
+  const Matrix& support_points() const { return is_sparse() ? Z_ : X_; }
+
   const Matrix& Y() const { return Y_; }
   const Matrix& X() const { return X_; }
   const KernelParams& kernel() const { return kernel_; }
@@ -160,10 +180,12 @@ class ScaledGplvm {
   // Mean [M, D] and variance [M] at Xnew[M, q].
   Prediction predict(const MatrixRef& Xnew) const;
 
-  // Precomputed quantities (method.md section 3).
-  const Matrix& chol_lower() const { return L_; }   // [N, N] L with K = L L^T (upper part zero)
-  const Matrix& alpha_matrix() const { return A_; } // [N, D] A = K^-1 (Y - mean)
-  const Matrix& kernel_inverse() const { return Kinv_; }  // [N, N] K^-1, both triangles
+  // Precomputed quantities (method.md section 3), over the S support
+  // points (S = N dense, M sparse): f(x) = mean + A^T k_S(x) and
+  // sigma^2(x) = alpha + 1/beta - k_S(x)^T P k_S(x).
+  const Matrix& chol_lower() const { return L_; }   // [N, N] L with K = L L^T (upper part zero); empty if sparse
+  const Matrix& alpha_matrix() const { return A_; } // [S, D] A = K^-1 (Y - mean), sparse: Sigma K_mn Lambda^-1 Yc
+  const Matrix& kernel_inverse() const { return Kinv_; }  // [S, S] P = K^-1, sparse: K_mm^-1 - Sigma
 
   // Versioned binary file (see io.hpp); save is atomic (a temporary file
   // renamed over the target), so a failed save leaves an existing file intact.
@@ -181,6 +203,8 @@ class ScaledGplvm {
   std::vector<Sequence> sequences_;
   DynamicsSpec dynamics_;
   BackConstraints back_constraints_;
+  Approximation approximation_ = Approximation::Exact;
+  Matrix Z_;
   Matrix L_, A_, Kinv_;
 };
 

@@ -25,10 +25,6 @@
 
 namespace gplvm_ik {
 
-enum class Approximation { Exact, Dtc, Vfe, Fitc };
-const char* to_string(Approximation a);                   // "exact" | "dtc" | "vfe" | "fitc"
-Approximation approximation_from_string(const std::string& name);
-
 // Derivatives of the sparse objective: those of L_GP plus dL/dZ [M, q].
 struct SparseGradient {
   SgplvmGradient base;  // X [N, q], alpha, beta, gamma, w [D]

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "gplvm_ik/scaled_gplvm.hpp"
+#include "gplvm_ik/sparse.hpp"
 
 namespace gplvm_ik {
 
@@ -89,6 +90,13 @@ struct FitOptions {
   DynamicsKind dynamics = DynamicsKind::None;
   int dynamics_order = 1;
   DynamicsKernel initial_dynamics;
+  // A sparse model (sparse.hpp) with this many inducing inputs (0: the
+  // exact model), learned with X and the kernel. They start at
+  // initial_inducing(PCA latents, inducing, inducing_init, seed). Not
+  // combinable with back constraints or dynamics.
+  Index inducing = 0;
+  Approximation approximation = Approximation::Vfe;
+  std::string inducing_init = "kmeans";
 };
 
 struct FitResult {
@@ -106,7 +114,7 @@ struct FitResult {
 Matrix pca_latent(const MatrixRef& Y, Index latent_dim, std::uint64_t seed = 0);
 
 // The objective fit_scaled_gplvm minimises, as a function of theta (see
-// below), with its gradient: L_GP + L_dyn, the latent points X = K_bc A
+// below), with its gradient: L_GP (or its sparse form) + L_dyn, the latent points X = K_bc A
 // with back constraints (dL/dA = K_bc^T dL/dX). Holds every buffer. Not
 // thread-safe.
 class TrainingObjective {
@@ -132,8 +140,11 @@ class TrainingObjective {
   Index n_, q_, da_, nx_, nk_;
   bool dynamic_, constrained_;
   double dyn_weight_ = 1.0;
-  SgplvmObjective objective_;
+  Index nz_ = 0;  // M q entries of vec(Z) at the end of theta (sparse models)
+  std::optional<SgplvmObjective> dense_;
+  std::optional<SparseObjective> sparse_;
   SgplvmGradient grad_;
+  SparseGradient sgrad_;
   std::optional<GpdmPrior> prior_;
   DynamicsGradient dgrad_;
   BackConstraints bc_;
@@ -143,7 +154,8 @@ class TrainingObjective {
 
 // Fits the model: minimises L_GP (+ L_dyn with dynamics) over theta =
 // [vec(X) or vec(A) with back constraints, log alpha, log beta, log gamma,
-// log w (varying columns), log of the dynamics kernel's four parameters].
+// log w (varying columns), log of the dynamics kernel's four parameters,
+// vec(Z) (sparse models)].
 // Y[N, D] must be finite with N > q and at least one varying
 // column; constant columns are left out of L_GP and predicted exactly.
 // Throws std::invalid_argument on bad input, NumericalError if K cannot be

@@ -32,7 +32,7 @@ struct IkWorkspace::Impl {
         x(s.likelihood().latent_dim()),
         z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
         best_z(z.size()),
-        distance(static_cast<size_t>(s.model().num_points())),
+        distance(static_cast<size_t>(s.num_candidates())),
         // Sized in place: copying a fresh LDLT reads its unset info field.
         soft_ldlt(6 * static_cast<Index>(s.effectors().size())),
         hard_ldlt(6 * static_cast<Index>(s.effectors().size())) {
