@@ -50,8 +50,10 @@ class SparseObjective {
  public:
   // Y[N, D] finite; M inducing inputs in q dimensions; approximation Dtc,
   // Vfe or Fitc.
+  // general_path (for tests): DTC and VFE through the per-point path FITC
+  // takes, instead of their own shorter one; the two agree to rounding.
   SparseObjective(const MatrixRef& Y, Index latent_dim, Index num_inducing, Approximation approximation,
-                  InducingJitterPolicy jitter = {});
+                  InducingJitterPolicy jitter = {}, bool general_path = false);
 
   double value(const MatrixRef& X, const MatrixRef& Z, const KernelParams& params, const VectorRef& w);
   double value_and_gradient(const MatrixRef& X, const MatrixRef& Z, const KernelParams& params, const VectorRef& w,
@@ -81,21 +83,36 @@ class SparseObjective {
   double evaluate(const MatrixRef& X, const MatrixRef& Z, const KernelParams& p, const VectorRef& w,
                   double fixed_jitter, SparseGradient* grad);
   void factor_inducing(const KernelParams& p, double fixed_jitter);
+  struct Terms {
+    double trace_term = 0, dL_ds2 = 0, dL_dalpha_diag = 0;
+  };
+  double homoscedastic_terms(const MatrixRef& X, const KernelParams& p, const VectorRef& w, SparseGradient* grad,
+                             Terms& t);
+  double general_terms(const MatrixRef& X, const KernelParams& p, const VectorRef& w, SparseGradient* grad, Terms& t);
+  void chain_rule(const MatrixRef& X, const MatrixRef& Z, const KernelParams& p, const Terms& t, SparseGradient& grad);
+  double finish_value(double data_term, const MatrixRef& X, const KernelParams& p, const VectorRef& w);
+  void factor_b();
+  void invert_b();
+  void sandwich(Matrix& S, Matrix& scratch) const;          // S <- L_m^-T S L_m^-1
 
   Index latent_dim_, m_;
   Approximation approximation_;
   InducingJitterPolicy jitter_policy_;
-  Vector mean_;             // [D]
-  Matrix Yc_, Ys_, av_;     // [N, D]: Y - mean; Lambda^-1/2 Yc W; C^-1 Yc W
-  Matrix Kmn_, V_, W_, U_;  // [M, N]: K_mn; L_m^-1 K_mn; V Lambda^-1/2, then dL/dK_mn; FITC scratch
-  Matrix Emm_, Lm_, LB_, Binv_, T_;  // [M, M]
+  Vector mean_, yc_norms2_;  // [D]: the column means, |Yc_k|^2
+  Matrix Yc_, Ys_, av_;     // [N, D]: Y - mean; Lambda^-1/2 Yc W (general path); C^-1 Yc W
+  // [M, N]: K_mn; V = L_m^-1 K_mn; V Lambda^-1/2, then dL/dK_mn; the
+  // general path's scratch.
+  Matrix Kmn_, V_, W_, U_;
+  Matrix Emm_, Lm_, Linv_, LB_, Binv_, T_, S_;  // [M, M]
   Matrix c_, H_;            // [M, D]
   Vector lam_, qn_, gnn_, colsum_, rowsum_;  // [N], [N], [N], [N], [max(M, N)]
   Vector w_last_;           // [D] the scales of the last evaluation
   Matrix gZbuf_;            // [M, q]
+  Matrix part_rowsum_, part_px_;  // per loop thread: [M], [M q] partial sums
   double jitter_used_ = 0.0;
   double beta_ = 1.0;
   bool have_terms_ = false;
+  bool general_path_ = false;
 };
 
 struct SparseObjectiveResult {

@@ -20,6 +20,11 @@ void dsymm_(const char* side, const char* uplo, const int* m, const int* n, cons
 void dgemm_(const char* ta, const char* tb, const int* m, const int* n, const int* k, const double* alpha,
             const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
             const int* ldc, std::size_t, std::size_t);
+void dtrtri_(const char* uplo, const char* diag, const int* n, double* a, const int* lda, int* info, std::size_t,
+             std::size_t);
+void dtrmm_(const char* side, const char* uplo, const char* transa, const char* diag, const int* m, const int* n,
+            const double* alpha, const double* a, const int* lda, double* b, const int* ldb, std::size_t,
+            std::size_t, std::size_t, std::size_t);
 void dtrsm_(const char* side, const char* uplo, const char* transa, const char* diag, const int* m, const int* n,
             const double* alpha, const double* a, const int* lda, double* b, const int* ldb, std::size_t,
             std::size_t, std::size_t, std::size_t);
@@ -84,6 +89,23 @@ inline void trsm_lower(char trans, const Matrix& l, Matrix& b) {
   const int lda = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
   const double one = 1.0;
   dtrsm_("L", "L", &trans, "N", &m, &n, &one, l.data(), &lda, b.data(), &ldb, 1, 1, 1, 1);
+}
+
+// In-place inverse of the lower triangle of a (the upper part is left alone).
+inline int trtri_lower(Matrix& a) {
+  const int n = static_cast<int>(a.rows()), lda = static_cast<int>(a.outerStride());
+  int info = 0;
+  dtrtri_("L", "N", &n, a.data(), &lda, &info, 1, 1);
+  return info;
+}
+
+// b <- L b, L the lower triangle of l. (OpenBLAS's trmm runs at gemm speed;
+// its trsm on wide right-hand sides is several times slower.)
+inline void trmm_lower(const Matrix& l, Matrix& b) {
+  const int m = static_cast<int>(b.rows()), n = static_cast<int>(b.cols());
+  const int lda = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
+  const double one = 1.0;
+  dtrmm_("L", "L", "N", "N", &m, &n, &one, l.data(), &lda, b.data(), &ldb, 1, 1, 1, 1);
 }
 
 }  // namespace gplvm_ik::detail
