@@ -138,7 +138,7 @@ void SparseObjective::factor_inducing(const KernelParams& p, double fixed_jitter
     const detail::SmallProblemBlasThreads serial(m, detail::kSerialPotrfMax);
     const bool factored = detail::potrf_lower(Lm_) == 0;
     const bool conditioned = factored && Lm_.diagonal().array().square().minCoeff() >= 0.5 * jp.floor * p.alpha;
-    if (factored && (conditioned || fixed_jitter >= 0)) break;
+    if (conditioned) break;
     if (fixed_jitter >= 0 || jitter >= jp.max * p.alpha * (1 - 1e-12)) {
       std::ostringstream s;
       s << "the inducing points' kernel matrix K_mm is singular even with diagonal jitter " << jitter
