@@ -55,7 +55,7 @@ system:
 $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy nlopt pytest matplotlib ruff mypy
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy nlopt pytest matplotlib ruff mypy "dask[distributed]"
 	touch $@
 
 venv: $(VENV)/.deps

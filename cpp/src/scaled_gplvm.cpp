@@ -198,6 +198,7 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
     Ya.col(k) = Y.col(active_[static_cast<size_t>(k)]);
     wa[k] = w[active_[static_cast<size_t>(k)]];
   }
+  const detail::SerialBlas serial;  // the same K^-1 in every process
   SgplvmObjective objective(Ya, X.cols());
   // Exactly the jitter the fit settled on, no retries: the same numbers.
   objective_ = objective.value_at_jitter(X, kernel, wa, jitter);
@@ -249,6 +250,7 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
     Ya.col(k) = Y.col(active_[static_cast<size_t>(k)]);
     wa[k] = w[active_[static_cast<size_t>(k)]];
   }
+  const detail::SerialBlas serial;  // the same prediction terms in every process
   SparseObjective objective(Ya, X.cols(), Z.rows(), approximation);
   objective_ = objective.value_at_jitter(X, Z, kernel, wa, jitter);
   mean_ = Y.colwise().mean().transpose();

@@ -7,6 +7,7 @@
 
 #include "bindings.hpp"
 #include "gplvm_ik/dynamics.hpp"
+#include "gplvm_ik/io.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/training.hpp"
 
@@ -129,7 +130,10 @@ void bind_gplvm(py::module_& m) {
       .def("objective", &ScaledGplvm::objective)
       .def("predict", &ScaledGplvm::predict, py::arg("Xnew"), py::call_guard<py::gil_scoped_release>())
       .def("save", &ScaledGplvm::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())
-      .def_static("load", &ScaledGplvm::load, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+      .def_static("load", &ScaledGplvm::load, py::arg("path"), py::call_guard<py::gil_scoped_release>())
+      // Pickled as the model file's bytes (for multiprocessing and Dask).
+      .def(py::pickle([](const ScaledGplvm& model) { return py::bytes(model_to_bytes(model)); },
+                      [](const py::bytes& b) { return model_from_bytes(std::string(b)); }));
 
 
   m.def(

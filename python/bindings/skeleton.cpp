@@ -63,7 +63,9 @@ void bind_skeleton(py::module_& m) {
           "Writes the effector position into `position` [3] and d position / dy into the Fortran-ordered "
           "float64 array `J` [3, D]; allocates nothing.")
       .def("save", &Skeleton::save, py::arg("path"), py::call_guard<py::gil_scoped_release>())
-      .def_static("load", &Skeleton::load, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+      .def_static("load", &Skeleton::load, py::arg("path"), py::call_guard<py::gil_scoped_release>())
+      .def(py::pickle([](const Skeleton& s) { return py::bytes(s.to_bytes()); },
+                      [](const py::bytes& b) { return Skeleton::from_bytes(std::string(b)); }));
 }
 
 }  // namespace gplvm_ik::python

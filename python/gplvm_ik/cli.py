@@ -9,192 +9,16 @@ import os
 import pathlib
 import re
 import sys
-import time
-from dataclasses import dataclass
-from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 from gplvm_ik import datasets, evaluation, report
-from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
-from gplvm_ik.ik import IKSolver, TrajectoryResult
-from gplvm_ik.mocap import PoseData, load_bvh
+from gplvm_ik.experiment import (METHODS, MODEL_KINDS, CommandError, check_same_layout, fit_model,
+                                 infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample, test_metrics)
+from gplvm_ik.ik import IKSolver
+from gplvm_ik.mocap import PoseData
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
-
-# What each --method trains (keyword arguments of ScaledGPLVM; None: no model).
-MODEL_KINDS = {
-    "sgplvm": {},                                   # today's default IK
-    "paper": {},                                    # the same model, restarts=0: the paper's method exactly
-    "dls": None,                                    # classical IK from the home pose
-    "nn": None,                                     # the nearest training pose, then DLS from it
-    "bc": {"back_constraints": "rbf"},
-    "gpdm": {"dynamics": "gpdm"},
-    "bgpdm": {"dynamics": "balanced"},
-    "bc+gpdm": {"back_constraints": "rbf", "dynamics": "gpdm"},
-    "oracle": {},                                   # diagnostic: needs the true poses
-}
-METHODS = tuple(MODEL_KINDS)
-ADULT_HEIGHT_MM = 1550.0  # head to toe along the skeleton, an adult of about 1.7 m
-KNOWN_UNITS = {"millimetres": 1.0, "centimetres": 10.0, "inches": 25.4, "CMU ASF units": 1000 * 2.54 / 45.0,
-               "metres": 1000.0}
-
-
-class CommandError(Exception):
-    """A problem with the command line or its inputs: one line, exit 2."""
-
-
-# -- inputs ---------------------------------------------------------------------
-
-@dataclass
-class FileSpec:
-    path: str
-    start: Optional[int] = None
-    stop: Optional[int] = None
-
-    @property
-    def label(self) -> str:
-        name = os.path.basename(self.path)
-        return name if self.start is None else f"{name}:{self.start}-{self.stop}"
-
-
-def parse_spec(text: str) -> FileSpec:
-    """``path.bvh`` or ``path.bvh:START-END`` (frames at 25 Hz, END exclusive)."""
-    m = re.match(r"^(.*\.bvh):(\d+)-(\d+)$", text, re.IGNORECASE)
-    if m:
-        start, stop = int(m.group(2)), int(m.group(3))
-        if stop <= start:
-            raise CommandError(f"bad frame range in '{text}': END must be greater than START")
-        spec = FileSpec(m.group(1), start, stop)
-    elif re.search(r":[^/\\]*$", text) and not os.path.exists(text):
-        raise CommandError(f"bad frame range in '{text}': use path.bvh:START-END with whole numbers")
-    else:
-        spec = FileSpec(text)
-    if not os.path.isfile(spec.path):
-        raise CommandError(f"no such file: {spec.path}")
-    return spec
-
-
-def load_spec(spec: FileSpec, fps: float = 25.0) -> PoseData:
-    data = load_bvh(spec.path).to_features(fps=fps)
-    if spec.start is not None and spec.stop is not None:
-        n = len(data.Y)
-        if spec.start >= n or spec.stop > n:
-            raise CommandError(f"frame range {spec.start}-{spec.stop} is outside {spec.path} "
-                               f"({n} frames at {fps:g} Hz)")
-        data.Y = data.Y[spec.start:spec.stop]
-        data.trials = [(0, spec.stop - spec.start)]
-    data.sources = [spec.label]
-    return data
-
-
-def infer_mm_per_unit(skeleton: Skeleton):
-    """Millimetres per file unit from the skeleton's size: the longest bone
-    path from the head (head to toe) is taken as an adult's 1.55 m, then
-    snapped to a common unit when one is within 25%."""
-    names = [n.lower() for n in skeleton.joint_names]
-    parents = skeleton.parents
-    lengths = np.linalg.norm(skeleton.offsets, axis=1)
-    head = next((j for j, n in enumerate(names) if n.split(":")[-1].endswith("head")), None)
-    adj: Dict[int, List[Tuple[int, float]]] = {j: [] for j in range(len(names))}
-    for j, p in enumerate(parents):
-        if p >= 0:
-            adj[j].append((p, lengths[j]))
-            adj[p].append((j, lengths[j]))
-    start = head if head is not None else 0
-    dist = {start: 0.0}
-    stack = [start]
-    while stack:
-        j = stack.pop()
-        for k, w in adj[j]:
-            if k not in dist:
-                dist[k] = dist[j] + w
-                stack.append(k)
-    span = max(dist.values())
-    if span <= 0:
-        raise CommandError("cannot infer the length unit from a skeleton of zero size; pass --mm-per-unit")
-    raw = ADULT_HEIGHT_MM / span
-    for name, mm in KNOWN_UNITS.items():
-        if abs(np.log(raw / mm)) < np.log(1.25):
-            return mm, name
-    return raw, "a scale inferred from the skeleton's size"
-
-
-def _check_same_layout(train: PoseData, test: PoseData, label: str):
-    if test.modelled_joints != train.modelled_joints:
-        raise CommandError(f"{label} does not share the modelled joints of the training data "
-                           f"({test.modelled_joints} vs {train.modelled_joints})")
-    if test.skeleton.feature_dim != train.skeleton.feature_dim:
-        raise CommandError(f"{label} has a different pose layout from the training data")
-
-
-def _subsample(data: PoseData, max_frames: Optional[int]) -> PoseData:
-    if not max_frames or len(data.Y) <= max_frames:
-        return data
-    idx = np.linspace(0, len(data.Y) - 1, max_frames).round().astype(int)
-    starts = sorted({int(np.searchsorted(idx, a)) for a, _ in data.trials if np.searchsorted(idx, a) < len(idx)})
-    starts = starts if starts and starts[0] == 0 else [0] + starts
-    trials = [(s, e) for s, e in zip(starts, starts[1:] + [len(idx)]) if e > s]
-    return PoseData(Y=data.Y[idx], skeleton=data.skeleton, fps=data.fps, trials=trials, rig=data.rig,
-                    sources=data.sources)
-
-
-def _home_pose(data: PoseData) -> np.ndarray:
-    """The mean of the trials' first poses, quaternions renormalised."""
-    y = np.mean([data.Y[a] for a, _ in data.trials], axis=0)
-    s = 3 * len(data.skeleton.translated_joints)
-    q = y[s:].reshape(-1, 4)
-    y[s:] = (q / np.linalg.norm(q, axis=1, keepdims=True)).ravel()
-    return y
-
-
-# -- the experiment -------------------------------------------------------------
-
-def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True, **kind):
-    t0 = time.perf_counter()
-    model = ScaledGPLVM(latent_dim=latent_dim, **kind).fit(data, max_iters=max_iters, seed=seed, progress=progress)
-    return model, time.perf_counter() - t0
-
-
-def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False):
-    """Solves the right-hand-tip path of ``test`` with its own skeleton;
-    returns (result, targets)."""
-    targets = test.skeleton.effector_positions(test.Y, "right_hand")
-    if method == "dls":
-        return DLSSolver(test.skeleton, _home_pose(train)).solve_trajectory(targets), targets
-    if method == "nn":
-        return NearestPoseSolver(train, test.skeleton).solve_trajectory(targets), targets
-    if method == "oracle":
-        return OracleSolver(model, test.skeleton).solve_trajectory(targets, test.Y), targets
-    solver = IKSolver(model, test.skeleton, restarts=0 if method == "paper" else 2)
-    return solver.solve_trajectory(targets, progress=progress), targets
-
-
-def _stats(values) -> dict:
-    return {"mean": float(np.mean(values)), "max": float(np.max(values))} if len(values) else {"mean": 0.0, "max": 0.0}
-
-
-def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, mm_per_unit: float,
-                 model=None, train: Optional[PoseData] = None) -> dict:
-    pose_err = evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y)
-    step_err = evaluation.pose_step_errors_deg(test.skeleton, result.Y, test.Y)
-    jump = None
-    if model is not None and train is not None and result.X.shape[1] > 0:
-        jump = evaluation.latent_jump_ratio(result.X, model.X, train.trials)
-    hand = result.errors * mm_per_unit
-    ms = result.ms_per_frame
-    return {
-        "file": label,
-        "frames": int(len(test.Y)),
-        "hand_err_mm": _stats(hand),
-        "pose_err_deg": _stats(pose_err),
-        "pose_step_err_deg": _stats(step_err),
-        "latent_jump_ratio": jump,
-        "ms_per_frame": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
-                         "p99": float(np.percentile(ms, 99)), "max": float(np.max(ms))},
-        "converged_fraction": result.converged_fraction,
-    }
-
 
 # -- subcommands ----------------------------------------------------------------
 
@@ -204,10 +28,10 @@ def cmd_evaluate(args) -> int:
     train_specs = [parse_spec(s) for s in args.train]
     test_specs = [parse_spec(s) for s in args.test]
     train = PoseData.concatenate([load_spec(s) for s in train_specs])
-    train = _subsample(train, args.max_train_frames)
+    train = subsample(train, args.max_train_frames)
     tests = [(s, load_spec(s)) for s in test_specs]
     for s, data in tests:
-        _check_same_layout(train, data, s.label)
+        check_same_layout(train, data, s.label)
     if args.mm_per_unit is not None:
         if not args.mm_per_unit > 0:
             raise CommandError("--mm-per-unit must be > 0")
@@ -220,8 +44,10 @@ def cmd_evaluate(args) -> int:
     model, seconds = None, 0.0
     kind = MODEL_KINDS[args.method]
     if kind is not None:
+        kind = dict(kind, **_sparse_kind(args, kind))
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
+           "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
     for k, (spec, data) in enumerate(tests):
         result, targets = solve_test(args.method, model, train, data, progress=not args.quiet)
@@ -236,6 +62,18 @@ def cmd_evaluate(args) -> int:
               f"pose error {t['pose_err_deg']['mean']:.3g} deg mean, {t['ms_per_frame']['median']:.3g} ms/frame "
               f"({how} units)")
     return 0
+
+
+def _sparse_kind(args, kind: dict) -> dict:
+    """ScaledGPLVM keywords for --inducing M / --approximation (none without --inducing)."""
+    if args.inducing is None:
+        return {}
+    if args.inducing < 1:
+        raise CommandError(f"--inducing must be a positive number of inducing points; got {args.inducing}")
+    if kind.get("back_constraints") or kind.get("dynamics"):
+        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle), not with back constraints "
+                           "or dynamics")
+    return {"inducing": args.inducing, "approximation": args.approximation}
 
 
 def _plot_poses(folder, method, result, train, test, targets, label, index=None) -> pathlib.Path:
@@ -258,8 +96,9 @@ def cmd_train(args) -> int:
         data = PoseData.concatenate([load_spec(parse_spec(s)) for s in args.bvh])
     else:
         data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
-    data = _subsample(data, args.max_train_frames)
-    model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet)
+    data = subsample(data, args.max_train_frames)
+    model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet,
+                               **_sparse_kind(args, {}))
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
@@ -332,7 +171,7 @@ def cmd_demo(args) -> int:
     print(f"gplvm-ik demo on {what}: {len(train.trials)} training trial(s), {len(train.Y)} frames, "
           f"D = {train.Y.shape[1]}; held out: {test_label} ({len(test.Y)} frames)")
     if args.bvh:
-        _check_same_layout(train, test, test_label)
+        check_same_layout(train, test, test_label)
     mm, unit = infer_mm_per_unit(train.skeleton)
     model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=True)
     print(f"trained in {seconds:.1f} s: {model.fit_iterations} SCG iterations ({model.fit_status}), "
@@ -412,6 +251,13 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def _sparse_arguments(p) -> None:
+    p.add_argument("--inducing", type=int, default=None, metavar="M",
+                   help="a sparse model with M inducing points (for tens of thousands of frames)")
+    p.add_argument("--approximation", default="vfe", choices=["vfe", "dtc", "fitc"],
+                   help="the sparse likelihood with --inducing (default vfe)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gplvm-ik", description="Scaled GPLVM inverse kinematics: the paper's experiment.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -427,12 +273,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="fit a model on BVH files or the synthetic catches")
     train.add_argument("--bvh", nargs="+", metavar="FILE", help="BVH files (path.bvh or path.bvh:START-END)")
-    train.add_argument("--synthetic", type=int, default=11, metavar="N", help="else: N synthetic catch trials")
+    train.add_argument("--synthetic", type=int, default=11, metavar="N",
+                       help="else: N synthetic catch trials (500 give about 22,000 frames)")
     train.add_argument("--out", default="model.gplvm", help="model file (the skeleton goes beside it, .skel)")
     train.add_argument("--latent-dim", type=int, default=2)
     train.add_argument("--max-iters", type=int, default=300)
     train.add_argument("--max-train-frames", type=int, default=None)
     train.add_argument("--seed", type=int, default=0)
+    _sparse_arguments(train)
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(func=cmd_train)
 
@@ -457,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--max-iters", type=int, default=300)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
+    _sparse_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT")
     ev.add_argument("--plot", metavar="DIR", help="also write fig4_poses.png there: the truth, this method and DLS "
                                                  "as stick figures at evenly spaced frames of each test path")

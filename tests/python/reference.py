@@ -124,3 +124,25 @@ def back_constraint_kernel(Ya, Yb, weights, gamma):
             d = weights * (Ya[i] - Yb[j])
             K[i, j] = np.exp(-0.5 * gamma * d @ d)
     return K
+
+
+def sparse_objective(Y, X, Z, alpha, beta, gamma, w, approximation="vfe"):
+    """The sparse objectives of method.md section 7, with the N x N matrices
+    formed: C = Q + 1/beta I (DTC, VFE) or + diag(K - Q) too (FITC),
+    Q = K_nm K_mm^-1 K_mn; VFE adds beta D/2 tr(K_nn - Q_nn). Each output
+    dimension k is a GP with covariance C / w_k^2."""
+    N, D = Y.shape
+    Yc = Y - Y.mean(axis=0)
+    Knm = rbf(X, Z, alpha, gamma)
+    Q = Knm @ np.linalg.inv(rbf(Z, Z, alpha, gamma)) @ Knm.T
+    C = Q + np.eye(N) / beta
+    if approximation == "fitc":
+        C = C + np.diag(alpha - np.diag(Q))
+    value = 0.0
+    for k in range(D):  # the log density of each output under N(0, C / w_k^2)
+        sign, logdet = np.linalg.slogdet(C / w[k] ** 2)
+        assert sign > 0
+        value += 0.5 * logdet + 0.5 * w[k] ** 2 * Yc[:, k] @ np.linalg.solve(C, Yc[:, k])
+    if approximation == "vfe":
+        value += 0.5 * beta * D * (N * alpha - np.trace(Q))
+    return value + 0.5 * np.sum(X ** 2) + np.log(alpha * beta * gamma)

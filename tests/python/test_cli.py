@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from gplvm_ik import cli, datasets
+from gplvm_ik import datasets, experiment
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "tests"}
@@ -42,7 +42,7 @@ def check_schema(out):
         assert set(t["ms_per_frame"]) == {"median", "p95", "p99", "max"}
 
 
-@pytest.mark.parametrize("method", cli.METHODS)
+@pytest.mark.parametrize("method", experiment.METHODS)
 def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, method):
     args = ["evaluate", "--train", *catch_files[:3], "--test", catch_files[3], f"{catch_files[0]}:5-25",
             "--method", method, "--max-iters", "60", "--json", tmp_path / "out.json", "--quiet"]
@@ -83,8 +83,8 @@ def test_mm_per_unit_inference_on_real_rigs():
     if not CMU.is_dir():
         pytest.skip("../shared/data/cmu is not present")
     from gplvm_ik import load_bvh
-    assert cli.infer_mm_per_unit(load_bvh(CMU / "002_05.bvh").skeleton)[0] == 10.0
-    assert cli.infer_mm_per_unit(load_bvh(CMU / "143_20_30fps.bvh").skeleton)[1] == "CMU ASF units"
+    assert experiment.infer_mm_per_unit(load_bvh(CMU / "002_05.bvh").skeleton)[0] == 10.0
+    assert experiment.infer_mm_per_unit(load_bvh(CMU / "143_20_30fps.bvh").skeleton)[1] == "CMU ASF units"
 
 
 @pytest.mark.parametrize("args, message", [

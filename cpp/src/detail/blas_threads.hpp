@@ -51,4 +51,13 @@ class SmallProblemBlasThreads {
   int restore_ = 0;
 };
 
+// Everything in its scope single-threaded, whatever the size: for results
+// that must not depend on the thread count (a model built from its
+// parameters gives bit-identical K^-1 in every process, so IK answers match
+// across processes, machines' thread settings and Dask workers).
+class SerialBlas : public SmallProblemBlasThreads {
+ public:
+  SerialBlas() : SmallProblemBlasThreads(0, 0) {}
+};
+
 }  // namespace gplvm_ik::detail
