@@ -28,7 +28,8 @@ def load(*specs):
 def main():
     splits = [
         ("catch", gplvm_ik.PoseData.concatenate(load("143_20_30fps.bvh:0-180")), load("143_20_30fps.bvh:180-270")),
-        ("rig", experiment.subsample(gplvm_ik.PoseData.concatenate(load("006_02.bvh", "006_10.bvh", "006_12.bvh")), 400),
+        ("rig", experiment.subsample(
+            gplvm_ik.PoseData.concatenate(load("006_02.bvh", "006_10.bvh", "006_12.bvh")), 400),
          load("006_14.bvh", "002_05.bvh:0-150")),
     ]
     total = exceptions = 0

@@ -13,6 +13,7 @@ import sys
 import numpy as np
 
 from gplvm_ik import datasets, evaluation, report
+from gplvm_ik.batch import solve_clips
 from gplvm_ik.experiment import (METHODS, MODEL_KINDS, CommandError, check_same_layout, fit_model,
                                  infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample, test_metrics)
 from gplvm_ik.ik import IKSolver
@@ -139,6 +140,53 @@ def cmd_solve(args) -> int:
     print(f"solved {len(targets)} frames: hand error max {result.errors.max():.3g} (file units), "
           f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {out.with_suffix('.csv')} and "
           f"{out.with_suffix('.bvh')}")
+    return 0
+
+
+def cmd_batch(args) -> int:
+    model = ScaledGPLVM.load(args.model)
+    specs = [parse_spec(s) for s in args.bvh]
+    clips = [load_spec(s) for s in specs]
+    D = model.Y.shape[1]
+    for spec, clip in zip(specs, clips):
+        if clip.skeleton.feature_dim != D:
+            raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
+                               "it was trained on another rig or joint set")
+    client = None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
+        client = Client(args.scheduler)
+    targets = [c.skeleton.effector_positions(c.Y, "right_hand") for c in clips]
+    try:
+        results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet)
+    finally:
+        if client is not None:
+            client.close()
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stems = [pathlib.Path(s.path).stem + (f"_{s.start}-{s.stop}" if s.start is not None else "") for s in specs]
+    if len(set(stems)) < len(stems):  # the same file twice: number them
+        stems = [f"{i:03d}_{stem}" for i, stem in enumerate(stems)]
+    rows = []
+    for spec, clip, r, stem in zip(specs, clips, results, stems):
+        mm = args.mm_per_unit if args.mm_per_unit is not None else infer_mm_per_unit(clip.skeleton)[0]
+        clip.to_bvh(out / f"{stem}_ik.bvh", r.Y)
+        m = test_metrics("sgplvm", r, clip, spec.label, mm, model, None)
+        rows.append([spec.label, m["frames"], m["hand_err_mm"]["max"], m["pose_err_deg"]["mean"],
+                     m["pose_step_err_deg"]["mean"], m["ms_per_frame"]["median"], m["ms_per_frame"]["p99"],
+                     m["converged_fraction"], f"{stem}_ik.bvh"])
+    header = ["file", "frames", "hand_err_mm_max", "pose_err_deg_mean", "pose_step_err_deg_mean", "ms_median",
+              "ms_p99", "converged_fraction", "solved_bvh"]
+    tmp = out / "metrics.csv.tmp"
+    tmp.write_text("\n".join(",".join(str(v) if not isinstance(v, float) else f"{v:.6g}" for v in row)
+                             for row in [header] + rows) + "\n")
+    os.replace(tmp, out / "metrics.csv")
+    print(f"solved {len(clips)} clips ({sum(len(c.Y) for c in clips)} frames) "
+          f"{'on ' + args.scheduler if args.scheduler else 'on this machine'}; wrote {out}/metrics.csv and "
+          f"{len(clips)} *_ik.bvh")
     return 0
 
 
@@ -292,6 +340,18 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
     solve.add_argument("--quiet", action="store_true")
     solve.set_defaults(func=cmd_solve)
+
+    batch = sub.add_parser("batch", help="solve many clips' hand paths with a model, locally or on a Dask cluster")
+    batch.add_argument("--model", required=True)
+    batch.add_argument("--bvh", nargs="+", required=True, metavar="FILE",
+                       help="clips (path.bvh or path.bvh:START-END), each solved with its own skeleton")
+    batch.add_argument("--out", required=True, metavar="DIR",
+                       help="writes DIR/STEM_ik.bvh per clip and DIR/metrics.csv")
+    batch.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a dask.distributed scheduler (tcp://host:8786); default: this machine's cores")
+    batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
+    batch.add_argument("--quiet", action="store_true")
+    batch.set_defaults(func=cmd_batch)
 
     ev = sub.add_parser("evaluate", help="train on some files, solve the hand paths of others, write JSON metrics")
     ev.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
