@@ -116,7 +116,8 @@ def _solve_distributed(client, model, skeletons, paths, progress, ik_options) ->
         raise ImportError("solve_clips(client=...) needs dask.distributed: pip install gplvm_ik[distributed]") from None
     unique: Dict[int, Skeleton] = {id(s): s for s in skeletons}
     # Once to every worker: the model and each distinct skeleton.
-    scattered = client.scatter([model] + list(unique.values()), broadcast=True)
+    # hash=False: fresh keys per call, so a previous call's release cannot take them away.
+    scattered = client.scatter([model] + list(unique.values()), broadcast=True, hash=False)
     model_future, skel_futures = scattered[0], dict(zip(unique, scattered[1:]))
     futures = [client.submit(_worker_solve, model_future, skel_futures[id(s)], p, ik_options, pure=False)
                for s, p in zip(skeletons, paths)]
