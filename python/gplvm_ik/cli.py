@@ -221,7 +221,8 @@ def cmd_demo(args) -> int:
     if args.bvh:
         check_same_layout(train, test, test_label)
     mm, unit = infer_mm_per_unit(train.skeleton)
-    model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=True)
+    model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=True,
+                               **_sparse_kind(args, {}))
     print(f"trained in {seconds:.1f} s: {model.fit_iterations} SCG iterations ({model.fit_status}), "
           f"L_GP = {model.objective():.6g}, alpha = {model.alpha:.4g}, beta = {model.beta:.4g}, "
           f"gamma = {model.gamma:.4g}")
@@ -317,6 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--latent-dim", type=int, default=2)
     demo.add_argument("--max-iters", type=int, default=300, help="SCG iterations (default 300)")
     demo.add_argument("--seed", type=int, default=0)
+    _sparse_arguments(demo)
     demo.set_defaults(func=cmd_demo)
 
     train = sub.add_parser("train", help="fit a model on BVH files or the synthetic catches")

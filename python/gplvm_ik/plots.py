@@ -36,6 +36,9 @@ def latent_space(path, model, trials, solved=None, title="Learned latent space")
     for i, (a, b) in enumerate(trials):
         ax.plot(X[a:b, 0], X[a:b, 1], "-", color=colours[i % len(colours)], lw=1.5)
     ax.plot(X[:, 0], X[:, 1], "x", color="red", ms=4, mew=1, label="training points")
+    if getattr(model, "is_sparse", False) and model.Z.shape[1] >= 2:
+        ax.plot(model.Z[:, 0], model.Z[:, 1], "o", mfc="none", mec="white", ms=6, mew=1.2,
+                label=f"inducing points (M = {len(model.Z)})")
     for (label, trace), style in zip((solved or {}).items(), ["o-", "s-", "^-"]):
         P = np.asarray(trace)
         if P.shape[1] == 1:

@@ -165,3 +165,25 @@ def test_a_20k_frame_fit_and_ik_with_it():
     targets = held_out.skeleton.effector_positions(held_out.poses.Y)
     result = gplvm_ik.IKSolver(model, held_out.skeleton).solve_trajectory(targets)
     assert result.errors.max() < 1e-6 and result.converged_fraction == 1.0
+
+
+def test_the_cpp_host_reads_a_sparse_model_and_gives_pythons_answers(sparse_model, catches, tmp_path,
+                                                                     consumer_binary):
+    sparse_model.save(tmp_path / "model.gplvm")
+    catches.skeleton.save(tmp_path / "skeleton.skel")
+    targets = catches.skeleton.effector_positions(catches.poses.trial(11).Y)
+    np.savetxt(tmp_path / "targets.csv", targets, delimiter=",", fmt="%.17g")
+    subprocess.run([consumer_binary, "ik", str(tmp_path / "model.gplvm"), str(tmp_path / "skeleton.skel"),
+                    str(tmp_path / "targets.csv"), str(tmp_path / "poses.csv")], check=True, capture_output=True)
+    poses = np.loadtxt(tmp_path / "poses.csv", delimiter=",", ndmin=2)
+    expected = gplvm_ik.IKSolver(sparse_model, catches.skeleton).solve_trajectory(targets)
+    np.testing.assert_array_equal(poses[:, :2], expected.X)
+    np.testing.assert_array_equal(poses[:, 2:], expected.Y)
+    Xnew = sparse_model.X[:5] + 0.1
+    np.savetxt(tmp_path / "x.csv", Xnew, delimiter=",", fmt="%.17g")
+    subprocess.run([consumer_binary, "predict", str(tmp_path / "model.gplvm"), str(tmp_path / "x.csv"),
+                    str(tmp_path / "out.csv")], check=True)
+    out = np.loadtxt(tmp_path / "out.csv", delimiter=",", ndmin=2)
+    mean, var = sparse_model.predict(Xnew)
+    np.testing.assert_array_equal(out[:, :-1], mean)
+    np.testing.assert_array_equal(out[:, -1], var)
