@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "detail/blas_threads.hpp"
 #include "detail/lapack.hpp"
 #include "detail/rbf.hpp"
 #include "detail/validate.hpp"
@@ -161,7 +162,9 @@ DynamicsPredictor::DynamicsPredictor(const MatrixRef& X, const std::vector<Seque
                                      const DynamicsSpec& spec)
     : spec_(spec) {
   // The training posterior through the prior's own factorisation (the same
-  // kernel matrix and jitter rule as learning).
+  // kernel matrix and jitter rule as learning), single-threaded: the same
+  // numbers in every process, whatever its BLAS thread count.
+  const detail::SerialBlas serial;
   GpdmPrior prior(sequences, X.rows(), X.cols(), spec.order);
   prior.value(X, spec.kernel, 1.0);
   prior.posterior(Kinv_, B_);

@@ -11,7 +11,7 @@ import pytest
 from gplvm_ik import datasets, experiment
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
-KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "tests"}
+KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
              "ms_per_frame", "converged_fraction"}
 

@@ -207,10 +207,13 @@ def test_model_files_from_before_sequences_still_load(fitted, tmp_path):
     raw = (tmp_path / "new.gplvm").read_bytes()
     payload = raw[24:-8]
     n_seq = len(model.sequences)
+    sparse_part = 4 + 16  # approximation, an empty Z (since 0.3)
     extension = 8 + 16 * n_seq + 4 + 4 + 5 * 8 + 8 + 8 + 16  # sequences, dynamics, back constraints (none)
-    old = payload[:-extension]
-    (tmp_path / "old.gplvm").write_bytes(raw[:16] + struct.pack("<Q", len(old)) + old + struct.pack("<Q", fnv1a64(old)))
-    back = gplvm_ik.ScaledGPLVM.load(tmp_path / "old.gplvm")
-    np.testing.assert_array_equal(back.X, model.X)
-    assert not back.has_dynamics and not back.has_back_constraints
-    assert back.sequences[0][0] == 0
+    for name, cut in [("0.1", extension + sparse_part), ("0.2", sparse_part)]:
+        old = payload[:-cut]
+        path = tmp_path / f"old{name}.gplvm"
+        path.write_bytes(raw[:16] + struct.pack("<Q", len(old)) + old + struct.pack("<Q", fnv1a64(old)))
+        back = gplvm_ik.ScaledGPLVM.load(path)
+        np.testing.assert_array_equal(back.X, model.X)
+        assert not back.has_dynamics and not back.has_back_constraints and not back.is_sparse
+        assert back.sequences[0][0] == 0

@@ -3,6 +3,7 @@ host's stream mode. Timings stay out of the assertions: they check what a
 budget promises (statuses, goals met, the anytime answer) and that a stream
 gives a path's frames exactly."""
 
+import os
 import subprocess
 
 import numpy as np
@@ -84,8 +85,11 @@ def test_cpp_host_streams_with_and_without_a_budget(catches, tmp_path, consumer_
     targets = data.skeleton.effector_positions(data.trial(4).Y)
     np.savetxt(tmp_path / "t.csv", targets, delimiter=",", fmt="%.17g")
     args = [consumer_binary, "stream", tmp_path / "m.gplvm", tmp_path / "m.skel", tmp_path / "t.csv"]
+    # The host on one BLAS thread, this process on its own count: a model and
+    # its dynamics are rebuilt single-threaded, so the answers are the same.
+    one_thread = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     out = subprocess.run([*map(str, args), str(tmp_path / "free.csv")], check=True, capture_output=True,
-                         text=True).stdout
+                         text=True, env=one_thread).stdout
     assert "p99" in out and "budget" not in out
     poses = np.loadtxt(tmp_path / "free.csv", delimiter=",", ndmin=2)
     expected = gplvm_ik.IKSolver(model, data.skeleton).solve_trajectory(targets)
