@@ -167,47 +167,56 @@ std::vector<Index> varying_columns(const MatrixRef& Y) {
   return out;
 }
 
-ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
-                         double jitter)
-    : Y_(Y), X_(X), kernel_(kernel), w_(w), jitter_(jitter) {
-  if (!(std::isfinite(jitter) && jitter >= 0))
-    detail::fail("jitter must be finite and >= 0; got " + std::to_string(jitter));
-  if (X.cols() < 1) detail::fail("X must be [N, q] with q >= 1; got " + detail::shape_of(X));
-  check_data(Y, X.cols());
-  if (w.size() != Y.cols())
-    detail::fail("w must have D = " + std::to_string(Y.cols()) + " entries; got " + std::to_string(w.size()));
+// Validates a model's parameters and returns its varying columns of Y and
+// their scales (what L_GP and prediction use).
+void ScaledGplvm::prepare(const MatrixRef& Z, Matrix& Ya, Vector& wa) {
+  if (!(std::isfinite(jitter_) && jitter_ >= 0))
+    detail::fail("jitter must be finite and >= 0; got " + std::to_string(jitter_));
+  if (X_.cols() < 1) detail::fail("X must be [N, q] with q >= 1; got " + detail::shape_of(X_));
+  check_data(Y_, X_.cols());
+  if (w_.size() != Y_.cols())
+    detail::fail("w must have D = " + std::to_string(Y_.cols()) + " entries; got " + std::to_string(w_.size()));
   // Past this size squares and sums overflow (a corrupt file, not data).
   constexpr double kLargest = 1e100;
-  auto bounded = [&](const char* name, double largest) {
+  for (const auto& [name, largest] :
+       {std::pair<const char*, double>{"Y", Y_.cwiseAbs().maxCoeff()},
+        {"X", X_.cwiseAbs().maxCoeff()},
+        {"Z", Z.size() ? Z.cwiseAbs().maxCoeff() : 0.0},
+        {"w", w_.cwiseAbs().maxCoeff()},
+        {"kernel parameter", std::max({kernel_.alpha, kernel_.beta, kernel_.gamma})}}) {
     if (!(largest <= kLargest)) {
       std::ostringstream s;
       s << name << " entries must be at most 1e100 in magnitude; got " << largest;
       detail::fail(s.str());
     }
-  };
-  bounded("Y", Y.cwiseAbs().maxCoeff());
-  bounded("X", X.cwiseAbs().maxCoeff());
-  bounded("w", w.cwiseAbs().maxCoeff());
-  bounded("kernel parameter", std::max({kernel.alpha, kernel.beta, kernel.gamma}));
-  active_ = varying_columns(Y);
-  if (active_.empty()) detail::fail("Y has no varying column: every column is constant");
-  const Index n = Y.rows(), da = static_cast<Index>(active_.size());
-  Matrix Ya(n, da);
-  Vector wa(da);
-  for (Index k = 0; k < da; ++k) {
-    Ya.col(k) = Y.col(active_[static_cast<size_t>(k)]);
-    wa[k] = w[active_[static_cast<size_t>(k)]];
   }
+  active_ = varying_columns(Y_);
+  if (active_.empty()) detail::fail("Y has no varying column: every column is constant");
+  const Index n = Y_.rows(), da = static_cast<Index>(active_.size());
+  Ya.resize(n, da);
+  wa.resize(da);
+  for (Index k = 0; k < da; ++k) {
+    Ya.col(k) = Y_.col(active_[static_cast<size_t>(k)]);
+    wa[k] = w_[active_[static_cast<size_t>(k)]];
+  }
+  mean_ = Y_.colwise().mean().transpose();
+  sequences_ = {{0, n}};
+}
+
+ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
+                         double jitter)
+    : Y_(Y), X_(X), kernel_(kernel), w_(w), jitter_(jitter) {
+  Matrix Ya;
+  Vector wa;
+  prepare(Matrix(), Ya, wa);
   const detail::SerialBlas serial;  // the same K^-1 in every process
   SgplvmObjective objective(Ya, X.cols());
   // Exactly the jitter the fit settled on, no retries: the same numbers.
   objective_ = objective.value_at_jitter(X, kernel, wa, jitter);
-  mean_ = Y.colwise().mean().transpose();
   L_ = objective.cholesky_factor();
   L_.triangularView<Eigen::StrictlyUpper>().setZero();
-  A_ = Matrix::Zero(n, Y.cols());
-  for (Index k = 0; k < da; ++k) A_.col(active_[static_cast<size_t>(k)]) = objective.solved_data().col(k);
-  sequences_ = {{0, n}};
+  A_ = Matrix::Zero(Y.rows(), Y.cols());
+  for (Index k = 0; k < Ya.cols(); ++k) A_.col(active_[static_cast<size_t>(k)]) = objective.solved_data().col(k);
   Kinv_ = L_;
   detail::potri_lower(Kinv_);
   Kinv_.triangularView<Eigen::StrictlyUpper>() = Kinv_.transpose();
@@ -223,42 +232,16 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
     *this = ScaledGplvm(Y, X, kernel, w, jitter);
     return;
   }
-  if (!(std::isfinite(jitter) && jitter >= 0))
-    detail::fail("jitter must be finite and >= 0; got " + std::to_string(jitter));
-  if (X.cols() < 1) detail::fail("X must be [N, q] with q >= 1; got " + detail::shape_of(X));
-  check_data(Y, X.cols());
-  if (w.size() != Y.cols())
-    detail::fail("w must have D = " + std::to_string(Y.cols()) + " entries; got " + std::to_string(w.size()));
-  constexpr double kLargest = 1e100;
-  for (const auto& [name, largest] : {std::pair<const char*, double>{"Y", Y.cwiseAbs().maxCoeff()},
-                                      {"X", X.cwiseAbs().maxCoeff()},
-                                      {"Z", Z.size() ? Z.cwiseAbs().maxCoeff() : 0.0},
-                                      {"w", w.cwiseAbs().maxCoeff()},
-                                      {"kernel parameter", std::max({kernel.alpha, kernel.beta, kernel.gamma})}}) {
-    if (!(largest <= kLargest)) {
-      std::ostringstream s;
-      s << name << " entries must be at most 1e100 in magnitude; got " << largest;
-      detail::fail(s.str());
-    }
-  }
-  active_ = varying_columns(Y);
-  if (active_.empty()) detail::fail("Y has no varying column: every column is constant");
-  const Index n = Y.rows(), da = static_cast<Index>(active_.size());
-  Matrix Ya(n, da);
-  Vector wa(da);
-  for (Index k = 0; k < da; ++k) {
-    Ya.col(k) = Y.col(active_[static_cast<size_t>(k)]);
-    wa[k] = w[active_[static_cast<size_t>(k)]];
-  }
+  Matrix Ya;
+  Vector wa;
+  prepare(Z, Ya, wa);
   const detail::SerialBlas serial;  // the same prediction terms in every process
   SparseObjective objective(Ya, X.cols(), Z.rows(), approximation);
   objective_ = objective.value_at_jitter(X, Z, kernel, wa, jitter);
-  mean_ = Y.colwise().mean().transpose();
   Matrix Aa;
   objective.prediction_terms(Aa, Kinv_);
   A_ = Matrix::Zero(Z.rows(), Y.cols());
-  for (Index k = 0; k < da; ++k) A_.col(active_[static_cast<size_t>(k)]) = Aa.col(k);
-  sequences_ = {{0, n}};
+  for (Index k = 0; k < Ya.cols(); ++k) A_.col(active_[static_cast<size_t>(k)]) = Aa.col(k);
   if (!std::isfinite(objective_) || !A_.allFinite() || !Kinv_.allFinite())
     detail::fail("the model's numbers overflow (the objective or its inducing-point terms are not finite): check Y, "
                  "X, Z, w and the kernel parameters");

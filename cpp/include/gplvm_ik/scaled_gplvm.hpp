@@ -193,6 +193,7 @@ class ScaledGplvm {
   static ScaledGplvm load(const std::string& path);
 
  private:
+  void prepare(const MatrixRef& Z, Matrix& Ya, Vector& wa);
   Matrix Y_, X_;
   KernelParams kernel_;
   Vector w_, mean_;
