@@ -255,3 +255,34 @@ TEST(Sparse, InducingInitialisationsPickSpreadPoints) {
   EXPECT_THROW(initial_inducing(X, 0, "kmeans"), std::invalid_argument);
   EXPECT_THROW(initial_inducing(X, 5, "random"), std::invalid_argument);
 }
+
+TEST(Sparse, LargeProblemsSplitOverThreadsKeepTheirGradients) {
+  // Large enough that the kernel fill and the chain rule split over the
+  // cores (detail::loop_threads): spot-checked against central differences.
+  Problem pr = random_problem(41, 16000, 16, 3);
+  for (Index i = 0; i < 16; ++i) pr.Z.row(i) << -1.5 + static_cast<double>(i % 4), -1.5 + static_cast<double>(i / 4);
+  // A grid: a well-conditioned K_mm, so that central differences of a value of
+  // about 1e6 resolve the gradient.
+  SparseObjective objective(pr.Y, 2, 16, Approximation::Vfe);
+  SparseGradient g;
+  objective.value_and_gradient(pr.X, pr.Z, pr.p, pr.w, g);
+  SparseGradient again;
+  objective.value_and_gradient(pr.X, pr.Z, pr.p, pr.w, again);
+  EXPECT_EQ(g.base.X, again.base.X);  // the same split every time
+  EXPECT_EQ(g.Z, again.Z);
+  const double h = 1e-4;
+  for (const auto& [row, col] : {std::pair<Index, Index>{0, 0}, {7999, 1}, {15999, 0}}) {
+    Matrix Xp = pr.X, Xm = pr.X;
+    Xp(row, col) += h;
+    Xm(row, col) -= h;
+    const double numeric = (objective.value(Xp, pr.Z, pr.p, pr.w) - objective.value(Xm, pr.Z, pr.p, pr.w)) / (2 * h);
+    EXPECT_NEAR(g.base.X(row, col), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << row;
+  }
+  for (const auto& [row, col] : {std::pair<Index, Index>{0, 1}, {15, 0}}) {
+    Matrix Zp = pr.Z, Zm = pr.Z;
+    Zp(row, col) += h;
+    Zm(row, col) -= h;
+    const double numeric = (objective.value(pr.X, Zp, pr.p, pr.w) - objective.value(pr.X, Zm, pr.p, pr.w)) / (2 * h);
+    EXPECT_NEAR(g.Z(row, col), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << row;
+  }
+}
