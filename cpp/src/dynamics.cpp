@@ -20,8 +20,9 @@ void validate_sequences(const std::vector<Sequence>& sequences, Index num_points
     std::ostringstream s;
     s << "sequence " << i << " (" << a << ", " << b << ")";
     if (a < 0 || b > num_points) detail::fail(s.str() + " runs outside the data's " + std::to_string(num_points) + " frames");
-    if (b - a < min_length)
-      detail::fail(s.str() + " has " + std::to_string(std::max<Index>(b - a, 0)) + " frame(s); it needs at least " +
+    // b < a first: with a >= 0 and b <= N, b - a cannot overflow after it.
+    if (b < a || b - a < min_length)
+      detail::fail(s.str() + " has " + std::to_string(b < a ? Index{0} : b - a) + " frame(s); it needs at least " +
                    std::to_string(min_length));
     if (a < end) detail::fail(s.str() + " overlaps the one before it or is out of order");
     end = b;

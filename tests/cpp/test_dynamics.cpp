@@ -6,6 +6,7 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include "finite_diff.hpp"
@@ -100,6 +101,9 @@ TEST(Gpdm, BadSequencesAndParametersGiveClearErrors) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("overlaps"), std::string::npos) << e.what();
   }
+  // A stop far below its start (a corrupt file, found by libFuzzer): an
+  // error, not a signed overflow computing its length.
+  EXPECT_THROW(validate_sequences({{327680, std::numeric_limits<Index>::min() + 8}}, 400000), std::invalid_argument);
   GpdmPrior prior({{0, 20}}, 20, 2);
   const Matrix X = Matrix::Zero(20, 2);
   EXPECT_THROW(prior.value(X, DynamicsKernel{-1, 1, 1, 1}, 1.0), std::invalid_argument);
