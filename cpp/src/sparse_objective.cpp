@@ -353,7 +353,7 @@ double SparseObjective::general_terms(const MatrixRef& X, const KernelParams& p,
     }
   }
   // dL/dK_mn = L_m^-T W_ - H a^T.
-  detail::trsm_lower('T', Lm_, W_);
+  detail::trmm_lower(Linv_, W_, 'T');  // L_m^-T W_
   detail::gemm('N', 'T', -1.0, H_, av_, 1.0, W_);
   return value;
 }

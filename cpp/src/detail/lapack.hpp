@@ -99,13 +99,14 @@ inline int trtri_lower(Matrix& a) {
   return info;
 }
 
-// b <- L b, L the lower triangle of l. (OpenBLAS's trmm runs at gemm speed;
-// its trsm on wide right-hand sides is several times slower.)
-inline void trmm_lower(const Matrix& l, Matrix& b) {
+// b <- L b (trans 'N') or L^T b (trans 'T'), L the lower triangle of l.
+// (OpenBLAS's trmm runs at gemm speed; its trsm on wide right-hand sides is
+// several times slower, so a solve with a small L is its inverse's trmm.)
+inline void trmm_lower(const Matrix& l, Matrix& b, char trans = 'N') {
   const int m = static_cast<int>(b.rows()), n = static_cast<int>(b.cols());
   const int lda = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
   const double one = 1.0;
-  dtrmm_("L", "L", "N", "N", &m, &n, &one, l.data(), &lda, b.data(), &ldb, 1, 1, 1, 1);
+  dtrmm_("L", "L", &trans, "N", &m, &n, &one, l.data(), &lda, b.data(), &ldb, 1, 1, 1, 1);
 }
 
 }  // namespace gplvm_ik::detail
