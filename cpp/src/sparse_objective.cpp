@@ -79,7 +79,6 @@ SparseObjective::SparseObjective(const MatrixRef& Y, Index latent_dim, Index num
   mean_ = Y.colwise().mean().transpose();
   Yc_ = Y.rowwise() - mean_.transpose();
   yc_norms2_ = Yc_.colwise().squaredNorm().transpose();
-  Ys_.resize(n, d);
   av_.resize(n, d);
   Kmn_.resize(m, n);
   W_.resize(m, n);
@@ -91,9 +90,6 @@ SparseObjective::SparseObjective(const MatrixRef& Y, Index latent_dim, Index num
   T_.resize(m, m);
   c_.resize(m, d);
   H_.resize(m, d);
-  lam_.resize(n);
-  qn_.resize(n);
-  gnn_.resize(n);
   colsum_.resize(n);
   rowsum_.resize(std::max(m, n));
   part_rowsum_.resize(m, detail::kMaxLoopThreads);
@@ -102,7 +98,13 @@ SparseObjective::SparseObjective(const MatrixRef& Y, Index latent_dim, Index num
   w_last_.resize(d);
   S_.resize(m, m);
   V_.resize(m, n);
-  if (approximation == Approximation::Fitc || general_path) U_.resize(m, n);
+  if (approximation == Approximation::Fitc || general_path) {  // the per-point path's buffers
+    U_.resize(m, n);
+    Ys_.resize(n, d);
+    lam_.resize(n);
+    qn_.resize(n);
+    gnn_.resize(n);
+  }
 }
 
 void SparseObjective::check_arguments(const MatrixRef& X, const MatrixRef& Z, const KernelParams& p,

@@ -44,8 +44,9 @@ struct InducingJitterPolicy {
 };
 
 // The sparse objective for a fixed data set, holding every buffer (about
-// 4 N M + N D + 6 M^2 doubles): after construction no evaluation allocates.
-// Not thread-safe; one per thread.
+// 3 N M + 2 N D doubles for DTC and VFE, 4 N M + 3 N D for FITC, plus a few
+// M x M): after construction no evaluation allocates. Not thread-safe; one
+// per thread.
 class SparseObjective {
  public:
   // Y[N, D] finite; M inducing inputs in q dimensions; approximation Dtc,
@@ -105,12 +106,12 @@ class SparseObjective {
   Matrix Kmn_, V_, W_, U_;
   Matrix Emm_, Lm_, Linv_, LB_, Binv_, T_, S_;  // [M, M]
   Matrix c_, H_;            // [M, D]
-  Vector lam_, qn_, gnn_, colsum_, rowsum_;  // [N], [N], [N], [N], [max(M, N)]
+  Vector lam_, qn_, gnn_;   // [N] each, the general path's Lambda, Q_nn and Gamma_nn
+  Vector colsum_, rowsum_;  // [N], [max(M, N)]
   Vector w_last_;           // [D] the scales of the last evaluation
   Matrix gZbuf_;            // [M, q]
   Matrix part_rowsum_, part_px_;  // per loop thread: [M], [M q] partial sums
   double jitter_used_ = 0.0;
-  double beta_ = 1.0;
   bool have_terms_ = false;
   bool general_path_ = false;
 };
