@@ -35,41 +35,81 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, Skel
 }
 
 IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, const VectorRef& home,
-                          SkeletonWorkspace& ws) const {
+                          SkeletonWorkspace& ws, const MatrixRef& orientation_row) const {
   const auto start = std::chrono::steady_clock::now();
   const Index E = static_cast<Index>(effectors_.size()), D = skeleton_->feature_dim();
-  Vector y = y0, err(3 * E), step(D);
-  Matrix J(3 * E, D), Je(3, D);
+  // Which effectors carry an orientation goal this frame (all four entries NaN: none).
+  std::vector<Eigen::Quaterniond> goal_q;
+  std::vector<Index> oriented;
+  if (orientation_row.size() > 0) {
+    for (Index e = 0; e < E; ++e) {
+      const Eigen::Vector4d o = orientation_row.row(0).segment<4>(4 * e).transpose();
+      if (o.array().isNaN().all()) continue;
+      oriented.push_back(e);
+      goal_q.emplace_back(o[0], o[1], o[2], o[3]);
+    }
+  }
+  const Index O = static_cast<Index>(oriented.size()), rows = 3 * (E + O);
+  Vector y = y0, err(rows), step(D);
+  Matrix J(rows, D), Je(3, D), Jw(3, D);
   const double lambda2 = std::pow(options_.damping * scale_, 2);
+  // Orientation rows in length units (angle times the skeleton's size), so
+  // that one damping serves both kinds of row.
+  auto angle_error = [&](Index k) -> Eigen::Vector3d {
+    const Index e = oriented[static_cast<size_t>(k)];
+    const Eigen::Quaterniond qe(ws.rotation[static_cast<size_t>(
+        skeleton_->effectors()[static_cast<size_t>(effectors_[static_cast<size_t>(e)])].joint)]);
+    // The world-frame rotation still to go; Eigen takes the short way (angle in [0, pi]).
+    const Eigen::AngleAxisd d(goal_q[static_cast<size_t>(k)] * qe.conjugate());
+    return d.angle() * d.axis();
+  };
   int it = 0;
-  double worst = 0;
+  double worst = 0, worst_angle = 0;
   for (; it < options_.max_iterations; ++it) {
     worst = 0;
+    worst_angle = 0;
+    Index k = 0;
     for (Index e = 0; e < E; ++e) {
-      const Eigen::Vector3d p = skeleton_->effector_jacobian(y, effectors_[static_cast<size_t>(e)], ws, Je);
+      const Index eff = effectors_[static_cast<size_t>(e)];
+      const Eigen::Vector3d p = skeleton_->effector_jacobian(y, eff, ws, Je);
       J.middleRows<3>(3 * e) = Je;
       err.segment<3>(3 * e) = target_row.row(0).segment<3>(3 * e).transpose() - p;
       worst = std::max(worst, err.segment<3>(3 * e).norm());
+      if (k < O && oriented[static_cast<size_t>(k)] == e) {
+        skeleton_->effector_angular_jacobian(y, eff, ws, Jw);
+        const Eigen::Vector3d a = angle_error(k);
+        J.middleRows<3>(3 * (E + k)) = scale_ * Jw;
+        err.segment<3>(3 * (E + k)) = scale_ * a;
+        worst_angle = std::max(worst_angle, a.norm());
+        ++k;
+      }
     }
     // Damped pseudo-inverse step toward the targets, plus the null-space
     // part of a step toward home: converges to the least-change solution.
-    const Matrix JJt = J * J.transpose() + lambda2 * Matrix::Identity(3 * E, 3 * E);
+    const Matrix JJt = J * J.transpose() + lambda2 * Matrix::Identity(rows, rows);
     const Eigen::LDLT<Matrix> ldlt(JJt);
     const Vector to_home = options_.home_gain * (home - y);
     step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
     y += step;
-    if (worst <= options_.tol * scale_ && step.norm() <= options_.step_tol * scale_ * 1e3) break;
+    const bool met = worst <= options_.tol * scale_ && worst_angle <= options_.tol;
+    if (met && step.norm() <= options_.step_tol * scale_ * 1e3) break;
     if (step.norm() <= options_.step_tol * scale_) break;
   }
   IkResult r;
   r.y = y;
   r.x = Vector(0);
   r.error = 0;
+  r.orientation_error = 0;
   for (Index e = 0; e < E; ++e)
     r.error = std::max(r.error, (skeleton_->effector_position(y, effectors_[static_cast<size_t>(e)], ws) -
                                  target_row.row(0).segment<3>(3 * e).transpose()).norm());
-  r.status = r.error <= 1e-5 * scale_ ? (it < options_.max_iterations ? IkStatus::Converged : IkStatus::MaxIterations)
-                                      : IkStatus::Infeasible;
+  for (Index k = 0; k < O; ++k) {
+    skeleton_->effector_position(y, effectors_[static_cast<size_t>(oriented[static_cast<size_t>(k)])], ws);
+    r.orientation_error = std::max(r.orientation_error, angle_error(k).norm());
+  }
+  const bool feasible = r.error <= 1e-5 * scale_ && r.orientation_error <= 1e-5;
+  r.status = feasible ? (it < options_.max_iterations ? IkStatus::Converged : IkStatus::MaxIterations)
+                      : IkStatus::Infeasible;
   r.iterations = it + 1;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return r;
@@ -79,7 +119,8 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets) const {
   return solve_trajectory(targets, Matrix());
 }
 
-TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets, const MatrixRef& homes) const {
+TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets, const MatrixRef& homes,
+                                             const MatrixRef& orientations) const {
   const Index E = static_cast<Index>(effectors_.size()), T = targets.rows(), D = skeleton_->feature_dim();
   if (targets.cols() != 3 * E) {
     std::ostringstream s;
@@ -87,6 +128,8 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets, const Mat
     detail::fail(s.str());
   }
   detail::require_finite("targets", targets);
+  const bool oriented = orientations.size() > 0;
+  if (oriented) detail::check_orientation_goals(orientations, T, E);
   TrajectoryResult out;
   out.X.resize(T, 0);
   out.Y.resize(T, D);
@@ -107,9 +150,11 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets, const Mat
   Vector y = home_;
   for (Index t = 0; t < T; ++t) {
     if (per_frame) y = homes.row(t).transpose();
-    const IkResult r = per_frame ? solve(targets.row(t), y, y, ws) : solve(targets.row(t), y, ws);
+    const IkResult r = oriented ? solve(targets.row(t), y, per_frame ? y : home_, ws, orientations.row(t))
+                       : per_frame ? solve(targets.row(t), y, y, ws) : solve(targets.row(t), y, ws);
     out.Y.row(t) = r.y.transpose();
     out.errors[t] = r.error;
+    out.orientation_errors[t] = r.orientation_error;
     out.statuses.push_back(r.status);
     out.iterations.push_back(r.iterations);
     out.seconds[t] = r.seconds;

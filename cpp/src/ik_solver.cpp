@@ -574,17 +574,23 @@ TrajectoryResult IkSolver::solve_trajectory(const MatrixRef& targets, const Vect
 
 std::vector<TrajectoryResult> IkSolver::solve_trajectories(const std::vector<Matrix>& targets, const VectorRef& weights,
                                                            const VectorRef& x0, const VectorRef& y0,
-                                                           unsigned threads) const {
+                                                           unsigned threads, const std::vector<Matrix>& orientations,
+                                                           const VectorRef& orientation_weights) const {
+  if (!orientations.empty() && orientations.size() != targets.size())
+    detail::fail("orientations must be empty or one matrix per trajectory (" + std::to_string(targets.size()) +
+                 "); got " + std::to_string(orientations.size()));
   std::vector<TrajectoryResult> out(targets.size());
   if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
   threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<size_t>(1, targets.size())));
   std::atomic<size_t> next{0};
   std::vector<std::exception_ptr> errors(threads);
-  const Vector x0c = x0, y0c = y0, wc = weights;
+  const Vector x0c = x0, y0c = y0, wc = weights, owc = orientation_weights;
+  const Matrix none;
   auto work = [&](unsigned id) {
     try {
       IkWorkspace ws(*this);
-      for (size_t i = next++; i < targets.size(); i = next++) out[i] = solve_trajectory(targets[i], wc, x0c, y0c, ws);
+      for (size_t i = next++; i < targets.size(); i = next++)
+        out[i] = solve_trajectory(targets[i], wc, x0c, y0c, ws, orientations.empty() ? none : orientations[i], owc);
     } catch (...) {
       errors[id] = std::current_exception();
       next = targets.size();
@@ -649,11 +655,7 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
                                  const VectorRef& orientation_weights) {
   const Index E = static_cast<Index>(solver_->effectors().size());
   const bool oriented = orientations.size() > 0;
-  if (oriented && (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)) {
-    std::ostringstream s;
-    s << "orientations must be [T, 4 E] = [" << targets.rows() << ", " << 4 * E << "]; got " << detail::shape_of(orientations);
-    detail::fail(s.str());
-  }
+  if (oriented) detail::check_orientation_goals(orientations, targets.rows(), E);
   if (oriented && orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
   if (targets.cols() != 3 * E) {
     std::ostringstream s;
@@ -678,7 +680,8 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
       IkGoal& g = goals[static_cast<size_t>(e)];
       g.target = targets.row(t).segment<3>(3 * e).transpose();
       g.weight = weights[e];
-      if (oriented) {
+      g.has_orientation = false;
+      if (oriented && !orientations.row(t).segment<4>(4 * e).array().isNaN().all()) {
         const auto o = orientations.row(t).segment<4>(4 * e);
         g.has_orientation = true;
         g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);

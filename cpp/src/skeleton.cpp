@@ -259,6 +259,22 @@ Matrix Skeleton::effector_positions(const MatrixRef& Y, Index e) const {
   return out;
 }
 
+Matrix Skeleton::effector_orientations(const MatrixRef& Y, Index e) const {
+  if (Y.cols() != feature_dim_)
+    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim_) + "; got " + detail::shape_of(Y));
+  SkeletonWorkspace ws(*this);
+  Matrix out(Y.rows(), 4);
+  Vector y(feature_dim_);
+  for (Index t = 0; t < Y.rows(); ++t) {
+    y = Y.row(t).transpose();
+    effector_position(y, e, ws);
+    const Eigen::Quaterniond q(ws.rotation[static_cast<size_t>(effectors_[static_cast<size_t>(e)].joint)]);
+    const double sign = q.w() < 0 ? -1.0 : 1.0;
+    out.row(t) << sign * q.w(), sign * q.x(), sign * q.y(), sign * q.z();
+  }
+  return out;
+}
+
 Matrix Skeleton::effector_jacobian(const VectorRef& y, Index e) const {
   SkeletonWorkspace ws(*this);
   Matrix J(3, feature_dim_);

@@ -26,7 +26,7 @@ std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weight
     IkGoal g;
     g.target = targets.row(e).transpose();
     g.weight = weights[e];
-    if (oriented) {
+    if (oriented && !orientations.row(e).array().isNaN().all()) {  // a row of NaN: no orientation goal
       g.has_orientation = true;
       g.orientation = Eigen::Quaterniond(orientations(e, 0), orientations(e, 1), orientations(e, 2), orientations(e, 3));
       g.orientation_weight = orientation_weights[e];
@@ -119,26 +119,45 @@ void bind_ik(py::module_& m) {
           py::arg("orientation_weights"))
       .def(
           "project",
-          [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& X) {
-            // One projection per row of X[T, q] onto that frame's targets[T, 3E].
+          [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& X,
+             const MatrixRef& orientations, const VectorRef& orientation_weights) {
+            // One projection per row of X[T, q] onto that frame's targets[T, 3E]
+            // (and orientations[T, 4E], rows of NaN: none; empty: no orientation goals).
             const Index E = static_cast<Index>(s.effectors().size());
             if (targets.cols() != 3 * E || X.rows() != targets.rows())
               throw std::invalid_argument("project needs targets [T, 3E] and X [T, q] with the same T");
+            const bool oriented = orientations.size() > 0;
+            if (oriented) {
+              if (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)
+                throw std::invalid_argument("orientations must be [T, 4E]");
+              if (orientation_weights.size() != E)
+                throw std::invalid_argument("orientation_weights must have one entry per effector");
+            }
             Matrix Y(X.rows(), s.skeleton().feature_dim());
-            Vector errors(X.rows());
+            Vector errors(X.rows()), angles(X.rows());
             py::gil_scoped_release release;
             IkWorkspace ws(s);
             for (Index t = 0; t < X.rows(); ++t) {
               Matrix tr(E, 3);
               for (Index e = 0; e < E; ++e) tr.row(e) = targets.row(t).segment<3>(3 * e);
-              const IkResult r = s.project(goals_from(tr, weights, Matrix(), Vector()), X.row(t).transpose(), ws);
+              std::vector<IkGoal> goals = goals_from(tr, weights, Matrix(), Vector());
+              for (Index e = 0; oriented && e < E; ++e) {
+                const auto o = orientations.row(t).segment<4>(4 * e);
+                if (o.array().isNaN().all()) continue;
+                goals[static_cast<size_t>(e)].has_orientation = true;
+                goals[static_cast<size_t>(e)].orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
+                goals[static_cast<size_t>(e)].orientation_weight = orientation_weights[e];
+              }
+              const IkResult r = s.project(goals, X.row(t).transpose(), ws);
               Y.row(t) = r.y.transpose();
               errors[t] = r.error;
+              angles[t] = r.orientation_error;
             }
             py::gil_scoped_acquire gil;
-            return py::make_tuple(Y, errors);
+            return py::make_tuple(Y, errors, angles);
           },
-          py::arg("targets"), py::arg("weights"), py::arg("X"))
+          py::arg("targets"), py::arg("weights"), py::arg("X"), py::arg("orientations") = Matrix(),
+          py::arg("orientation_weights") = Vector())
       .def_property_readonly("dynamics_order", &IkSolver::dynamics_order)
       .def(
           "solve_trajectory",
@@ -151,7 +170,8 @@ void bind_ik(py::module_& m) {
           py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"), py::arg("orientations"),
           py::arg("orientation_weights"))
       .def("solve_trajectories", &IkSolver::solve_trajectories, py::arg("targets"), py::arg("weights"),
-           py::arg("x0"), py::arg("y0"), py::arg("threads") = 0, py::call_guard<py::gil_scoped_release>());
+           py::arg("x0"), py::arg("y0"), py::arg("threads") = 0, py::arg("orientations") = std::vector<Matrix>(),
+           py::arg("orientation_weights") = Vector(), py::call_guard<py::gil_scoped_release>());
 
   py::class_<IkStream>(m, "IkStream")
       .def(py::init<const IkSolver&, const VectorRef&, const VectorRef&>(), py::arg("solver"), py::arg("x0"),
@@ -191,8 +211,10 @@ void bind_ik(py::module_& m) {
       .def("solve_trajectory", py::overload_cast<const MatrixRef&>(&DlsSolver::solve_trajectory, py::const_),
            py::arg("targets"), py::call_guard<py::gil_scoped_release>())
       .def("solve_trajectory",
-           py::overload_cast<const MatrixRef&, const MatrixRef&>(&DlsSolver::solve_trajectory, py::const_),
-           py::arg("targets"), py::arg("homes"), py::call_guard<py::gil_scoped_release>());
+           py::overload_cast<const MatrixRef&, const MatrixRef&, const MatrixRef&>(&DlsSolver::solve_trajectory,
+                                                                                  py::const_),
+           py::arg("targets"), py::arg("homes"), py::arg("orientations") = Matrix(),
+           py::call_guard<py::gil_scoped_release>());
 }
 
 }  // namespace gplvm_ik::python

@@ -48,6 +48,8 @@ void bind_skeleton(py::module_& m) {
            py::call_guard<py::gil_scoped_release>())
       .def("effector_positions", &Skeleton::effector_positions, py::arg("Y"), py::arg("effector"),
            py::call_guard<py::gil_scoped_release>())
+      .def("effector_orientations", &Skeleton::effector_orientations, py::arg("Y"), py::arg("effector"),
+           py::call_guard<py::gil_scoped_release>())
       .def("effector_jacobian", py::overload_cast<const VectorRef&, Index>(&Skeleton::effector_jacobian, py::const_),
            py::arg("y"), py::arg("effector"))
       .def(

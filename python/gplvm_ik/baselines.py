@@ -10,7 +10,7 @@ from scipy.optimize import minimize
 
 from gplvm_ik import _core
 from gplvm_ik._arrays import as_matrix, as_vector
-from gplvm_ik.ik import IKSolver, TrajectoryResult, _targets
+from gplvm_ik.ik import IKSolver, TrajectoryResult, _orientations, _targets
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -28,8 +28,12 @@ class DLSSolver:
         self._core = _core.DlsSolver(skeleton.core, self.home_pose, self.effectors, float(damping),
                                      int(max_iterations))
 
-    def solve_trajectory(self, targets) -> TrajectoryResult:
-        return TrajectoryResult._from_core(self._core.solve_trajectory(_targets(targets, len(self.effectors))))
+    def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:
+        """Targets [T, 3] (or [T, E, 3]); ``orientations`` as
+        ``IKSolver.solve_trajectory`` takes them (met as hard goals too)."""
+        t = _targets(targets, len(self.effectors))
+        o = _orientations(orientations, len(t), self.effectors)
+        return TrajectoryResult._from_core(self._core.solve_trajectory(t, np.zeros((0, 0), order="F"), o))
 
 
 class NearestPoseSolver:
@@ -53,17 +57,26 @@ class NearestPoseSolver:
         self._core = _core.DlsSolver(skeleton.core, self.Y[0], self.effectors, float(damping), int(max_iterations))
 
     def lookup(self, targets) -> np.ndarray:
-        """Indices [T] of the training poses nearest each frame's targets."""
-        t = _targets(targets, len(self.effectors))
+        """Indices [T] of the training poses whose stacked effector positions
+        [3E] lie nearest each frame's targets [T, 3] (or [T, E, 3])."""
+        return self._nearest(_targets(targets, len(self.effectors)))
+
+    def _nearest(self, t: np.ndarray) -> np.ndarray:
+        """The lookup on targets already stacked [T, 3E]."""
         d2 = (np.sum(t ** 2, axis=1)[:, None] - 2 * t @ self._points.T + np.sum(self._points ** 2, axis=1)[None, :])
         return np.argmin(d2, axis=1)
 
-    def solve_trajectory(self, targets) -> TrajectoryResult:
+    def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:
+        """Targets [T, 3] (or [T, E, 3]); ``orientations`` as
+        ``IKSolver.solve_trajectory`` takes them: the lookup compares
+        positions only (method.md section 8), DLS from the looked-up pose
+        then meets the orientation goals too."""
         t = _targets(targets, len(self.effectors))
+        o = _orientations(orientations, len(t), self.effectors)
         t0 = time.perf_counter()
-        idx = self.lookup(t)
+        idx = self._nearest(t)
         lookup_ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
-        r = TrajectoryResult._from_core(self._core.solve_trajectory(t, np.asfortranarray(self.Y[idx])))
+        r = TrajectoryResult._from_core(self._core.solve_trajectory(t, np.asfortranarray(self.Y[idx]), o))
         r.ms_per_frame = r.ms_per_frame + lookup_ms
         if r.kinematics_ms is not None:
             r.kinematics_ms = r.kinematics_ms + lookup_ms
@@ -81,6 +94,7 @@ class OracleSolver:
 
     def __init__(self, model, skeleton: Skeleton, effectors=("right_hand",), starts: int = 3):
         self.model = model
+        self.effectors = [str(e) for e in effectors]
         self.solver = IKSolver(model, skeleton, effectors, restarts=0)
         self.starts = int(starts)
         active = np.asarray(model.core.active_columns)
@@ -102,11 +116,13 @@ class OracleSolver:
                 best, best_x = r.fun, r.x
         return best_x
 
-    def solve_trajectory(self, targets, Y_true) -> TrajectoryResult:
+    def solve_trajectory(self, targets, Y_true, orientations=None) -> TrajectoryResult:
+        """Targets [T, 3] (or [T, E, 3]) and optional ``orientations`` as
+        ``IKSolver.solve_trajectory`` takes them; Y_true [T, D] the truth."""
         Y_true = as_matrix("Y_true", Y_true, shape_hint="[T, D]")
         t0 = time.perf_counter()
         X = np.array([self.nearest_latent(y) for y in Y_true])
         search_ms = (time.perf_counter() - t0) * 1e3 / max(len(X), 1)
-        r = self.solver.project(targets, X)
+        r = self.solver.project(targets, X, orientations)
         r.ms_per_frame = r.ms_per_frame + search_ms
         return r

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import List, Optional, Sequence
+from typing import List, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -106,6 +106,43 @@ def _targets(targets, n_effectors: int) -> np.ndarray:
     raise ValueError(f"targets must be {want} for {n_effectors} effector(s); got shape {arr.shape}")
 
 
+def _orientations(orientations, frames: Optional[int], effectors: Sequence[str]) -> np.ndarray:
+    """Orientation goals as the core takes them: [T, 4E] for a path (frames
+    = T) or [E, 4] for one frame (frames None), Fortran-ordered float64;
+    [0, 0] for none. Accepts [T, 4] / [4] (one effector), [T, E, 4] /
+    [E, 4], or a mapping effector name -> [T, 4] / [4] for some of the
+    effectors. An effector without a goal gets four NaN (the core's 'none')."""
+    E = len(effectors)
+    if orientations is None:
+        return np.zeros((0, 0), order="F")
+    shape = (E, 4) if frames is None else (frames, E, 4)
+    if isinstance(orientations, Mapping):
+        out = np.full(shape, np.nan)
+        for name, q in orientations.items():
+            if name not in effectors:
+                raise ValueError(f"orientation goal for '{name}', which is not one of this solver's effectors "
+                                 f"({', '.join(effectors)})")
+            q = np.asarray(q, dtype=float)
+            one = (4,) if frames is None else (frames, 4)
+            if q.shape != one:
+                raise ValueError(f"the orientation goal of '{name}' must be {list(one)} (w, x, y, z); got shape "
+                                 f"{q.shape}")
+            if not np.all(np.isfinite(q)):
+                raise ValueError(f"the orientation goal of '{name}' must be finite")
+            out[..., effectors.index(name), :] = q
+    else:
+        out = np.asarray(orientations, dtype=float)
+        if E == 1 and out.shape == shape[:-2] + (4,):
+            out = out.reshape(shape)
+        if out.shape != shape:
+            lead = "" if frames is None else "T, "
+            forms = (f"[{lead}4] or " if E == 1 else "") + f"[{lead}{E}, 4]"
+            what = "orientation" if frames is None else "orientations"
+            raise ValueError(f"{what} must be {forms} (w, x, y, z per effector) or a mapping effector name -> "
+                             f"quaternions; got shape {np.shape(orientations)}")
+    return np.asfortranarray(out.reshape(E, 4) if frames is None else out.reshape(frames, 4 * E))
+
+
 class IKSolver:
     """Solves for the most likely pose under the model that puts the
     effectors on their targets.
@@ -179,22 +216,20 @@ class IKSolver:
         return x0, y0
 
     def _goal_arrays(self, target, orientation):
-        """target [3] or [E, 3] and orientation None, [4] or [E, 4] as the core takes them."""
+        """target [3] or [E, 3] and orientation None, [4], [E, 4] or a mapping
+        effector name -> [4], as the core takes them."""
         t = np.atleast_2d(as_matrix("target", np.atleast_2d(np.asarray(target, float))))
         if t.shape != (len(self.effectors), 3):
             raise ValueError(f"target must be [3] or [{len(self.effectors)}, 3]; got shape {np.shape(target)}")
-        o = np.zeros((0, 0), order="F")
-        if orientation is not None:
-            o = np.asfortranarray(np.asarray(orientation, float).reshape(len(self.effectors), -1))
-            if o.shape[1] != 4:
-                raise ValueError(f"orientation must be [4] or [E, 4] (w, x, y, z); got shape {np.shape(orientation)}")
-        return t, o
+        return t, _orientations(orientation, None, self.effectors)
 
     def solve(self, target, x0=None, y0=None, orientation=None) -> IKResult:
         """One pose for target [3] (one effector) or [E, 3]; ``orientation`` an
         optional world orientation [4] or [E, 4] (w, x, y, z) of each
-        effector's frame, met exactly unless ``orientation_weights`` soften it.
-        A single frame knows no path: no dynamics prior (see ``stream``)."""
+        effector's frame (a row of NaN: none for that effector), or a mapping
+        effector name -> [4] for some of them, met exactly unless
+        ``orientation_weights`` soften it. A single frame knows no path: no
+        dynamics prior (see ``stream``)."""
         t, o = self._goal_arrays(target, orientation)
         x0, y0 = self.start(x0, y0)
         return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights))
@@ -211,14 +246,12 @@ class IKSolver:
                          chunk: int = 50, orientations=None) -> TrajectoryResult:
         """Frames of targets [T, 3] (or [T, E, 3]): frame 0 from (x0, y0)
         (default: home), each next frame warm-started from the previous answer.
-        ``orientations`` [T, 4] (or [T, E, 4]) optionally adds orientation goals."""
+        ``orientations`` [T, 4] (or [T, E, 4], or a mapping effector name ->
+        [T, 4] for some of the effectors) optionally adds orientation goals:
+        a headset's rotation on ``head``, or observed joint rotations on
+        effectors at those joints (the missing-data reconstruction)."""
         t = _targets(targets, len(self.effectors))
-        o = np.zeros((0, 0), order="F")
-        if orientations is not None:
-            o = np.asarray(orientations, float).reshape(len(t), -1)
-            if o.shape[1] != 4 * len(self.effectors):
-                raise ValueError(f"orientations must be [T, 4] or [T, E, 4]; got shape {np.shape(orientations)}")
-            o = np.asfortranarray(o)
+        o = _orientations(orientations, len(t), self.effectors)
         x, y = self.start(x0, y0)
         if not progress:
             return TrajectoryResult._from_core(self._core.solve_trajectory(t, self.weights, x, y, o,
@@ -234,29 +267,43 @@ class IKSolver:
         bar.close()
         return TrajectoryResult.concatenate(parts)
 
-    def project(self, targets, X) -> TrajectoryResult:
+    def project(self, targets, X, orientations=None) -> TrajectoryResult:
         """The pose the model gives at each fixed latent point X [T, q] that
-        puts the effectors on targets [T, 3] (or [T, E, 3]): f(x) projected
-        onto the goals exactly as the reduced formulation does, with no
-        search over x."""
+        puts the effectors on targets [T, 3] (or [T, E, 3]) and, optionally,
+        their frames at ``orientations`` (as ``solve_trajectory`` takes
+        them): f(x) projected onto the goals exactly as the reduced
+        formulation does, with no search over x."""
         t = _targets(targets, len(self.effectors))
+        o = _orientations(orientations, len(t), self.effectors)
         Xf = as_matrix("X", X, shape_hint="[T, q]")
         t0 = time.perf_counter()
-        Y, errors = self._core.project(t, self.weights, Xf)
+        Y, errors, angles = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
         ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         T = len(t)
-        statuses = ["converged" if e <= 1e-5 * self.scale else "infeasible" for e in errors]
+        statuses = ["converged" if e <= 1e-5 * self.scale and a <= 1e-5 else "infeasible"
+                    for e, a in zip(errors, angles)]
         return TrajectoryResult(X=np.asarray(Xf), Y=np.asarray(Y), errors=np.asarray(errors), statuses=statuses,
                                 iterations=np.ones(T, int), objectives=np.full(T, np.nan),
-                                ms_per_frame=np.full(T, ms))
+                                ms_per_frame=np.full(T, ms), orientation_errors=np.asarray(angles))
 
-    def solve_trajectories(self, targets_list, threads: Optional[int] = None) -> List[TrajectoryResult]:
+    def solve_trajectories(self, targets_list, threads: Optional[int] = None,
+                           orientations_list=None) -> List[TrajectoryResult]:
         """Several trajectories at once on ``threads`` threads (default: all
-        cores), each from home; the same answers as one by one."""
+        cores), each from home; the same answers as one by one.
+        ``orientations_list``: None, or one orientations argument (as
+        ``solve_trajectory`` takes it, None allowed) per trajectory."""
         ts = [_targets(t, len(self.effectors)) for t in targets_list]
+        os_: List[np.ndarray] = []
+        if orientations_list is not None:
+            orientations_list = list(orientations_list)
+            if len(orientations_list) != len(ts):
+                raise ValueError(f"orientations_list must have one entry per trajectory ({len(ts)}); "
+                                 f"got {len(orientations_list)}")
+            os_ = [_orientations(o, len(t), self.effectors) for o, t in zip(orientations_list, ts)]
         x, y = self.start()
         return [TrajectoryResult._from_core(r)
-                for r in self._core.solve_trajectories(ts, self.weights, x, y, int(threads or 0))]
+                for r in self._core.solve_trajectories(ts, self.weights, x, y, int(threads or 0), os_,
+                                                       self.orientation_weights)]
 
 
 def pose_objective(model: ScaledGPLVM, x, y):

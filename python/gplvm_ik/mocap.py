@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field, replace
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -312,14 +312,11 @@ class Motion:
         per joint with rotation channels. Has a ``right_hand`` effector when
         the rig is recognised."""
         if self._skeleton is None:
-            effectors = []
-            try:
-                found = rigs.detect(self.joint_names, self.parents)
-                effectors = [("right_hand", found.wrist, self._tip_offset(found, None))]
-            except ValueError:
-                pass
+            roles = rigs.find_roles(self.joint_names)
+            sites = self._sites(None, roles, rigs.default_effector_names(roles, range(len(self.joint_names))),
+                                rotations.mean(self.local_rotations()))
             self._skeleton = Skeleton(self.joint_names, self.parents, self.offsets, None,
-                                      self._translated(), self._rotated(), effectors)
+                                      self._translated(), self._rotated(), sites)
         return self._skeleton
 
     def features(self) -> np.ndarray:
@@ -333,33 +330,35 @@ class Motion:
         """World joint positions [T, J, 3] in the file's units and axes."""
         return self.skeleton.joint_positions(self.features())
 
-    def _tip_offset(self, found: rigs.RigJoints, fixed) -> np.ndarray:
-        """The hand tip in the wrist's frame, through the joints between them
-        held at their fixed (mean) rotations."""
-        if found.tip is None:
-            ends = [off for j, off in self.end_sites if j == found.wrist]
-            return ends[0] if ends else np.zeros(3)
-        path, j = [], found.tip
-        while j != found.wrist:
-            path.append(j)
-            j = self.parents[j]
-        if fixed is None:
-            fixed = rotations.mean(self.local_rotations())
-        v, R = np.zeros(3), np.eye(3)
-        for j in reversed(path):
-            v = v + R @ self.offsets[j]
-            R = R @ rotations.to_matrix(fixed[j])
-        return v
+    def _sites(self, tip: Optional[int], roles, spec, fixed) -> List[Tuple[str, int, np.ndarray]]:
+        """Effectors (name, joint, offset) from ``spec`` (see
+        ``rigs.resolve_effectors``), hand tips through the joints between
+        wrist and tip held at their ``fixed`` local rotations [J, 4], or at
+        the wrist's End Site where the rig has no tip joint."""
+        sites = rigs.resolve_effectors(spec, self.joint_names, self.parents, self.offsets, fixed, roles, tip,
+                                       self.end_sites)
+        return [(site.name, site.joint, site.offset) for site in sites]
 
     # -- training features ----------------------------------------------------
-    def to_features(self, fps: float = 25.0, joints: Optional[Sequence[str]] = None,
+    def to_features(self, fps: float = 25.0, joints: Union[str, Sequence[str], None] = None,
                     hand: Optional[str] = None, tip: Optional[str] = None, up: str = "y",
-                    skip_reference: Optional[bool] = None) -> "PoseData":
+                    skip_reference: Optional[bool] = None, effectors=None) -> "PoseData":
         """Pose features (method.md section 1) at ``fps`` Hz.
 
-        Modelled joints: the paper's set (torso chain, neck and head, right
-        clavicle, shoulder, elbow, wrist), found by the rig's naming
-        conventions, or ``joints`` by name. Poses are in a body frame: each
+        Modelled joints, found by the rig's naming conventions: ``joints=
+        "upper"`` (the default: the paper's set, the torso chain, neck and
+        head, right clavicle, shoulder, elbow, wrist), ``"arms"`` (also the
+        left arm), ``"full"`` (also both legs to the feet), or a list of
+        joint names. ``effectors``: the skeleton's named points, a sequence
+        of names or a mapping name -> joint name | (joint name, offset [3])
+        (see ``Skeleton.with_effectors``); the common names ``right_hand``,
+        ``left_hand`` (at the hand tip, the finger base, where the rig has
+        one), ``head``, ``right_foot``, ``left_foot`` (at the joint) and
+        ``pelvis`` (the root) resolve by the rig's conventions and must hang
+        on modelled joints. Default: the common ones whose joint is modelled
+        (``right_hand``, ``head``; ``left_hand`` with ``"arms"``; the feet
+        with ``"full"``). ``hand`` and ``tip`` name the right hand's wrist
+        and tip joints where detection should not. Poses are in a body frame: each
         frame's heading (the twist of the root rotation about the vertical
         ``up`` axis) and horizontal root position are removed, so the same
         motion done anywhere, facing anywhere, gives the same features; the
@@ -403,11 +402,14 @@ class Motion:
         qm, root_t = _resample(times, qm, root_t, fps)
         Y = np.hstack([root_t, qm.reshape(len(qm), -1)])
 
-        effectors = []
-        if found.wrist is not None:
-            effectors = [("right_hand", found.wrist, self._tip_offset(found, fixed))]
-        skeleton = Skeleton(self.joint_names, self.parents, self.offsets, fixed, [root], modelled,
-                            effectors)
+        label = f"joints={joints!r}" if isinstance(joints, str) or joints is None else "the joints given"
+        if effectors is None:
+            sites = self._sites(found.tip, found.roles, rigs.default_effector_names(found.roles, modelled), fixed)
+        else:
+            sites = self._sites(found.tip, found.roles, effectors, fixed)
+            rigs.require_modelled([rigs.Site(*s) for s in sites], self.joint_names, self.parents, modelled,
+                                  "joints='upper'" if joints is None else label)
+        skeleton = Skeleton(self.joint_names, self.parents, self.offsets, fixed, [root], modelled, sites)
         return PoseData(Y=Y, skeleton=skeleton, fps=float(fps), trials=[(0, len(Y))],
                         rig=found.rig, sources=[self.source])
 

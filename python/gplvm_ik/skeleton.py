@@ -8,7 +8,7 @@ from typing import Optional, Sequence, Union
 
 import numpy as np
 
-from gplvm_ik import _core
+from gplvm_ik import _core, rigs
 from gplvm_ik._arrays import as_matrix, as_vector
 
 
@@ -18,8 +18,10 @@ class Skeleton:
     A pose y (length ``feature_dim``) holds 3 numbers per translated joint
     (added to its bone offset; the first is the root position), then one
     quaternion (w, x, y, z) per rotated joint. Other joints keep their fixed
-    local rotation. Effectors are named points fixed in a joint's frame; a
-    detected right hand tip is always ``"right_hand"``.
+    local rotation. Effectors are named points fixed in a joint's frame
+    (``with_effectors`` adds more); the common ones detected on a rig are
+    ``"right_hand"``, ``"left_hand"``, ``"head"``, ``"right_foot"``,
+    ``"left_foot"`` and ``"pelvis"``.
     """
 
     def __init__(self, names: Sequence[str], parents: Union[Sequence[int], np.ndarray], offsets, fixed_rotations=None,
@@ -105,6 +107,15 @@ class Skeleton:
         P = self._core.effector_positions(Ym, self._core.effector_index(name))
         return P[0] if single else P
 
+    def effector_orientations(self, Y, name: str = "right_hand"):
+        """World orientations [T, 4] (w, x, y, z with w >= 0) of the effector's
+        frame, its joint's frame, for poses Y [T, D] ([4] for one pose): what
+        an orientation goal on that effector asks for (a headset's rotation
+        for ``head``, a joint's observed rotation for an effector at it)."""
+        Ym, single = self._poses(Y)
+        Q = self._core.effector_orientations(Ym, self._core.effector_index(name))
+        return Q[0] if single else Q
+
     def effector_jacobian(self, y, name: str = "right_hand"):
         """d(effector position)/dy [3, D] at one pose y [D] (analytic)."""
         return self._core.effector_jacobian(as_vector("y", y), self._core.effector_index(name))
@@ -115,6 +126,30 @@ class Skeleton:
         c = self._core
         return Skeleton(c.names, c.parents, offsets, c.fixed_rotations, c.translated_joints,
                         c.rotated_joints, c.effectors)
+
+    def with_effectors(self, effectors) -> "Skeleton":
+        """The same skeleton with more effectors (or others in place of those
+        of the same name). ``effectors`` is a sequence of names or a mapping
+        name -> joint name | (joint name, offset [3] in that joint's frame) |
+        None. A name alone is a common effector (``right_hand``,
+        ``left_hand``, ``head``, ``right_foot``, ``left_foot``, ``pelvis``),
+        placed by the rig's naming conventions as ``Motion.to_features``
+        places it (hand tips through the fixed rotations of the joints
+        between wrist and tip; a skeleton keeps no End Sites, so a hand
+        without a tip joint sits at its wrist), or a joint's name: an
+        effector at that joint (orientation goals on observed joints).
+        Common effectors must hang on a rotated (modelled) joint.
+
+        >>> sk = data.skeleton.with_effectors(["left_hand", "head"])
+        >>> sk = sk.with_effectors({"headset": ("CC_Base_Head", [0.0, 8.0, 10.0])})
+        """
+        c = self._core
+        sites = rigs.resolve_effectors(effectors, self.joint_names, self.parents, self.offsets, self.fixed_rotations)
+        rigs.require_modelled(sites, self.joint_names, self.parents, self.rotated_joints, "this skeleton")
+        new = {site.name: (site.name, site.joint, site.offset) for site in sites}
+        kept = [new.pop(name, (name, j, o)) for name, j, o in c.effectors]
+        return Skeleton(c.names, c.parents, c.offsets, c.fixed_rotations, c.translated_joints, c.rotated_joints,
+                        kept + list(new.values()))
 
     def save(self, path) -> None:
         """Write the versioned binary skeleton file (atomically)."""

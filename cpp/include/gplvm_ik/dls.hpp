@@ -27,13 +27,20 @@ class DlsSolver {
   // Targets[T, 3E]; each frame starts from the previous answer (frame 0 from
   // home) and converges to the least-change solution from home.
   TrajectoryResult solve_trajectory(const MatrixRef& targets) const;
-  // The same with a reference pose per frame, homes[T, D]: frame t starts
-  // from homes row t and converges to the least change from it (the
-  // nearest-pose lookup baseline: homes are looked-up training poses).
-  TrajectoryResult solve_trajectory(const MatrixRef& targets, const MatrixRef& homes) const;
+  // The same with a reference pose per frame, homes[T, D] (empty: home):
+  // frame t starts from homes row t and converges to the least change from
+  // it (the nearest-pose lookup baseline: homes are looked-up training
+  // poses). Optional orientation goals, orientations[T, 4E] (w, x, y, z of
+  // each effector's frame in the world; a row's four entries of an effector
+  // all NaN: no orientation goal for it that frame), met like the
+  // positions: orientation rows join the damped least-squares system.
+  TrajectoryResult solve_trajectory(const MatrixRef& targets, const MatrixRef& homes,
+                                    const MatrixRef& orientations = Matrix()) const;
   IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, SkeletonWorkspace& ws) const;
-  // One frame from y0 toward the least change from `home` [D].
-  IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, const VectorRef& home, SkeletonWorkspace& ws) const;
+  // One frame from y0 toward the least change from `home` [D];
+  // orientations_row [1, 4E] or empty.
+  IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, const VectorRef& home, SkeletonWorkspace& ws,
+                 const MatrixRef& orientations_row = Matrix()) const;
 
  private:
   const Skeleton* skeleton_;

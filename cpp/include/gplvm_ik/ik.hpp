@@ -139,7 +139,9 @@ class IkSolver {
   // Targets[T, 3E] (frame t: effector e at columns 3e..3e+2), weights[E]
   // (0 = hard). Frame 0 starts from (x0, y0), each next frame from the
   // previous answer (temporal coherence, method.md section 4).
-  // Optional orientations[T, 4E] (w, x, y, z per effector; empty: none) with
+  // Optional orientations[T, 4E] (w, x, y, z per effector; empty: none; an
+  // effector's four entries all NaN: no orientation goal for it in that
+  // frame, so some effectors can be oriented and others not) with
   // orientation_weights[E] (0 = hard).
   TrajectoryResult solve_trajectory(const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
                                     const VectorRef& y0, IkWorkspace& ws, const MatrixRef& orientations = Matrix(),
@@ -147,9 +149,12 @@ class IkSolver {
 
   // Several trajectories on up to `threads` threads (0: hardware threads),
   // one workspace each; the same answers as solving them one by one.
+  // orientations: empty (none), or one [T_i, 4E] matrix per trajectory.
   std::vector<TrajectoryResult> solve_trajectories(const std::vector<Matrix>& targets, const VectorRef& weights,
                                                    const VectorRef& x0, const VectorRef& y0,
-                                                   unsigned threads = 0) const;
+                                                   unsigned threads = 0,
+                                                   const std::vector<Matrix>& orientations = {},
+                                                   const VectorRef& orientation_weights = Vector()) const;
 
   // The default start: the mean latent point of the trials' first frames and
   // its predicted pose (method.md section 4).

@@ -86,6 +86,9 @@ class Skeleton {
   Matrix joint_positions(const VectorRef& y) const;          // [J, 3]
   Matrix joint_positions_batch(const MatrixRef& Y) const;    // [T, 3 J], joint j in columns 3j..3j+2
   Matrix effector_positions(const MatrixRef& Y, Index e) const;  // [T, 3]
+  // World orientations [T, 4] (w, x, y, z, w >= 0) of effector e's frame
+  // (its joint's frame): what an orientation goal on e compares.
+  Matrix effector_orientations(const MatrixRef& Y, Index e) const;
   Matrix effector_jacobian(const VectorRef& y, Index e) const;   // [3, D]
 
   // Versioned binary file, as for models (io.hpp); save is atomic.

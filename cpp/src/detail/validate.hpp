@@ -1,6 +1,7 @@
 #pragma once
 // Argument checks shared by the public entry points. Each throws
 // std::invalid_argument with a message naming the argument and its shape.
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -36,6 +37,29 @@ inline void require_positive(const std::string& name, double v) {
     s << name << " must be finite and > 0; got " << v;
     fail(s.str());
   }
+}
+
+// Orientation goals of a path, orientations[T, 4E]: per frame and effector
+// either a finite unit quaternion (w, x, y, z) or all four entries NaN
+// (no orientation goal for that effector in that frame).
+template <typename Derived>
+void check_orientation_goals(const Eigen::DenseBase<Derived>& o, Index T, Index E) {
+  if (o.rows() != T || o.cols() != 4 * E) {
+    std::ostringstream s;
+    s << "orientations must be [T, 4 E] = [" << T << ", " << 4 * E << "]; got " << shape_of(o);
+    fail(s.str());
+  }
+  for (Index t = 0; t < T; ++t)
+    for (Index e = 0; e < E; ++e) {
+      const auto q = o.derived().row(t).template segment<4>(4 * e);
+      if (q.array().isNaN().all()) continue;
+      if (!q.allFinite() || !(std::abs(q.norm() - 1.0) < 1e-6)) {
+        std::ostringstream s;
+        s << "orientations: frame " << t << ", effector " << e << " must be a finite unit quaternion (w, x, y, z) or "
+          << "four NaN (no orientation goal); got [" << q[0] << ", " << q[1] << ", " << q[2] << ", " << q[3] << "]";
+        fail(s.str());
+      }
+    }
 }
 
 }  // namespace gplvm_ik::detail
