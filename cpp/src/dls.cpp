@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <utility>
 
 #include "detail/ik_workspace.hpp"
 #include "detail/validate.hpp"
@@ -63,35 +64,71 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, cons
     const Eigen::AngleAxisd d(goal_q[static_cast<size_t>(k)] * qe.conjugate());
     return d.angle() * d.axis();
   };
-  int it = 0;
-  double worst = 0, worst_angle = 0;
-  for (; it < options_.max_iterations; ++it) {
-    worst = 0;
-    worst_angle = 0;
+  // The goals' residual at y [3(E + O)] (orientation rows scaled) and, with
+  // jac, their Jacobian into J; returns the largest position error and angle.
+  auto residual = [&](const Vector& at, Vector& res, bool jac) -> std::pair<double, double> {
+    double worst_p = 0, worst_a = 0;
     Index k = 0;
     for (Index e = 0; e < E; ++e) {
       const Index eff = effectors_[static_cast<size_t>(e)];
-      const Eigen::Vector3d p = skeleton_->effector_jacobian(y, eff, ws, Je);
-      J.middleRows<3>(3 * e) = Je;
-      err.segment<3>(3 * e) = target_row.row(0).segment<3>(3 * e).transpose() - p;
-      worst = std::max(worst, err.segment<3>(3 * e).norm());
+      const Eigen::Vector3d p = jac ? skeleton_->effector_jacobian(at, eff, ws, Je)
+                                    : skeleton_->effector_position(at, eff, ws);
+      if (jac) J.middleRows<3>(3 * e) = Je;
+      res.segment<3>(3 * e) = target_row.row(0).segment<3>(3 * e).transpose() - p;
+      worst_p = std::max(worst_p, res.segment<3>(3 * e).norm());
       if (k < O && oriented[static_cast<size_t>(k)] == e) {
-        skeleton_->effector_angular_jacobian(y, eff, ws, Jw);
+        if (jac) {
+          skeleton_->effector_angular_jacobian(at, eff, ws, Jw);
+          J.middleRows<3>(3 * (E + k)) = scale_ * Jw;
+        }
         const Eigen::Vector3d a = angle_error(k);
-        J.middleRows<3>(3 * (E + k)) = scale_ * Jw;
-        err.segment<3>(3 * (E + k)) = scale_ * a;
-        worst_angle = std::max(worst_angle, a.norm());
+        res.segment<3>(3 * (E + k)) = scale_ * a;
+        worst_a = std::max(worst_a, a.norm());
         ++k;
       }
     }
-    // Damped pseudo-inverse step toward the targets, plus the null-space
-    // part of a step toward home: converges to the least-change solution.
-    const Matrix JJt = J * J.transpose() + lambda2 * Matrix::Identity(rows, rows);
-    const Eigen::LDLT<Matrix> ldlt(JJt);
-    const Vector to_home = options_.home_gain * (home - y);
-    step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
-    y += step;
+    return {worst_p, worst_a};
+  };
+  // Levenberg-Marquardt on the goals: the damped pseudo-inverse step toward
+  // the targets plus, once they are met, the null-space part of a step
+  // toward home (which converges to the least-change solution). A step that
+  // would leave the goals farther away (or, met, no longer met) is retried
+  // with 10x the damping and without the pull home. With several goals the
+  // Jacobian can be nearly singular (a head straight above the spine moves
+  // up only by bending), where a fixed small damping overshoots; a single
+  // hand's steps are all accepted, at the configured damping.
+  Vector trial(D), trial_err(rows), to_home(D);
+  const double met_sq = std::pow(options_.tol * scale_, 2);
+  double mu = lambda2;
+  bool pulled_before = false;
+  int it = 0;
+  for (; it < options_.max_iterations; ++it) {
+    const auto [worst, worst_angle] = residual(y, err, true);
     const bool met = worst <= options_.tol * scale_ && worst_angle <= options_.tol;
+    const double current = err.squaredNorm();
+    // The pull home from the start while a single effector's plain DLS
+    // converges anyway; with a step rejected once, only at the goals.
+    const bool pull = met || !pulled_before;
+    to_home = pull ? Vector(options_.home_gain * (home - y)) : Vector::Zero(D);
+    bool accepted = false;
+    for (int attempt = 0; attempt < 30 && !accepted; ++attempt) {
+      const Matrix JJt = J * J.transpose() + mu * Matrix::Identity(rows, rows);
+      const Eigen::LDLT<Matrix> ldlt(JJt);
+      step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
+      trial = y + step;
+      residual(trial, trial_err, false);
+      const double next = trial_err.squaredNorm();
+      accepted = next <= current || (met && next <= met_sq);
+      if (accepted) {
+        mu = std::max(lambda2, mu / 10);
+      } else {
+        mu *= 10;
+        if (!met) pulled_before = true;
+        to_home.setZero();  // heavily damped, the pull's projection is no longer onto the null space
+      }
+    }
+    if (!accepted) break;  // no step makes progress: a local minimum of the residual
+    y = trial;
     if (met && step.norm() <= options_.step_tol * scale_ * 1e3) break;
     if (step.norm() <= options_.step_tol * scale_) break;
   }

@@ -180,7 +180,7 @@ def detect(names: Sequence[str], parents: Parents, preset: str = "upper") -> Rig
         raise ValueError(f"unknown joint preset {preset!r}; choose one of: {', '.join(PRESETS)}, or a list of joint "
                          "names")
     roles = find_roles(names)
-    needed = [r for limb in PRESETS[preset] for r in (LIMBS[limb][0],) + LIMBS[limb][1]]
+    needed = [r for limb in PRESETS[preset] for r in LIMBS[limb][1] + (LIMBS[limb][0],)]
     missing = [r for r in needed if r not in roles]
     if missing:
         raise ValueError(

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 #include "finite_diff.hpp"
@@ -169,4 +170,77 @@ TEST(IkSolver, AZeroBudgetReturnsTheWarmStartProjectedOntoTheGoal) {
   const IkResult s = free.solve({{target, 0.0}}, x0, y0, wf);
   EXPECT_NE(s.status, IkStatus::Deadline);
   EXPECT_LE(s.objective, r.objective + 1e-9);
+}
+
+TEST(DlsSolver, MeetsPositionAndOrientationGoals) {
+  Fixture f = make_fixture();
+  const Vector home = f.model.Y().row(0).transpose();
+  const DlsSolver dls(f.skeleton, home, {"tip"});
+  SkeletonWorkspace sw(f.skeleton);
+  const Index T = 5;
+  Matrix targets(T, 3), orientations(T, 4);
+  for (Index t = 0; t < T; ++t) {
+    const Vector y = f.model.Y().row(5 * t + 3).transpose();
+    targets.row(t) = f.skeleton.effector_position(y, 0, sw).transpose();
+    const Eigen::Quaterniond q(sw.rotation[2]);
+    orientations.row(t) << q.w(), q.x(), q.y(), q.z();
+  }
+  const TrajectoryResult with = dls.solve_trajectory(targets, Matrix(), orientations);
+  const Matrix Q = f.skeleton.effector_orientations(with.Y, 0);
+  for (Index t = 0; t < T; ++t) {
+    EXPECT_NE(with.statuses[static_cast<size_t>(t)], IkStatus::Infeasible);
+    EXPECT_LT(with.errors[t], 1e-7);
+    EXPECT_LT(with.orientation_errors[t], 1e-6);
+    // The reported angle is the true one: FK's orientation against the goal.
+    const double dot = std::abs(Q.row(t).dot(orientations.row(t)));
+    EXPECT_LT(2 * std::acos(std::min(1.0, dot)), 1e-5);
+  }
+  // A frame whose orientation is four NaN has no orientation goal: the
+  // answer is the position-only one for that frame.
+  Matrix some = orientations;
+  some.row(2).setConstant(std::numeric_limits<double>::quiet_NaN());
+  const TrajectoryResult partial = dls.solve_trajectory(targets.topRows(3), Matrix(), some.topRows(3));
+  const TrajectoryResult free = dls.solve_trajectory(targets.topRows(3));
+  EXPECT_EQ(partial.orientation_errors[2], 0.0);
+  EXPECT_LT((partial.Y.row(0) - with.Y.row(0)).norm(), 1e-9);
+  EXPECT_GT((free.Y.row(0) - with.Y.row(0)).norm(), 1e-6);  // the goal changed the answer
+  Matrix bad = orientations;
+  bad(1, 2) = std::numeric_limits<double>::quiet_NaN();  // one NaN of four: an error, not "no goal"
+  EXPECT_THROW(dls.solve_trajectory(targets, Matrix(), bad), std::invalid_argument);
+  bad = orientations;
+  bad.row(1) *= 2.0;  // not a unit quaternion
+  EXPECT_THROW(dls.solve_trajectory(targets, Matrix(), bad), std::invalid_argument);
+}
+
+TEST(IkStream, AnOrientationRowOfNanIsNoOrientationGoal) {
+  Fixture f = make_fixture();
+  IkOptions o;
+  o.restarts = 0;
+  const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
+  SkeletonWorkspace sw(f.skeleton);
+  const Index T = 4;
+  Matrix targets(T, 3), orientations(T, 4);
+  for (Index t = 0; t < T; ++t) {
+    const Vector y = f.model.Y().row(6 * t + 2).transpose();
+    targets.row(t) = f.skeleton.effector_position(y, 0, sw).transpose();
+    const Eigen::Quaterniond q(sw.rotation[2]);
+    orientations.row(t) << q.w(), q.x(), q.y(), q.z();
+  }
+  const Vector w = Vector::Zero(1), ow = Vector::Zero(1);
+  const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+  IkWorkspace ws(solver);
+  Matrix none = orientations;
+  none.setConstant(std::numeric_limits<double>::quiet_NaN());
+  const TrajectoryResult a = solver.solve_trajectory(targets, w, x0, y0, ws, none, ow);
+  const TrajectoryResult b = solver.solve_trajectory(targets, w, x0, y0, ws);
+  EXPECT_EQ(a.Y, b.Y);
+  EXPECT_EQ(a.X, b.X);
+  const TrajectoryResult c = solver.solve_trajectory(targets, w, x0, y0, ws, orientations, ow);
+  for (Index t = 0; t < T; ++t) EXPECT_LT(c.orientation_errors[t], 1e-5);
+  // solve_trajectories with orientations per path gives the same frames.
+  const auto many = solver.solve_trajectories({targets, targets}, w, x0, y0, 2, {orientations, Matrix()}, ow);
+  EXPECT_EQ(many[0].Y, c.Y);
+  EXPECT_EQ(many[1].Y, b.Y);
+  EXPECT_THROW(solver.solve_trajectories({targets}, w, x0, y0, 1, {orientations, orientations}, ow),
+               std::invalid_argument);
 }

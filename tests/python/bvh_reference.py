@@ -45,6 +45,13 @@ def read(path):
 def joint_positions(path):
     """[T, J, 3] world positions: translation = OFFSET + position channels,
     rotation = intrinsic Euler in the listed channel order (degrees)."""
+    names, P, _ = joint_transforms(path)
+    return names, P
+
+
+def joint_transforms(path):
+    """Names, world positions [T, J, 3] and world rotations (one scipy
+    Rotation of T per joint), as joint_positions computes them."""
     names, parents, offsets, channels, values = read(path)
     T, J = len(values), len(names)
     P = np.zeros((T, J, 3))
@@ -68,4 +75,4 @@ def joint_positions(path):
         else:
             P[:, j] = P[:, parents[j]] + R[parents[j]].apply(t)
             R[j] = R[parents[j]] * local
-    return names, P
+    return names, P, R

@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import bvh_reference
+from rig_fixtures import bvh_text
 import gplvm_ik
 from gplvm_ik import rotations
 from finite_diff import central_jacobian, relative_error
@@ -255,38 +256,6 @@ def test_unknown_joints_and_rigs_name_what_exists(tmp_path):
     np.testing.assert_allclose(data.skeleton.effector("right_hand")[1], [0, 1, 0])
 
 
-def _bvh_text(joints, frames=3):
-    """A BVH file for joints [(name, parent index, offset)], every channel 0
-    except a little motion, so the rig detection can be tested on names."""
-    children = {i: [] for i in range(len(joints))}
-    for i, (_, p, _) in enumerate(joints):
-        if p >= 0:
-            children[p].append(i)
-    lines = ["HIERARCHY"]
-
-    def emit(i, depth):
-        name, p, off = joints[i]
-        pad = "  " * depth
-        lines.append(f"{pad}{'ROOT' if p < 0 else 'JOINT'} {name}")
-        lines.append(pad + "{")
-        lines.append(f"{pad}  OFFSET {off[0]} {off[1]} {off[2]}")
-        lines.append(f"{pad}  CHANNELS " + ("6 Xposition Yposition Zposition " if p < 0 else "3 ")
-                     + "Zrotation Xrotation Yrotation")
-        for c in children[i]:
-            emit(c, depth + 1)
-        if not children[i]:
-            lines.extend([pad + "  End Site", pad + "  {", pad + "    OFFSET 0 1 0", pad + "  }"])
-        lines.append(pad + "}")
-
-    emit(0, 0)
-    n_channels = 6 + 3 * (len(joints) - 1)
-    lines += ["MOTION", f"Frames: {frames}", "Frame Time: 0.04"]
-    rng = np.random.default_rng(0)
-    for _ in range(frames):
-        lines.append(" ".join(f"{v:.4f}" for v in rng.normal(scale=5.0, size=n_channels)))
-    return "\n".join(lines) + "\n"
-
-
 def _humanoid(names):
     """names: root, spine, chest, neck, head, r_clavicle, r_upper, r_fore, r_hand, r_tip, l_clavicle, r_thigh."""
     root, spine, chest, neck, head, rc, ru, rf, rh, tip, lc, rt = names
@@ -306,7 +275,7 @@ def _humanoid(names):
                  "RightHand", "RightHandIndex1", "LeftShoulder", "RightUpLeg"], "RightHandIndex1"),
 ])
 def test_rig_detection_by_naming_convention(tmp_path, rig, names, expected_tip):
-    (tmp_path / "rig.bvh").write_text(_bvh_text(_humanoid(names)))
+    (tmp_path / "rig.bvh").write_text(bvh_text(_humanoid(names)))
     motion = gplvm_ik.load_bvh(tmp_path / "rig.bvh")
     data = motion.to_features()
     assert data.rig == rig
