@@ -19,8 +19,10 @@ from __future__ import annotations
 import threading
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
+import numpy as np
+
 from gplvm_ik._progress import ProgressBar
-from gplvm_ik.ik import IKSolver, TrajectoryResult, _targets
+from gplvm_ik.ik import IKSolver, TrajectoryResult, _orientations, _targets
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
@@ -38,7 +40,8 @@ def _options_key(ik_options: dict) -> Tuple:
     return tuple(sorted((k, repr(v)) for k, v in ik_options.items()))
 
 
-def _worker_solve(model: ScaledGPLVM, skeleton: Skeleton, targets, ik_options: dict) -> TrajectoryResult:
+def _worker_solve(model: ScaledGPLVM, skeleton: Skeleton, targets, ik_options: dict,
+                  orientations=None) -> TrajectoryResult:
     """On a worker: one clip with this worker's cached solver."""
     key = (id(model), id(skeleton), _options_key(ik_options))
     with _SOLVERS_LOCK:
@@ -47,7 +50,7 @@ def _worker_solve(model: ScaledGPLVM, skeleton: Skeleton, targets, ik_options: d
             solver = _SOLVERS[key] = IKSolver(model, skeleton, **ik_options)  # holds model and skeleton
             while len(_SOLVERS) > _MAX_SOLVERS:
                 del _SOLVERS[next(iter(_SOLVERS))]
-    return solver.solve_trajectory(targets)
+    return solver.solve_trajectory(targets, orientations=orientations)
 
 
 def _per_clip_skeletons(skeleton: SkeletonArg, n: int) -> List[Skeleton]:
@@ -60,9 +63,12 @@ def _per_clip_skeletons(skeleton: SkeletonArg, n: int) -> List[Skeleton]:
 
 
 def solve_clips(model: ScaledGPLVM, skeleton: SkeletonArg, clips: Sequence[Any], client=None, *,
-                progress: bool = False, threads: Optional[int] = None, **ik_options) -> List[TrajectoryResult]:
+                progress: bool = False, threads: Optional[int] = None, orientations: Optional[Sequence[Any]] = None,
+                **ik_options) -> List[TrajectoryResult]:
     """Solve every clip's target path (each [T, 3], or [T, E, 3] with several
     effectors) and return one TrajectoryResult per clip, in order.
+    ``orientations``: None, or one per clip as ``IKSolver.solve_trajectory``
+    takes them (None for a clip without orientation goals).
 
     ``skeleton`` is one Skeleton for all clips or one per clip (each clip's
     own bone lengths). ``ik_options`` are IKSolver's keywords (effectors,
@@ -75,16 +81,23 @@ def solve_clips(model: ScaledGPLVM, skeleton: SkeletonArg, clips: Sequence[Any],
         raise ValueError("model must be a fitted ScaledGPLVM")
     clips = list(clips)
     skeletons = _per_clip_skeletons(skeleton, len(clips))
-    n_effectors = len(ik_options.get("effectors", ("right_hand",)))
-    paths = [_targets(c, n_effectors) for c in clips]  # bad clips fail here, before any work is sent
+    effectors = [str(e) for e in ik_options.get("effectors", ("right_hand",))]
+    paths = [_targets(c, len(effectors)) for c in clips]  # bad clips fail here, before any work is sent
+    if orientations is None:
+        goals: List[Optional[np.ndarray]] = [None] * len(paths)
+    else:
+        orientations = list(orientations)
+        if len(orientations) != len(paths):
+            raise ValueError(f"orientations must have one entry per clip ({len(paths)}); got {len(orientations)}")
+        goals = [None if o is None else _orientations(o, len(p), effectors) for o, p in zip(orientations, paths)]
     if not paths:
         return []
     if client is None:
-        return _solve_local(model, skeletons, paths, progress, threads, ik_options)
-    return _solve_distributed(client, model, skeletons, paths, progress, ik_options)
+        return _solve_local(model, skeletons, paths, goals, progress, threads, ik_options)
+    return _solve_distributed(client, model, skeletons, paths, goals, progress, ik_options)
 
 
-def _solve_local(model, skeletons, paths, progress, threads, ik_options) -> List[TrajectoryResult]:
+def _solve_local(model, skeletons, paths, goals, progress, threads, ik_options) -> List[TrajectoryResult]:
     groups: Dict[int, List[int]] = {}
     for i, s in enumerate(skeletons):
         groups.setdefault(id(s), []).append(i)
@@ -98,7 +111,8 @@ def _solve_local(model, skeletons, paths, progress, threads, ik_options) -> List
             chunk = max(1, (threads or 8) * 2)
             for a in range(0, len(indices), chunk):
                 part = indices[a:a + chunk]
-                for i, r in zip(part, solver.solve_trajectories([paths[i] for i in part], threads=threads)):
+                for i, r in zip(part, solver.solve_trajectories([paths[i] for i in part], threads=threads,
+                                                                orientations_list=[goals[i] for i in part])):
                     results[i] = r
                 done += len(part)
                 if bar is not None:
@@ -109,7 +123,7 @@ def _solve_local(model, skeletons, paths, progress, threads, ik_options) -> List
     return [r for r in results if r is not None]
 
 
-def _solve_distributed(client, model, skeletons, paths, progress, ik_options) -> List[TrajectoryResult]:
+def _solve_distributed(client, model, skeletons, paths, goals, progress, ik_options) -> List[TrajectoryResult]:
     try:
         from distributed import as_completed
     except ImportError:  # pragma: no cover - a client implies distributed
@@ -119,8 +133,8 @@ def _solve_distributed(client, model, skeletons, paths, progress, ik_options) ->
     # hash=False: fresh keys per call, so a previous call's release cannot take them away.
     scattered = client.scatter([model] + list(unique.values()), broadcast=True, hash=False)
     model_future, skel_futures = scattered[0], dict(zip(unique, scattered[1:]))
-    futures = [client.submit(_worker_solve, model_future, skel_futures[id(s)], p, ik_options, pure=False)
-               for s, p in zip(skeletons, paths)]
+    futures = [client.submit(_worker_solve, model_future, skel_futures[id(s)], p, ik_options, o, pure=False)
+               for s, p, o in zip(skeletons, paths, goals)]
     bar = ProgressBar(len(futures), label="batch IK (dask)") if progress else None
     try:
         if bar is not None:

@@ -14,8 +14,9 @@ import numpy as np
 
 from gplvm_ik import datasets, evaluation, report
 from gplvm_ik.batch import solve_clips
-from gplvm_ik.experiment import (METHODS, MODEL_KINDS, CommandError, check_same_layout, fit_model,
-                                 infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample, test_metrics)
+from gplvm_ik.experiment import (METHODS, MODEL_KINDS, CommandError, Goals, check_same_layout, fit_model,
+                                 infer_mm_per_unit, load_spec, parse_joints, parse_spec, solve_test, subsample,
+                                 test_metrics)
 from gplvm_ik.ik import IKSolver
 from gplvm_ik.mocap import PoseData
 from gplvm_ik.model import ScaledGPLVM
@@ -26,11 +27,13 @@ from gplvm_ik.skeleton import Skeleton
 def cmd_evaluate(args) -> int:
     if args.method not in METHODS:
         raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(METHODS)}")
+    goals = Goals.parse(args.effectors, args.orientation)
+    joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
     test_specs = [parse_spec(s) for s in args.test]
-    train = PoseData.concatenate([load_spec(s) for s in train_specs])
+    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors) for s in train_specs])
     train = subsample(train, args.max_train_frames)
-    tests = [(s, load_spec(s)) for s in test_specs]
+    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors)) for s in test_specs]
     for s, data in tests:
         check_same_layout(train, data, s.label)
     if args.mm_per_unit is not None:
@@ -48,20 +51,24 @@ def cmd_evaluate(args) -> int:
         kind = dict(kind, **_sparse_kind(args, kind))
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
+           "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
+           "joints": train.modelled_joints,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
     for k, (spec, data) in enumerate(tests):
-        result, targets = solve_test(args.method, model, train, data, progress=not args.quiet)
-        out["tests"].append(test_metrics(args.method, result, data, spec.label, mm, model, train))
+        result, targets = solve_test(args.method, model, train, data, progress=not args.quiet, goals=goals)
+        out["tests"].append(test_metrics(args.method, result, data, spec.label, mm, model, train, goals))
         if args.plot:
             path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
-                               None if len(tests) == 1 else k)
+                               None if len(tests) == 1 else k, goals)
             print(f"wrote {path}")
     _write_json(args.json, out)
     for t in out["tests"]:
-        print(f"{t['file']}: hand error {t['hand_err_mm']['mean']:.3g} mm mean / {t['hand_err_mm']['max']:.3g} max, "
-              f"pose error {t['pose_err_deg']['mean']:.3g} deg mean, {t['ms_per_frame']['median']:.3g} ms/frame "
-              f"({how} units)")
+        goal_errors = ", ".join(f"{n} {e['err_mm']['max']:.3g} mm" + (
+            f" {e['orientation_err_deg']['max']:.3g} deg" if "orientation_err_deg" in e else "")
+            for n, e in t["effectors"].items())
+        print(f"{t['file']}: largest goal errors {goal_errors}, pose error {t['pose_err_deg']['mean']:.3g} deg "
+              f"mean, {t['ms_per_frame']['median']:.3g} ms/frame ({how} units)")
     return 0
 
 
@@ -77,7 +84,7 @@ def _sparse_kind(args, kind: dict) -> dict:
     return {"inducing": args.inducing, "approximation": args.approximation}
 
 
-def _plot_poses(folder, method, result, train, test, targets, label, index=None) -> pathlib.Path:
+def _plot_poses(folder, method, result, train, test, targets, label, index=None, goals=Goals()) -> pathlib.Path:
     """fig4_poses.png in ``folder`` (fig4_poses_K_LABEL.png for the K-th of several
     test files): the truth, ``method``'s poses and DLS's at evenly spaced frames."""
     from gplvm_ik import plots
@@ -85,7 +92,7 @@ def _plot_poses(folder, method, result, train, test, targets, label, index=None)
     folder.mkdir(parents=True, exist_ok=True)
     figures = {"truth": test.Y, method: result.Y}
     if method != "dls":
-        figures["DLS"] = solve_test("dls", None, train, test)[0].Y
+        figures["DLS"] = solve_test("dls", None, train, test, goals=goals)[0].Y
     safe = re.sub(r"[^A-Za-z0-9._-]+", "_", label)
     name = "fig4_poses.png" if index is None else f"fig4_poses_{index + 1}_{safe}.png"
     plots.pose_strip(folder / name, test.skeleton, figures, targets, title=f"Poses on {label} ({method})")
@@ -94,8 +101,12 @@ def _plot_poses(folder, method, result, train, test, targets, label, index=None)
 
 def cmd_train(args) -> int:
     if args.bvh:
-        data = PoseData.concatenate([load_spec(parse_spec(s)) for s in args.bvh])
+        effectors = Goals.parse(args.effectors).effectors if args.effectors else None
+        data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors)
+                                     for s in args.bvh])
     else:
+        if args.joints or args.effectors:
+            raise CommandError("--joints and --effectors choose among a BVH rig's joints: give --bvh FILE ...")
         data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
     data = subsample(data, args.max_train_frames)
     model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet,
@@ -111,25 +122,43 @@ def cmd_train(args) -> int:
 
 
 def cmd_solve(args) -> int:
+    goals = Goals.parse(args.effectors, args.orientation)
     model = ScaledGPLVM.load(args.model)
     skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
     if not os.path.isfile(skel_path):
         raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
     skeleton = Skeleton.load(skel_path)
-    truth = None
+    n_pos, n_rot = len(goals.effectors), len(goals.oriented)
+    orientations = None
     if args.targets:
         if not os.path.isfile(args.targets):
             raise CommandError(f"no such file: {args.targets}")
-        targets = np.loadtxt(args.targets, delimiter=",", ndmin=2)
-        if targets.shape[1] != 3:
-            raise CommandError(f"{args.targets} must have 3 columns (x, y, z); it has {targets.shape[1]}")
+        table = np.loadtxt(args.targets, delimiter=",", ndmin=2)
+        if table.shape[1] != 3 * n_pos + 4 * n_rot:
+            raise CommandError(f"{args.targets} must have {3 * n_pos + 4 * n_rot} columns (x, y, z per effector: "
+                               f"{', '.join(goals.effectors)}" + (f"; then w, x, y, z per orientation goal: "
+                                                                  f"{', '.join(goals.oriented)}" if n_rot else "")
+                               + f"); it has {table.shape[1]}")
+        missing = [e for e in goals.effectors if e not in skeleton.effectors]
+        if missing:
+            raise CommandError(f"the skeleton {skel_path} has no effector {', '.join(missing)}; its effectors are: "
+                               f"{', '.join(skeleton.effectors)}")
+        targets = table[:, :3 * n_pos].reshape(len(table), n_pos, 3)
+        if n_rot:
+            q = table[:, 3 * n_pos:].reshape(len(table), n_rot, 4)
+            orientations = {name: q[:, k] for k, name in enumerate(goals.oriented)}
     elif args.bvh:
-        truth = load_spec(parse_spec(args.bvh))
+        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors)
         skeleton = truth.skeleton
-        targets = skeleton.effector_positions(truth.Y, "right_hand")
+        targets = goals.targets(truth)
+        orientations = goals.orientations(truth)
     else:
         raise CommandError("give --targets CSV or --bvh FILE")
-    result = IKSolver(model, skeleton).solve_trajectory(targets, progress=not args.quiet)
+    if skeleton.feature_dim != model.Y.shape[1]:
+        raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
+                           "it was trained on another rig or joint set (see --joints)")
+    result = IKSolver(model, skeleton, goals.effectors).solve_trajectory(targets, progress=not args.quiet,
+                                                                        orientations=orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
@@ -137,21 +166,23 @@ def cmd_solve(args) -> int:
                comments="")
     from gplvm_ik.mocap import write_bvh
     write_bvh(out.with_suffix(".bvh"), skeleton, result.Y, 1.0 / 25.0)
-    print(f"solved {len(targets)} frames: hand error max {result.errors.max():.3g} (file units), "
+    print(f"solved {len(targets)} frames: largest goal error {result.errors.max():.3g} (file units), "
           f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {out.with_suffix('.csv')} and "
           f"{out.with_suffix('.bvh')}")
     return 0
 
 
 def cmd_batch(args) -> int:
+    goals = Goals.parse(args.effectors, args.orientation)
+    joints = parse_joints(args.joints)
     model = ScaledGPLVM.load(args.model)
     specs = [parse_spec(s) for s in args.bvh]
-    clips = [load_spec(s) for s in specs]
+    clips = [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs]
     D = model.Y.shape[1]
     for spec, clip in zip(specs, clips):
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
-                               "it was trained on another rig or joint set")
+                               "it was trained on another rig or joint set (see --joints)")
     client = None
     if args.scheduler:
         try:
@@ -159,9 +190,11 @@ def cmd_batch(args) -> int:
         except ImportError:
             raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
         client = Client(args.scheduler)
-    targets = [c.skeleton.effector_positions(c.Y, "right_hand") for c in clips]
+    targets = [goals.targets(c) for c in clips]
+    orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
     try:
-        results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet)
+        results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
+                              orientations=orientations, effectors=list(goals.effectors))
     finally:
         if client is not None:
             client.close()
@@ -174,12 +207,15 @@ def cmd_batch(args) -> int:
     for spec, clip, r, stem in zip(specs, clips, results, stems):
         mm = args.mm_per_unit if args.mm_per_unit is not None else infer_mm_per_unit(clip.skeleton)[0]
         clip.to_bvh(out / f"{stem}_ik.bvh", r.Y)
-        m = test_metrics("sgplvm", r, clip, spec.label, mm, model, None)
+        m = test_metrics("sgplvm", r, clip, spec.label, mm, model, None, goals)
         rows.append([spec.label, m["frames"], m["hand_err_mm"]["max"], m["pose_err_deg"]["mean"],
                      m["pose_step_err_deg"]["mean"], m["ms_per_frame"]["median"], m["ms_per_frame"]["p99"],
-                     m["converged_fraction"], f"{stem}_ik.bvh"])
+                     m["converged_fraction"], f"{stem}_ik.bvh"]
+                    + [m["effectors"][e]["err_mm"]["max"] for e in goals.effectors]
+                    + [m["effectors"][e]["orientation_err_deg"]["max"] for e in goals.oriented])
     header = ["file", "frames", "hand_err_mm_max", "pose_err_deg_mean", "pose_step_err_deg_mean", "ms_median",
-              "ms_p99", "converged_fraction", "solved_bvh"]
+              "ms_p99", "converged_fraction", "solved_bvh"] + [f"{e}_err_mm_max" for e in goals.effectors] + \
+        [f"{e}_orientation_err_deg_max" for e in goals.oriented]
     tmp = out / "metrics.csv.tmp"
     tmp.write_text("\n".join(",".join(str(v) if not isinstance(v, float) else f"{v:.6g}" for v in row)
                              for row in [header] + rows) + "\n")
@@ -234,7 +270,7 @@ def cmd_demo(args) -> int:
     for name, data, label in [("train", train_trial, "training trial 0"), ("test", test, test_label)]:
         ours, targets = solve_test("sgplvm", model, train, data, progress=True)
         dls, _ = solve_test("dls", model, train, data)
-        runs[name] = (data, label, targets, ours, dls)
+        runs[name] = (data, label, targets[:, 0], ours, dls)  # the right hand's path [T, 3]
         data.to_bvh(out / f"{name}_truth.bvh")
         data.to_bvh(out / f"{name}_ik.bvh", ours.Y)
         data.to_bvh(out / f"{name}_dls.bvh", dls.Y)
@@ -307,6 +343,19 @@ def _sparse_arguments(p) -> None:
                    help="the sparse likelihood with --inducing (default vfe)")
 
 
+def _goal_arguments(p, orientation: bool = True) -> None:
+    p.add_argument("--effectors", metavar="A,B,...", default=None,
+                   help="the goals' effectors, comma-separated (default right_hand; for train: the skeleton's "
+                        "effectors, default every common one it models): right_hand, left_hand, head, right_foot, "
+                        "left_foot, pelvis, or a joint's name")
+    p.add_argument("--joints", metavar="PRESET", default=None,
+                   help="the modelled joints: upper (default: torso, head, right arm), arms (both arms), full "
+                        "(arms and legs), or comma-separated joint names")
+    if orientation:
+        p.add_argument("--orientation", metavar="A,...", default=None,
+                       help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gplvm-ik", description="Scaled GPLVM inverse kinematics: the paper's experiment.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -330,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--max-iters", type=int, default=300)
     train.add_argument("--max-train-frames", type=int, default=None)
     train.add_argument("--seed", type=int, default=0)
+    _goal_arguments(train, orientation=False)
     _sparse_arguments(train)
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(func=cmd_train)
@@ -337,8 +387,10 @@ def build_parser() -> argparse.ArgumentParser:
     solve = sub.add_parser("solve", help="solve IK for hand targets (CSV) or a BVH's hand path")
     solve.add_argument("--model", required=True)
     solve.add_argument("--skeleton", help="skeleton file (default: the model's .skel)")
-    solve.add_argument("--targets", help="CSV of x, y, z hand targets, one frame per row")
-    solve.add_argument("--bvh", help="take the hand path (and skeleton) of this BVH file")
+    solve.add_argument("--targets", help="CSV, one frame per row: x, y, z per effector, then w, x, y, z per "
+                                         "orientation goal")
+    solve.add_argument("--bvh", help="take the goals' path (and skeleton) of this BVH file")
+    _goal_arguments(solve)
     solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
     solve.add_argument("--quiet", action="store_true")
     solve.set_defaults(func=cmd_solve)
@@ -352,10 +404,12 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--scheduler", metavar="ADDRESS",
                        help="a dask.distributed scheduler (tcp://host:8786); default: this machine's cores")
     batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
+    _goal_arguments(batch)
     batch.add_argument("--quiet", action="store_true")
     batch.set_defaults(func=cmd_batch)
 
-    ev = sub.add_parser("evaluate", help="train on some files, solve the hand paths of others, write JSON metrics")
+    ev = sub.add_parser("evaluate", help="train on some files, solve the goal paths of others (the right hand by "
+                                         "default), write JSON metrics")
     ev.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
     ev.add_argument("--test", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
     ev.add_argument("--method", required=True,
@@ -367,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--max-iters", type=int, default=300)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
+    _goal_arguments(ev)
     _sparse_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT")
     ev.add_argument("--plot", metavar="DIR", help="also write fig4_poses.png there: the truth, this method and DLS "

@@ -6,12 +6,22 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from gplvm_ik import rotations
 from gplvm_ik.skeleton import Skeleton
 
 
 def hand_errors(skeleton: Skeleton, Y, targets, effector: str = "right_hand") -> np.ndarray:
     """|FK_effector(y_t) - p_t| per frame [T], file units."""
     return np.linalg.norm(skeleton.effector_positions(Y, effector) - np.asarray(targets), axis=1)
+
+
+def orientation_errors_deg(skeleton: Skeleton, Y, orientations, effector: str) -> np.ndarray:
+    """The angle (degrees) per frame [T] between the effector frame's world
+    orientation in poses Y and the goal ``orientations`` [T, 4] (w, x, y, z)."""
+    q = skeleton.effector_orientations(np.atleast_2d(Y), effector)
+    g = rotations.normalize(np.atleast_2d(np.asarray(orientations, float)))
+    r = rotations.multiply(rotations.conjugate(g), q)  # atan2, not arccos: exact for tiny angles
+    return 2 * np.degrees(np.arctan2(np.linalg.norm(r[:, 1:], axis=1), np.abs(r[:, 0])))
 
 
 def pose_errors_deg(skeleton: Skeleton, Y, Y_true) -> np.ndarray:

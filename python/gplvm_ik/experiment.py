@@ -13,7 +13,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from gplvm_ik import evaluation
+from gplvm_ik import evaluation, rigs
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.ik import IKSolver, TrajectoryResult
 from gplvm_ik.mocap import PoseData, load_bvh
@@ -73,8 +73,10 @@ def parse_spec(text: str) -> FileSpec:
     return spec
 
 
-def load_spec(spec: FileSpec, fps: float = 25.0) -> PoseData:
-    data = load_bvh(spec.path).to_features(fps=fps)
+def load_spec(spec: FileSpec, fps: float = 25.0, joints=None, effectors=None) -> PoseData:
+    """A file spec's poses (``Motion.to_features``: ``joints`` a preset or
+    names, ``effectors`` the skeleton's effectors, default the common ones)."""
+    data = load_bvh(spec.path).to_features(fps=fps, joints=joints, effectors=effectors)
     if spec.start is not None and spec.stop is not None:
         n = len(data.Y)
         if spec.start >= n or spec.stop > n:
@@ -146,6 +148,64 @@ def home_pose(data: PoseData) -> np.ndarray:
     return y
 
 
+def parse_joints(text: Optional[str]):
+    """``--joints``: a preset (upper, arms, full) or a comma list of joint names."""
+    if text is None:
+        return None
+    if "," not in text and text in rigs.PRESETS:
+        return text
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if len(names) == 1 and names[0] not in rigs.PRESETS and not names[0]:
+        raise CommandError("--joints needs a preset (" + ", ".join(rigs.PRESETS) + ") or joint names")
+    if len(names) == 1:
+        raise CommandError(f"unknown joint preset '{text}'; choose one of: {', '.join(rigs.PRESETS)}, or a comma "
+                           "list of two or more joint names")
+    return names
+
+
+@dataclass(frozen=True)
+class Goals:
+    """The goals of a path: the effectors whose positions are targets, and
+    those of them whose world orientation is a goal too (a headset's
+    rotation, an observed joint's rotation)."""
+    effectors: Tuple[str, ...] = ("right_hand",)
+    oriented: Tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if not self.effectors:
+            raise CommandError("at least one effector is needed")
+        if len(set(self.effectors)) != len(self.effectors):
+            raise CommandError(f"an effector is named twice in {', '.join(self.effectors)}")
+        stray = [n for n in self.oriented if n not in self.effectors]
+        if stray:
+            raise CommandError("orientation goals need their effector among the effectors "
+                               f"({', '.join(self.effectors)}); not among them: {', '.join(stray)}")
+
+    @classmethod
+    def parse(cls, effectors: Optional[str], orientation: Optional[str] = None) -> "Goals":
+        """From ``--effectors a,b,c`` (default right_hand) and ``--orientation a``."""
+        def names(text):
+            out = tuple(n.strip() for n in text.split(",")) if text else ()
+            if any(not n for n in out):
+                raise CommandError(f"empty effector name in '{text}'")
+            return out
+        return cls(names(effectors) or ("right_hand",), names(orientation))
+
+    @property
+    def label(self) -> str:
+        return "+".join(self.effectors) + "".join(f" +{n} orientation" for n in self.oriented)
+
+    def targets(self, data: PoseData) -> np.ndarray:
+        """The effectors' positions along ``data``'s poses [T, E, 3] (file units)."""
+        return np.stack([data.skeleton.effector_positions(data.Y, e) for e in self.effectors], axis=1)
+
+    def orientations(self, data: PoseData) -> Optional[Dict[str, np.ndarray]]:
+        """The oriented effectors' world orientations along ``data``'s poses, name -> [T, 4]; None without any."""
+        if not self.oriented:
+            return None
+        return {e: data.skeleton.effector_orientations(data.Y, e) for e in self.oriented}
+
+
 # -- the experiment -------------------------------------------------------------
 
 def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True, **kind):
@@ -154,18 +214,22 @@ def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progre
     return model, time.perf_counter() - t0
 
 
-def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False):
-    """Solves the right-hand-tip path of ``test`` with its own skeleton;
-    returns (result, targets)."""
-    targets = test.skeleton.effector_positions(test.Y, "right_hand")
+def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False,
+               goals: Goals = Goals()) -> Tuple[TrajectoryResult, np.ndarray]:
+    """Solves the goals' path along ``test`` (its effectors' true positions,
+    and orientations where asked) with ``test``'s own skeleton; returns
+    (result, targets [T, E, 3])."""
+    targets = goals.targets(test)
+    orient = goals.orientations(test)
+    effectors = list(goals.effectors)
     if method == "dls":
-        return DLSSolver(test.skeleton, home_pose(train)).solve_trajectory(targets), targets
+        return DLSSolver(test.skeleton, home_pose(train), effectors).solve_trajectory(targets, orient), targets
     if method == "nn":
-        return NearestPoseSolver(train, test.skeleton).solve_trajectory(targets), targets
+        return NearestPoseSolver(train, test.skeleton, effectors).solve_trajectory(targets, orient), targets
     if method == "oracle":
-        return OracleSolver(model, test.skeleton).solve_trajectory(targets, test.Y), targets
-    solver = IKSolver(model, test.skeleton, restarts=0 if method == "paper" else 2)
-    return solver.solve_trajectory(targets, progress=progress), targets
+        return OracleSolver(model, test.skeleton, effectors).solve_trajectory(targets, test.Y, orient), targets
+    solver = IKSolver(model, test.skeleton, effectors, restarts=0 if method == "paper" else 2)
+    return solver.solve_trajectory(targets, progress=progress, orientations=orient), targets
 
 
 def _stats(values) -> dict:
@@ -173,7 +237,10 @@ def _stats(values) -> dict:
 
 
 def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, mm_per_unit: float,
-                 model=None, train: Optional[PoseData] = None) -> dict:
+                 model=None, train: Optional[PoseData] = None, goals: Optional[Goals] = None) -> dict:
+    """method.md section 6's metrics of one solved path; with ``goals``, also
+    each goal's error by FK of the solved poses against the true path
+    (``effectors``: name -> err_mm, and orientation_err_deg where oriented)."""
     pose_err = evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y)
     step_err = evaluation.pose_step_errors_deg(test.skeleton, result.Y, test.Y)
     jump = None
@@ -181,9 +248,20 @@ def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, m
         jump = evaluation.latent_jump_ratio(result.X, model.X, train.trials)
     hand = result.errors * mm_per_unit
     ms = result.ms_per_frame
+    per_effector = {}
+    if goals is not None:
+        for name in goals.effectors:
+            err = evaluation.hand_errors(test.skeleton, result.Y, test.skeleton.effector_positions(test.Y, name), name)
+            entry = {"err_mm": _stats(err * mm_per_unit)}
+            if name in goals.oriented:
+                entry["orientation_err_deg"] = _stats(evaluation.orientation_errors_deg(
+                    test.skeleton, result.Y, test.skeleton.effector_orientations(test.Y, name), name))
+            per_effector[name] = entry
     return {
         "file": label,
         "frames": int(len(test.Y)),
+        "goals": None if goals is None else goals.label,
+        "effectors": per_effector,
         "hand_err_mm": _stats(hand),
         "pose_err_deg": _stats(pose_err),
         "pose_step_err_deg": _stats(step_err),

@@ -132,8 +132,8 @@ def _orientations(orientations, frames: Optional[int], effectors: Sequence[str])
             out[..., effectors.index(name), :] = q
     else:
         out = np.asarray(orientations, dtype=float)
-        if E == 1 and out.shape == shape[:-2] + (4,):
-            out = out.reshape(shape)
+        if (E == 1 and out.shape == shape[:-2] + (4,)) or (frames is not None and out.shape == (frames, 4 * E)):
+            out = out.reshape(shape)  # one effector's [T, 4] / [4], or the core's own [T, 4E]
         if out.shape != shape:
             lead = "" if frames is None else "T, "
             forms = (f"[{lead}4] or " if E == 1 else "") + f"[{lead}{E}, 4]"

@@ -92,16 +92,19 @@ def _oblique(P, yaw=-0.6, pitch=0.3):
 def pose_strip(path, skeleton, figures, targets, n_frames=6, title="Poses", truth="truth"):
     """The poses of each entry of ``figures`` (name -> poses [T, D], truth
     first) as stick figures at ``n_frames`` evenly spaced frames: one row per
-    figure, one column per frame, the hand target as a red dot. Rows other
-    than the truth draw the true pose faintly behind their own."""
+    figure, one column per frame, each position goal (targets [T, 3] or
+    [T, E, 3]) as a red dot. Rows other than the truth draw the true pose
+    faintly behind their own."""
     plt = _pyplot()
     targets = np.asarray(targets, float)
+    if targets.ndim == 2:
+        targets = targets[:, None, :]
     T = len(targets)
     frames = np.unique(np.linspace(0, T - 1, min(n_frames, T)).round().astype(int))
     parents = skeleton.parents
     views = {name: _oblique(skeleton.joint_positions(np.asarray(Y, float))[frames]) for name, Y in figures.items()}
     goal = _oblique(targets[frames])
-    every = np.concatenate([v.reshape(-1, 2) for v in views.values()] + [goal])
+    every = np.concatenate([v.reshape(-1, 2) for v in views.values()] + [goal.reshape(-1, 2)])
     centre = 0.5 * (every.min(0) + every.max(0))
     half = 0.55 * np.ptp(every, axis=0).max() + 1e-9
     colours = ["#444444", "#1f5fbf", "#2a9a3a", "#9a3ab0", "#c07a10"]
@@ -116,7 +119,7 @@ def pose_strip(path, skeleton, figures, targets, n_frames=6, title="Poses", trut
                 if name != truth and truth in views:
                     ax.plot(*views[truth][c, [p, j]].T, "-", color="#bbbbbb", lw=3, solid_capstyle="round")
                 ax.plot(*V[c, [p, j]].T, "-", color=colours[r % len(colours)], lw=2, solid_capstyle="round")
-            ax.plot(*goal[c], "o", color="#d04040", ms=4)
+            ax.plot(*goal[c].T, "o", color="#d04040", ms=4, ls="none")
             ax.set_xlim(centre[0] - half, centre[0] + half)
             ax.set_ylim(centre[1] - half, centre[1] + half)
             ax.set_aspect("equal")
@@ -126,7 +129,8 @@ def pose_strip(path, skeleton, figures, targets, n_frames=6, title="Poses", trut
                 ax.set_title(f"frame {f}", fontsize=9)
             if c == 0:
                 ax.set_ylabel(name, fontsize=9)
-    fig.suptitle(title + " (grey: the true pose; red: the hand target)", fontsize=10)
+    goals = "the hand target" if targets.shape[1] == 1 else "the goals' targets"
+    fig.suptitle(title + f" (grey: the true pose; red: {goals})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

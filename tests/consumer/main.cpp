@@ -6,10 +6,13 @@
 //   gplvm_ik_consumer predict MODEL X.csv OUT.csv
 //       OUT.csv: per latent point the D predicted pose values, then the
 //       predictive variance.
-//   gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B] [EFFECTOR]
-//       TARGETS.csv: one target (x, y, z) per row for EFFECTOR (default
-//       right_hand), fed one frame at a time to a gplvm_ik::IkStream (the
-//       warm start and a dynamics model's recent frames stay inside it),
+//   gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B]
+//                     [EFFECTOR ...] [--orientation EFFECTOR ...]
+//       TARGETS.csv: per row (frame) x, y, z of each EFFECTOR (default
+//       right_hand), then w, x, y, z of each --orientation effector (a
+//       headset's rotation, say: `gplvm-ik solve --targets` reads the same
+//       layout), fed one frame at a time to a gplvm_ik::IkStream (the warm
+//       start and a dynamics model's recent frames stay inside it),
 //       optionally with a per-frame budget of B ms (IkOptions::max_seconds).
 //       OUT.csv: per frame the latent point, then the pose. Prints per-frame
 //       latency percentiles, effector errors, the frames the budget cut
@@ -82,33 +85,54 @@ int main(int argc, char** argv) {
       const gplvm_ik::Skeleton skeleton = gplvm_ik::Skeleton::load(args[2]);
       const gplvm_ik::Matrix targets = read_csv(args[3]);
       gplvm_ik::IkOptions options;
-      std::string effector = "right_hand";
+      std::vector<std::string> effectors, oriented;
       for (size_t i = 5; i < args.size(); ++i) {
         if (args[i] == "--max-ms" && i + 1 < args.size() && args[0] == "stream") {
           options.max_seconds = std::stod(args[++i]) / 1e3;
           if (!(options.max_seconds >= 0)) throw std::runtime_error("--max-ms must be >= 0");
+        } else if (args[i] == "--orientation" && i + 1 < args.size()) {
+          oriented.push_back(args[++i]);
         } else if (args[i].rfind("--", 0) == 0) {
           throw std::runtime_error("unknown option " + args[i]);
         } else {
-          effector = args[i];
+          effectors.push_back(args[i]);
         }
       }
-      if (targets.cols() != 3) throw std::runtime_error("targets must have 3 columns");
-      const gplvm_ik::IkSolver solver(model, skeleton, {effector}, options);
+      if (effectors.empty()) effectors.push_back("right_hand");
+      const auto E = static_cast<gplvm_ik::Index>(effectors.size());
+      std::vector<gplvm_ik::Index> orient_of;  // per --orientation: its effector's goal
+      for (const std::string& name : oriented) {
+        const auto at = std::find(effectors.begin(), effectors.end(), name);
+        if (at == effectors.end()) throw std::runtime_error("--orientation " + name + " is not among the effectors");
+        orient_of.push_back(static_cast<gplvm_ik::Index>(at - effectors.begin()));
+      }
+      const auto columns = 3 * E + 4 * static_cast<gplvm_ik::Index>(oriented.size());
+      if (targets.cols() != columns)
+        throw std::runtime_error("targets must have " + std::to_string(columns) +
+                                 " columns (x, y, z per effector, then w, x, y, z per orientation goal)");
+      const gplvm_ik::IkSolver solver(model, skeleton, effectors, options);
       gplvm_ik::IkStream stream(solver);  // allocated once (its workspace too), reused every frame
-      std::vector<gplvm_ik::IkGoal> goals(1);
+      std::vector<gplvm_ik::IkGoal> goals(static_cast<size_t>(E));
       std::vector<double> latency_ms, errors;
+      double max_angle = 0;
       std::FILE* out = std::fopen(args[4].c_str(), "w");
       if (!out) throw std::runtime_error("cannot write " + args[4]);
       int infeasible = 0, deadline = 0;
       double model_s = 0, kinematics_s = 0, solve_s = 0;
       long evaluations = 0;
       for (gplvm_ik::Index t = 0; t < targets.rows(); ++t) {
-        goals[0].target = targets.row(t).transpose();
+        for (gplvm_ik::Index e = 0; e < E; ++e) goals[static_cast<size_t>(e)].target = targets.row(t).segment<3>(3 * e);
+        for (size_t k = 0; k < orient_of.size(); ++k) {
+          gplvm_ik::IkGoal& g = goals[static_cast<size_t>(orient_of[k])];
+          const auto q = targets.row(t).segment<4>(3 * E + 4 * static_cast<gplvm_ik::Index>(k));
+          g.has_orientation = true;
+          g.orientation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+        }
         const auto start = std::chrono::steady_clock::now();
         const gplvm_ik::IkResult r = stream.step(goals);
         latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
         errors.push_back(r.error);
+        max_angle = std::max(max_angle, r.orientation_error);
         infeasible += r.status == gplvm_ik::IkStatus::Infeasible;
         deadline += r.status == gplvm_ik::IkStatus::Deadline;
         model_s += r.model_seconds;
@@ -135,6 +159,8 @@ int main(int argc, char** argv) {
                   sorted.back());
       std::printf("effector error (file units): mean %.3g  max %.3g; %d frame(s) out of reach\n", mean_err, max_err,
                   infeasible);
+      if (!oriented.empty())
+        std::printf("orientation error (degrees): max %.3g\n", max_angle * 180.0 / 3.14159265358979323846);
       if (std::isfinite(options.max_seconds))
         std::printf("budget %.3f ms per frame: %d frame(s) cut short (status deadline), the slowest %.2fx the budget\n",
                     1e3 * options.max_seconds, deadline, sorted.back() / (1e3 * options.max_seconds));
@@ -180,8 +206,9 @@ int main(int argc, char** argv) {
       return same ? 0 : 1;
     }
     std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n"
-                 "       gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B] [EFFECTOR]\n"
-                 "       gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR]\n"
+                 "       gplvm_ik_consumer stream MODEL SKELETON TARGETS.csv OUT.csv [--max-ms B] [EFFECTOR ...]"
+                 " [--orientation EFFECTOR ...]\n"
+                 "       gplvm_ik_consumer ik MODEL SKELETON TARGETS.csv OUT.csv [EFFECTOR ...] [--orientation EFFECTOR ...]\n"
                  "       gplvm_ik_consumer parallel MODEL SKELETON TARGETS.csv THREADS\n";
     return 2;
   } catch (const std::exception& e) {

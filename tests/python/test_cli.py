@@ -11,9 +11,10 @@ import pytest
 from gplvm_ik import datasets, experiment
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
-KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests"}
+KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests",
+        "effectors", "orientation_goals", "joints"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
-             "ms_per_frame", "converged_fraction"}
+             "ms_per_frame", "converged_fraction", "goals", "effectors"}
 
 
 def run(*args):
@@ -55,6 +56,9 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
     assert out["tests"][1]["file"] == "catch0.bvh:5-25" and out["tests"][1]["frames"] == 20
     for t in out["tests"]:
         assert t["hand_err_mm"]["max"] < 1.0
+        # The goal's error by FK of the solved poses is the solver's own report.
+        for k in ("mean", "max"):
+            assert t["effectors"]["right_hand"]["err_mm"][k] == pytest.approx(t["hand_err_mm"][k], rel=1e-6, abs=1e-9)
         assert t["converged_fraction"] == 1.0
         assert (t["latent_jump_ratio"] is None) == (method in ("dls", "nn"))
     # A rerun with the same seed gives the same numbers (timings aside).
@@ -96,6 +100,17 @@ def test_mm_per_unit_inference_on_real_rigs():
     (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "magic", "--json", "o.json"],
      "unknown method 'magic'"),
     (["evaluate", "--train", "{f}"], "required"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--effectors", "right_hand,lefthand", "--json",
+      "o.json"], "unknown effector 'lefthand': neither a common effector"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--effectors", "right_hand,left_hand", "--json",
+      "o.json"], "effector 'left_hand' is on joint 'left_hand', which joints='upper' does not model"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--orientation", "head", "--json", "o.json"],
+     "orientation goals need their effector among the effectors (right_hand); not among them: head"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--joints", "legs", "--json", "o.json"],
+     "unknown joint preset 'legs'"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--joints", "full", "--json", "o.json"],
+     "cannot recognise this rig for joints='full' (no joint for: right_thigh"),
+    (["solve", "--model", "{f}", "--effectors", "right_hand,,head", "--targets", "t.csv"], "empty effector name"),
 ])
 def test_bad_command_lines_give_one_line_errors(catch_files, tmp_path, args, message):
     args = [a.replace("{f}", str(catch_files[0])) for a in args]
@@ -103,6 +118,49 @@ def test_bad_command_lines_give_one_line_errors(catch_files, tmp_path, args, mes
     assert r.returncode != 0
     assert message in r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+@pytest.mark.parametrize("method", ["sgplvm", "nn", "dls", "oracle"])
+def test_evaluate_with_several_goals_and_a_head_orientation(catch_files, tmp_path, method):
+    r = run("evaluate", "--train", *catch_files[:3], "--test", catch_files[3], "--method", method, "--max-iters", "60",
+            "--effectors", "right_hand,head", "--orientation", "head", "--json", tmp_path / "g.json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    out = json.loads((tmp_path / "g.json").read_text())
+    check_schema(out)
+    assert out["effectors"] == ["right_hand", "head"] and out["orientation_goals"] == ["head"]
+    t = out["tests"][0]
+    assert t["goals"] == "right_hand+head +head orientation"
+    assert set(t["effectors"]) == {"right_hand", "head"}
+    assert set(t["effectors"]["head"]) == {"err_mm", "orientation_err_deg"}
+    assert set(t["effectors"]["right_hand"]) == {"err_mm"}
+    for e in t["effectors"].values():  # every goal met, measured by FK of the solved poses
+        assert e["err_mm"]["max"] < 1.0
+    assert t["effectors"]["head"]["orientation_err_deg"]["max"] < 0.1
+    assert t["converged_fraction"] == 1.0
+
+
+def test_solve_with_several_goals_from_a_csv(catch_files, tmp_path):
+    r = run("train", "--bvh", *catch_files[:3], "--out", tmp_path / "m.gplvm", "--max-iters", "30", "--quiet")
+    assert r.returncode == 0, r.stderr
+    from gplvm_ik import Skeleton, load_bvh
+    skeleton = Skeleton.load(tmp_path / "m.skel")
+    assert skeleton.effectors == ["right_hand", "head"]
+    truth = load_bvh(catch_files[3]).to_features()
+    Y = truth.Y[:5]
+    table = np.hstack([skeleton.effector_positions(Y, "right_hand"), skeleton.effector_positions(Y, "head"),
+                       skeleton.effector_orientations(Y, "head")])
+    np.savetxt(tmp_path / "t.csv", table, delimiter=",")
+    r = run("solve", "--model", tmp_path / "m.gplvm", "--targets", tmp_path / "t.csv", "--effectors",
+            "right_hand,head", "--orientation", "head", "--out", tmp_path / "solved", "--quiet")
+    assert r.returncode == 0, r.stderr
+    solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1, ndmin=2)[:, 2:]
+    np.testing.assert_allclose(skeleton.effector_positions(solved, "head"), table[:, 3:6], atol=1e-6)
+    np.testing.assert_allclose(skeleton.effector_positions(solved, "right_hand"), table[:, :3], atol=1e-6)
+    np.savetxt(tmp_path / "short.csv", table[:, :6], delimiter=",")
+    r = run("solve", "--model", tmp_path / "m.gplvm", "--targets", tmp_path / "short.csv", "--effectors",
+            "right_hand,head", "--orientation", "head", "--out", tmp_path / "s", "--quiet")
+    assert r.returncode == 2 and "must have 10 columns (x, y, z per effector: right_hand, head; then w, x, y, z per " \
+        "orientation goal: head); it has 6" in r.stderr
 
 
 def test_demo_writes_every_file(demo_dir):

@@ -3,6 +3,7 @@ modelled-joint presets, orientation goals on some effectors, and the
 multi-goal lookup, IK and classical IK."""
 
 import pathlib
+import subprocess
 
 import numpy as np
 import pytest
@@ -242,3 +243,28 @@ def test_three_trackers_on_real_motion_meet_every_goal():
         assert np.max(np.linalg.norm(sk.effector_positions(r.Y, name) - targets[:, e], axis=1)) < 0.01  # cm: 0.1 mm
     assert np.max(r.orientation_errors) < np.radians(0.1)
     assert r.converged_fraction == 1.0
+
+
+def test_cpp_host_streams_several_goals_with_an_orientation(tmp_path, consumer_binary):
+    data = _small_arms_data(tmp_path, frames=100)
+    train = gplvm_ik.PoseData(Y=data.Y[:80], skeleton=data.skeleton, fps=data.fps, trials=[(0, 80)])
+    model = _fit(train)
+    model.save(tmp_path / "m.gplvm")
+    data.skeleton.save(tmp_path / "m.skel")
+    effectors = ["right_hand", "left_hand", "head"]
+    Y = data.Y[80:]
+    targets = np.stack([data.skeleton.effector_positions(Y, e) for e in effectors], axis=1)
+    head_q = data.skeleton.effector_orientations(Y, "head")
+    np.savetxt(tmp_path / "t.csv", np.hstack([targets.reshape(len(Y), -1), head_q]), delimiter=",", fmt="%.17g")
+    out = subprocess.run([consumer_binary, "stream", str(tmp_path / "m.gplvm"), str(tmp_path / "m.skel"),
+                          str(tmp_path / "t.csv"), str(tmp_path / "poses.csv"), *effectors, "--orientation", "head"],
+                         check=True, capture_output=True, text=True).stdout
+    assert "orientation error (degrees)" in out
+    poses = np.loadtxt(tmp_path / "poses.csv", delimiter=",", ndmin=2)
+    expected = gplvm_ik.IKSolver(model, data.skeleton, effectors).solve_trajectory(targets,
+                                                                                 orientations={"head": head_q})
+    np.testing.assert_array_equal(poses[:, :2], expected.X)
+    np.testing.assert_array_equal(poses[:, 2:], expected.Y)
+    bad = subprocess.run([consumer_binary, "stream", str(tmp_path / "m.gplvm"), str(tmp_path / "m.skel"),
+                          str(tmp_path / "t.csv"), str(tmp_path / "x.csv"), *effectors], capture_output=True, text=True)
+    assert bad.returncode != 0 and "targets must have 9 columns" in bad.stderr
