@@ -93,7 +93,7 @@ class TrajectoryResult:
 
 
 def _targets(targets, n_effectors: int) -> np.ndarray:
-    """[T, 3] or [T, E, 3] -> [T, 3E] float64."""
+    """[T, 3] or [T, E, 3] (or already [T, 3E]) -> [T, 3E] float64."""
     arr = np.asarray(targets, dtype=float) if not isinstance(targets, np.ndarray) else targets
     if arr.dtype.kind not in "fiu":
         raise ValueError(f"targets must hold real numbers; got dtype {arr.dtype}")
@@ -102,6 +102,8 @@ def _targets(targets, n_effectors: int) -> np.ndarray:
         return np.asfortranarray(arr)
     if arr.ndim == 3 and arr.shape[1:] == (n_effectors, 3):
         return np.asfortranarray(arr.reshape(len(arr), 3 * n_effectors))
+    if arr.ndim == 2 and arr.shape[1] == 3 * n_effectors:  # the core's own [T, 3E]
+        return np.asfortranarray(arr)
     want = "[T, 3]" if n_effectors == 1 else f"[T, {n_effectors}, 3]"
     raise ValueError(f"targets must be {want} for {n_effectors} effector(s); got shape {arr.shape}")
 

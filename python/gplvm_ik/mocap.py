@@ -355,7 +355,7 @@ class Motion:
         ``left_hand`` (at the hand tip, the finger base, where the rig has
         one), ``head``, ``right_foot``, ``left_foot`` (at the joint) and
         ``pelvis`` (the root) resolve by the rig's conventions and must hang
-        on modelled joints. Default: the common ones whose joint is modelled
+        on modelled joints (or their children). Default: the common ones whose joint is modelled
         (``right_hand``, ``head``; ``left_hand`` with ``"arms"``; the feet
         with ``"full"``). ``hand`` and ``tip`` name the right hand's wrist
         and tip joints where detection should not. Poses are in a body frame: each

@@ -314,12 +314,13 @@ def resolve_effectors(spec, names: Sequence[str], parents: Parents, offsets, fix
 
 def require_modelled(sites: Sequence[Site], names: Sequence[str], parents: Parents, modelled: Sequence[int],
                      what: str) -> None:
-    """A common effector must hang on a modelled joint (else IK could move it
-    only through the torso); the error names ``what`` leaves it out and a
+    """A common effector must hang on a modelled joint or on a joint whose
+    parent is modelled (a head fixed on a modelled neck); else IK could move
+    it only through the torso. The error names ``what`` leaves it out and a
     preset that models it."""
     modelled_set = set(modelled) | {_root(parents)}
     for s in sites:
-        if s.name in EFFECTOR_ROLES and s.joint not in modelled_set:
+        if s.name in EFFECTOR_ROLES and s.joint not in modelled_set and int(parents[s.joint]) not in modelled_set:
             role = EFFECTOR_ROLES[s.name] or ""
             hint = next((p for p, limbs in PRESETS.items()
                          if any(LIMBS[limb][0] == role for limb in limbs)), "full")

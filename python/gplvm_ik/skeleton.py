@@ -138,7 +138,8 @@ class Skeleton:
         between wrist and tip; a skeleton keeps no End Sites, so a hand
         without a tip joint sits at its wrist), or a joint's name: an
         effector at that joint (orientation goals on observed joints).
-        Common effectors must hang on a rotated (modelled) joint.
+        Common effectors must hang on a rotated (modelled) joint or on a
+        child of one.
 
         >>> sk = data.skeleton.with_effectors(["left_hand", "head"])
         >>> sk = sk.with_effectors({"headset": ("CC_Base_Head", [0.0, 8.0, 10.0])})

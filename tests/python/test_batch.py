@@ -57,6 +57,28 @@ def test_local_threads_give_the_serial_answers_in_order(setup):
     assert solve_clips(model, skeletons[0], []) == []
 
 
+def test_several_goals_and_orientations_give_the_serial_answers(setup):
+    d, model, clips, _, _ = setup
+    skeleton = d.skeleton.with_effectors(["head"])  # on the head, fixed on the modelled neck
+    effectors = ["right_hand", "head"]
+    paths = [np.stack([skeleton.effector_positions(d.poses.trial(i).Y, e) for e in effectors], axis=1)
+             for i in range(8, 11)]
+    turns = [{"head": skeleton.effector_orientations(d.poses.trial(i).Y, "head")} for i in range(8, 11)]
+    turns[1] = None  # a clip without orientation goals
+    solver = gplvm_ik.IKSolver(model, skeleton, effectors)
+    serial = [solver.solve_trajectory(p, orientations=o) for p, o in zip(paths, turns)]
+    assert_same(solve_clips(model, skeleton, paths, orientations=turns, effectors=effectors), serial)
+    assert np.max(serial[0].orientation_errors) < 1e-5 and np.max(serial[1].orientation_errors) == 0
+    with pytest.raises(ValueError, match="orientations must have one entry per clip"):
+        solve_clips(model, skeleton, paths, orientations=turns[:2], effectors=effectors)
+    if HAVE_DASK:
+        from distributed import Client, LocalCluster
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            assert_same(solve_clips(model, skeleton, paths, client=client, orientations=turns, effectors=effectors),
+                        serial)
+
+
 def test_bad_batches_fail_before_any_work(setup):
     d, model, clips, skeletons, _ = setup
     with pytest.raises(ValueError, match="one per clip"):
