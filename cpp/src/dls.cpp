@@ -71,10 +71,15 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, cons
     Index k = 0;
     for (Index e = 0; e < E; ++e) {
       const Index eff = effectors_[static_cast<size_t>(e)];
-      const Eigen::Vector3d p = jac ? skeleton_->effector_jacobian(at, eff, ws, Je)
-                                    : skeleton_->effector_position(at, eff, ws);
-      if (jac) J.middleRows<3>(3 * e) = Je;
-      res.segment<3>(3 * e) = target_row.row(0).segment<3>(3 * e).transpose() - p;
+      const Eigen::Vector3d target = target_row.row(0).segment<3>(3 * e).transpose();
+      const bool positioned = !target.array().isNaN().all();  // three NaN: no position goal (rows of zeros)
+      const Eigen::Vector3d p = jac && positioned ? skeleton_->effector_jacobian(at, eff, ws, Je)
+                                                  : skeleton_->effector_position(at, eff, ws);
+      if (jac) {
+        if (positioned) J.middleRows<3>(3 * e) = Je;
+        else J.middleRows<3>(3 * e).setZero();
+      }
+      res.segment<3>(3 * e) = positioned ? Eigen::Vector3d(target - p) : Eigen::Vector3d::Zero();
       worst_p = std::max(worst_p, res.segment<3>(3 * e).norm());
       if (k < O && oriented[static_cast<size_t>(k)] == e) {
         if (jac) {
@@ -130,16 +135,27 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, cons
     if (!accepted) break;  // no step makes progress: a local minimum of the residual
     y = trial;
     if (met && step.norm() <= options_.step_tol * scale_ * 1e3) break;
-    if (step.norm() <= options_.step_tol * scale_) break;
+    if (step.norm() <= options_.step_tol * scale_) {
+      // Stalled short of the goals with the pull on: the damping lets the
+      // pull leak into the goals' rows (about mu |J^+ J h| where a goal's
+      // Jacobian is of order one, as a root position's is); go on without it.
+      if (!met && pull && !pulled_before) {
+        pulled_before = true;
+        continue;
+      }
+      break;
+    }
   }
   IkResult r;
   r.y = y;
   r.x = Vector(0);
   r.error = 0;
   r.orientation_error = 0;
-  for (Index e = 0; e < E; ++e)
-    r.error = std::max(r.error, (skeleton_->effector_position(y, effectors_[static_cast<size_t>(e)], ws) -
-                                 target_row.row(0).segment<3>(3 * e).transpose()).norm());
+  for (Index e = 0; e < E; ++e) {
+    const Eigen::Vector3d target = target_row.row(0).segment<3>(3 * e).transpose();
+    if (target.array().isNaN().all()) continue;
+    r.error = std::max(r.error, (skeleton_->effector_position(y, effectors_[static_cast<size_t>(e)], ws) - target).norm());
+  }
   for (Index k = 0; k < O; ++k) {
     skeleton_->effector_position(y, effectors_[static_cast<size_t>(oriented[static_cast<size_t>(k)])], ws);
     r.orientation_error = std::max(r.orientation_error, angle_error(k).norm());
@@ -164,7 +180,7 @@ TrajectoryResult DlsSolver::solve_trajectory(const MatrixRef& targets, const Mat
     s << "targets must be [T, 3 E] = [T, " << 3 * E << "]; got " << detail::shape_of(targets);
     detail::fail(s.str());
   }
-  detail::require_finite("targets", targets);
+  detail::check_position_goals(targets, E);
   const bool oriented = orientations.size() > 0;
   if (oriented) detail::check_orientation_goals(orientations, T, E);
   TrajectoryResult out;

@@ -65,12 +65,16 @@ GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians) {
   for (size_t e = 0; e < goals.size(); ++e) {
     const IkGoal& g = goals[e];
     const Index eff = s.effectors()[e];
-    const Eigen::Vector3d p = jacobians ? s.skeleton().effector_jacobian(w.y_full, eff, w.skeleton, w.J)
-                                        : s.skeleton().effector_position(w.y_full, eff, w.skeleton);
-    const Eigen::Vector3d r = p - g.target;
-    add_rows(w.J, r, g.weight);
-    out.position_error = std::max(out.position_error, r.norm());
-    if (g.weight <= 0) out.hard = std::max(out.hard, r.norm() / s.scale());
+    if (g.has_position) {
+      const Eigen::Vector3d p = jacobians ? s.skeleton().effector_jacobian(w.y_full, eff, w.skeleton, w.J)
+                                          : s.skeleton().effector_position(w.y_full, eff, w.skeleton);
+      const Eigen::Vector3d r = p - g.target;
+      add_rows(w.J, r, g.weight);
+      out.position_error = std::max(out.position_error, r.norm());
+      if (g.weight <= 0) out.hard = std::max(out.hard, r.norm() / s.scale());
+    } else {
+      s.skeleton().effector_position(w.y_full, eff, w.skeleton);  // the chain's frames, for the orientation
+    }
     if (g.has_orientation) {
       Eigen::Vector3d c;
       const double angle = orientation_rows(s, w, eff, g, c, jacobians);

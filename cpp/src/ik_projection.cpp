@@ -91,6 +91,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
     return hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi < best_phi);
   };
   bool any_hard = false;
+  double previous_hard = std::numeric_limits<double>::infinity();
   for (int it = 0; it < 60; ++it) {
     ++w.projection_iterations;
     for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
@@ -158,7 +159,12 @@ double project(const IkSolver& s, Impl& w, double s2) {
     const double size = std::sqrt(w.step.dot(w2.cwiseProduct(w.step)) / s2);
     const double rounding = 1e-15 * std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2);
     const double tol = w.final_projection ? 1e-9 : 1e-6;
-    const bool done = (nh == 0 || hard <= kMet) && size <= tol * std::sqrt(2.0 * phi) + rounding;
+    // Met: to kMet, or to the solver's constraint tolerance once the goals'
+    // residual stops falling (many orientation goals leave a floor of about
+    // 1e-9 from the damping of their ill-scaled normal matrix C).
+    const bool met = hard <= kMet || (hard <= s.options().constraint_tol && hard >= 0.5 * previous_hard);
+    previous_hard = hard;
+    const bool done = (nh == 0 || met) && size <= tol * std::sqrt(2.0 * phi) + rounding;
     w.col = w.ya;  // this iterate
     w.ya += w.step;
     for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], s.pose_lower()[k], s.pose_upper()[k]);

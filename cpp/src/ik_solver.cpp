@@ -62,7 +62,8 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     }
     // Soft goals: weight * |residual|^2 (positions and orientations).
     bool any_soft = false;
-    for (const IkGoal& g : *w->goals) any_soft = any_soft || g.weight > 0 || (g.has_orientation && g.orientation_weight > 0);
+    for (const IkGoal& g : *w->goals)
+      any_soft = any_soft || (g.has_position && g.weight > 0) || (g.has_orientation && g.orientation_weight > 0);
     if (any_soft) {
       const Clock::time_point t1 = Clock::now();
       const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
@@ -349,7 +350,9 @@ void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
     detail::fail(s.str());
   }
   for (const IkGoal& g : goals) {
-    if (!g.target.allFinite()) detail::fail("IK targets must be finite");
+    if (g.has_position && !g.target.allFinite()) detail::fail("IK targets must be finite");
+    if (!g.has_position && !g.has_orientation)
+      detail::fail("a goal without a position (a target of three NaN) needs an orientation goal");
     if (!(std::isfinite(g.weight) && g.weight >= 0)) detail::fail("goal weights must be finite and >= 0");
     if (g.has_orientation) {
       if (!g.orientation.coeffs().allFinite() || !(std::abs(g.orientation.norm() - 1.0) < 1e-6))
@@ -427,8 +430,10 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     const Index n = num_candidates(), E = static_cast<Index>(goals.size());
     for (Index i = 0; i < n; ++i) {
       double d = 0;
-      for (Index e = 0; e < E; ++e)
-        d += (train_effectors_.row(i).segment<3>(3 * e).transpose() - goals[static_cast<size_t>(e)].target).squaredNorm();
+      for (Index e = 0; e < E; ++e)  // position goals only
+        if (goals[static_cast<size_t>(e)].has_position)
+          d += (train_effectors_.row(i).segment<3>(3 * e).transpose() - goals[static_cast<size_t>(e)].target)
+                   .squaredNorm();
       w.distance[static_cast<size_t>(i)] = {d, i};
     }
     const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
@@ -528,13 +533,14 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   w.best_z = w.z;
 
   unsigned hard = 0;
-  for (const IkGoal& g : goals) hard += (g.weight > 0 ? 0 : 3) + (g.has_orientation && g.orientation_weight <= 0 ? 3 : 0);
+  for (const IkGoal& g : goals)
+    hard += (g.has_position && g.weight <= 0 ? 3 : 0) + (g.has_orientation && g.orientation_weight <= 0 ? 3 : 0);
   nlopt_opt opt = make_slsqp(static_cast<unsigned>(n), objective, w, lower_.data(), upper_.data(), options_);
   if (hard > 0) {
     // Position rows in file units, orientation rows in (half-angle) radians.
     std::vector<double> tol;
     for (const IkGoal& g : goals) {
-      if (g.weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol * scale_);
+      if (g.has_position && g.weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol * scale_);
       if (g.has_orientation && g.orientation_weight <= 0) tol.insert(tol.end(), 3, options_.constraint_tol);
     }
     nlopt_add_equality_mconstraint(opt, hard, constraints, &w, tol.data());
@@ -663,7 +669,7 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
     detail::fail(s.str());
   }
   if (weights.size() != E) detail::fail("weights must have one entry per effector");
-  detail::require_finite("targets", targets);
+  detail::check_position_goals(targets, E);
   const Index T = targets.rows(), q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
   TrajectoryResult out;
   out.X.resize(T, q);
@@ -679,6 +685,7 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
     for (Index e = 0; e < E; ++e) {
       IkGoal& g = goals[static_cast<size_t>(e)];
       g.target = targets.row(t).segment<3>(3 * e).transpose();
+      g.has_position = !g.target.array().isNaN().all();
       g.weight = weights[e];
       g.has_orientation = false;
       if (oriented && !orientations.row(t).segment<4>(4 * e).array().isNaN().all()) {

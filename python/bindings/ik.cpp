@@ -25,6 +25,7 @@ std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weight
   for (Index e = 0; e < targets.rows(); ++e) {
     IkGoal g;
     g.target = targets.row(e).transpose();
+    g.has_position = !g.target.array().isNaN().all();  // three NaN: no position goal
     g.weight = weights[e];
     if (oriented && !orientations.row(e).array().isNaN().all()) {  // a row of NaN: no orientation goal
       g.has_orientation = true;

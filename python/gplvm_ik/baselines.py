@@ -62,8 +62,11 @@ class NearestPoseSolver:
         return self._nearest(_targets(targets, len(self.effectors)))
 
     def _nearest(self, t: np.ndarray) -> np.ndarray:
-        """The lookup on targets already stacked [T, 3E]."""
-        d2 = (np.sum(t ** 2, axis=1)[:, None] - 2 * t @ self._points.T + np.sum(self._points ** 2, axis=1)[None, :])
+        """The lookup on targets already stacked [T, 3E]; an effector whose
+        target is NaN (no position goal) that frame takes no part."""
+        m = np.isfinite(t).astype(float)
+        tm = np.where(m > 0, t, 0.0)
+        d2 = np.sum(tm ** 2, axis=1)[:, None] - 2 * tm @ self._points.T + m @ (self._points ** 2).T
         return np.argmin(d2, axis=1)
 
     def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:

@@ -244,3 +244,40 @@ TEST(IkStream, AnOrientationRowOfNanIsNoOrientationGoal) {
   EXPECT_THROW(solver.solve_trajectories({targets}, w, x0, y0, 1, {orientations, orientations}, ow),
                std::invalid_argument);
 }
+
+TEST(IkStream, ATargetOfNanIsNoPositionGoal) {
+  Fixture f = make_fixture();
+  IkOptions o;
+  o.restarts = 0;
+  const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
+  SkeletonWorkspace sw(f.skeleton);
+  const Index T = 3;
+  Matrix targets = Matrix::Constant(T, 3, std::numeric_limits<double>::quiet_NaN()), orientations(T, 4);
+  for (Index t = 0; t < T; ++t) {
+    const Vector y = f.model.Y().row(7 * t + 4).transpose();
+    f.skeleton.effector_position(y, 0, sw);
+    const Eigen::Quaterniond q(sw.rotation[2]);
+    orientations.row(t) << q.w(), q.x(), q.y(), q.z();
+  }
+  const Vector w = Vector::Zero(1), ow = Vector::Zero(1);
+  const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+  IkWorkspace ws(solver);
+  // Only the orientation is a goal: it is met, and the position is free.
+  const TrajectoryResult r = solver.solve_trajectory(targets, w, x0, y0, ws, orientations, ow);
+  const Matrix Q = f.skeleton.effector_orientations(r.Y, 0);
+  for (Index t = 0; t < T; ++t) {
+    EXPECT_NE(r.statuses[static_cast<size_t>(t)], IkStatus::Infeasible);
+    EXPECT_LT(2 * std::acos(std::min(1.0, std::abs(Q.row(t).dot(orientations.row(t))))), 1e-5);
+    EXPECT_EQ(r.errors[t], 0.0);  // no position goal to miss
+  }
+  // DLS likewise.
+  const DlsSolver dls(f.skeleton, f.model.Y().row(0).transpose(), {"tip"});
+  const TrajectoryResult d = dls.solve_trajectory(targets, Matrix(), orientations);
+  for (Index t = 0; t < T; ++t) EXPECT_LT(d.orientation_errors[t], 1e-6);
+  // Neither a position nor an orientation: an error, as is a partly NaN target.
+  EXPECT_THROW(solver.solve_trajectory(targets, w, x0, y0, ws), std::invalid_argument);
+  Matrix partly = targets;
+  partly(1, 0) = 0.1;
+  EXPECT_THROW(solver.solve_trajectory(partly, w, x0, y0, ws, orientations, ow), std::invalid_argument);
+  EXPECT_THROW(dls.solve_trajectory(partly, Matrix(), orientations), std::invalid_argument);
+}

@@ -268,3 +268,40 @@ def test_cpp_host_streams_several_goals_with_an_orientation(tmp_path, consumer_b
     bad = subprocess.run([consumer_binary, "stream", str(tmp_path / "m.gplvm"), str(tmp_path / "m.skel"),
                           str(tmp_path / "t.csv"), str(tmp_path / "x.csv"), *effectors], capture_output=True, text=True)
     assert bad.returncode != 0 and "targets must have 9 columns" in bad.stderr
+
+
+def test_observed_joints_are_orientation_goals_without_positions(tmp_path):
+    """The missing-data reconstruction: joints observed by their rotations
+    alone (a target of NaN: no position goal), the pelvis by its position."""
+    data = _small_arms_data(tmp_path, frames=100)
+    observed = ["CC_Base_Spine02", "CC_Base_Head", "CC_Base_L_Upperarm", "CC_Base_L_Forearm", "CC_Base_L_Hand"]
+    sk = data.skeleton.with_effectors(observed + ["pelvis"])
+    train = gplvm_ik.PoseData(Y=data.Y[:80], skeleton=sk, fps=data.fps, trials=[(0, 80)])
+    model = _fit(train)
+    Y = data.Y[80:90]
+    effectors = observed + ["pelvis"]
+    targets = np.full((len(Y), len(effectors), 3), np.nan)
+    targets[:, -1] = sk.effector_positions(Y, "pelvis")
+    rotations = {j: sk.effector_orientations(Y, j) for j in observed}
+    for solver in (gplvm_ik.IKSolver(model, sk, effectors), DLSSolver(sk, home_pose(train), effectors),
+                   NearestPoseSolver(train, sk, effectors)):
+        r = solver.solve_trajectory(targets, orientations=rotations)
+        np.testing.assert_allclose(sk.effector_positions(r.Y, "pelvis"), targets[:, -1], atol=1e-6,
+                                   err_msg=f"{type(solver).__name__} {r.statuses}")
+        for j in observed:
+            angle = 2 * np.arccos(np.clip(np.abs(np.sum(sk.effector_orientations(r.Y, j) * rotations[j], 1)), 0, 1))
+            assert np.max(angle) < 1e-5, (type(solver).__name__, j)
+        # Observed world rotations fix the observed joints' local rotations: the
+        # left arm's are the truth's, whatever the method.
+        for j in ("CC_Base_L_Forearm", "CC_Base_L_Hand"):
+            s = sk.core.rotation_slot(sk.joint_index(j))
+            q, t = r.Y[:, s:s + 4], Y[:, s:s + 4]
+            cos = np.abs(np.sum(q * t, 1)) / np.linalg.norm(q, axis=1) / np.linalg.norm(t, axis=1)
+            assert np.min(cos) > 1 - 1e-9
+    # The lookup leaves out effectors without a position goal: here it is the pelvis alone.
+    nn = NearestPoseSolver(train, sk, effectors)
+    pelvis = sk.effector_positions(train.Y, "pelvis")
+    brute = [int(np.argmin(np.sum((pelvis - p) ** 2, axis=1))) for p in targets[:, -1]]
+    np.testing.assert_array_equal(nn.lookup(targets), brute)
+    with pytest.raises(ValueError, match="needs an orientation goal"):
+        gplvm_ik.IKSolver(model, sk, effectors).solve_trajectory(targets)

@@ -24,8 +24,9 @@ class DlsSolver {
             Options options);
   DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors);
 
-  // Targets[T, 3E]; each frame starts from the previous answer (frame 0 from
-  // home) and converges to the least-change solution from home.
+  // Targets[T, 3E] (three NaN: no position goal for that effector and
+  // frame); each frame starts from the previous answer (frame 0 from home)
+  // and converges to the least-change solution from home.
   TrajectoryResult solve_trajectory(const MatrixRef& targets) const;
   // The same with a reference pose per frame, homes[T, D] (empty: home):
   // frame t starts from homes row t and converges to the least change from

@@ -68,6 +68,10 @@ struct IkOptions {
 struct IkGoal {
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   double weight = 0.0;
+  // false: no position goal, only the orientation (a joint observed by its
+  // rotation alone, a marker that went missing); paths and the Python API
+  // say so with a target of three NaN.
+  bool has_position = true;
   // Optionally the world orientation of the effector frame (its joint's
   // frame): the residual is the vector part of q_target^-1 q_effector (sign
   // chosen so that w >= 0), hard (0) or soft with its own weight.
@@ -136,8 +140,9 @@ class IkSolver {
   bool has_dynamics() const { return dynamics_ != nullptr; }
   int dynamics_order() const;
 
-  // Targets[T, 3E] (frame t: effector e at columns 3e..3e+2), weights[E]
-  // (0 = hard). Frame 0 starts from (x0, y0), each next frame from the
+  // Targets[T, 3E] (frame t: effector e at columns 3e..3e+2; three NaN: no
+  // position goal for e in that frame, which then needs an orientation
+  // goal), weights[E] (0 = hard). Frame 0 starts from (x0, y0), each next frame from the
   // previous answer (temporal coherence, method.md section 4).
   // Optional orientations[T, 4E] (w, x, y, z per effector; empty: none; an
   // effector's four entries all NaN: no orientation goal for it in that

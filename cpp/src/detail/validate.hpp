@@ -39,6 +39,21 @@ inline void require_positive(const std::string& name, double v) {
   }
 }
 
+// Position goals of a path, targets[T, 3E]: per frame and effector three
+// finite numbers or three NaN (no position goal for it in that frame).
+template <typename Derived>
+void check_position_goals(const Eigen::DenseBase<Derived>& targets, Index E) {
+  for (Index t = 0; t < targets.rows(); ++t)
+    for (Index e = 0; e < E; ++e) {
+      const auto p = targets.derived().row(t).template segment<3>(3 * e);
+      if (p.allFinite() || p.array().isNaN().all()) continue;
+      std::ostringstream s;
+      s << "targets must be finite (or three NaN: no position goal); frame " << t << ", effector " << e << " is ["
+        << p[0] << ", " << p[1] << ", " << p[2] << "]";
+      fail(s.str());
+    }
+}
+
 // Orientation goals of a path, orientations[T, 4E]: per frame and effector
 // either a finite unit quaternion (w, x, y, z) or all four entries NaN
 // (no orientation goal for that effector in that frame).
