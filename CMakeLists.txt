@@ -52,6 +52,7 @@ add_library(gplvm_ik
   cpp/src/ik_solver.cpp
   cpp/src/dls.cpp
   cpp/src/dynamics.cpp
+  cpp/src/topology.cpp
   cpp/src/sparse_objective.cpp
   cpp/src/inducing.cpp
   cpp/src/detail/rbf.cpp

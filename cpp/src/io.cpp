@@ -139,6 +139,12 @@ std::string model_payload(const ScaledGplvm& model) {
   // approximation and inducing inputs.
   w.u32(static_cast<std::uint32_t>(model.approximation()));
   w.matrix(model.inducing());
+  // Since 0.4 (files without this part still load): the topology prior the
+  // model was trained with (kind, k, lambda).
+  const TopologySpec& topo = model.topology();
+  w.u32(static_cast<std::uint32_t>(topo.kind));
+  w.u64(static_cast<std::uint64_t>(topo.neighbors));
+  w.f64(topo.weight);
   return w.bytes();
 }
 
@@ -212,6 +218,19 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
     if (approximation == Approximation::Exact && Z.size() != 0)
       throw FileFormatError(what + " holds inducing inputs for an exact model");
   }
+  TopologySpec topology;
+  if (extended && r.remaining() != 0) {
+    const std::uint32_t kind = r.u32();
+    if (kind > static_cast<std::uint32_t>(TopologyKind::Lle))
+      throw FileFormatError(what + " names an unknown topology prior " + std::to_string(kind));
+    topology.kind = static_cast<TopologyKind>(kind);
+    const std::uint64_t k = r.u64();
+    if (k > static_cast<std::uint64_t>(Y.rows()))
+      throw FileFormatError(what + " names " + std::to_string(k) + " topology neighbours for " +
+                            std::to_string(Y.rows()) + " frames");
+    topology.neighbors = static_cast<Index>(k);
+    topology.weight = r.f64();
+  }
   if (r.remaining() != 0) r.truncated("the end of the model record");
   try {
     ScaledGplvm model(Y, X, p, w, jitter, Z, approximation);
@@ -220,6 +239,7 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
       model.set_sequences(std::move(sequences));
       model.set_dynamics(dyn);
       model.set_back_constraints(std::move(bc));
+      model.set_topology(topology);
     }
     return model;
   } catch (const std::invalid_argument& e) {

@@ -281,6 +281,11 @@ void ScaledGplvm::set_dynamics(const DynamicsSpec& spec) {
   dynamics_ = spec;
 }
 
+void ScaledGplvm::set_topology(const TopologySpec& spec) {
+  validate_topology(spec, num_points());
+  topology_ = spec.enabled() ? spec : TopologySpec{};
+}
+
 void ScaledGplvm::set_back_constraints(BackConstraints bc) {
   if (!(bc.gamma == 0.0 || (std::isfinite(bc.gamma) && bc.gamma > 0)))
     detail::fail("the back-constraint width gamma must be 0 (none) or finite and > 0");

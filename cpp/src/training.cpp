@@ -330,7 +330,33 @@ std::vector<Index> checked_active(const MatrixRef& Y) {
   return active;
 }
 
+// The scales a fit starts from, w = 1/std, on the active columns [D_a].
+Vector starting_scales(const MatrixRef& Y, const std::vector<Index>& active) {
+  const Matrix Ya = active_part(Y, active);
+  const Eigen::ArrayXd var = (Ya.rowwise() - Ya.colwise().mean()).array().square().colwise().mean().transpose();
+  return var.sqrt().inverse().matrix();
+}
+
+// The same over every column [D], 0 on the constant ones: the pose metric
+// of back constraints and of the topology prior.
+Vector pose_metric(Index d, const std::vector<Index>& active, const Vector& scales) {
+  Vector full = Vector::Zero(d);
+  for (size_t k = 0; k < active.size(); ++k) full[active[k]] = scales[static_cast<Index>(k)];
+  return full;
+}
+
 }  // namespace
+
+double default_topology_weight(Index active_dims, Index latent_dim) {
+  if (active_dims < 1 || latent_dim < 1) detail::fail("default_topology_weight needs D_a >= 1 and q >= 1");
+  return static_cast<double>(active_dims) / static_cast<double>(latent_dim);
+}
+
+LleWeights topology_prior_weights(const MatrixRef& Y, Index k) {
+  detail::require_finite("Y", Y);
+  const std::vector<Index> active = checked_active(Y);
+  return lle_weights(Y, k, pose_metric(Y.cols(), active, starting_scales(Y, active)));
+}
 
 TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& options)
     : options_(options),
@@ -364,17 +390,23 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
   if (sequences_.empty()) sequences_ = {{0, n_}};
   validate_sequences(sequences_, n_, dynamic_ ? options.dynamics_order + 1 : 1);
   const Matrix Ya = active_part(Y_, active_);
-  const Vector stdev = ((Ya.rowwise() - Ya.colwise().mean()).array().square().colwise().mean()).sqrt().transpose();
+  const Vector scales0 = starting_scales(Y_, active_);
   if (options.dynamics == DynamicsKind::Balanced) dyn_weight_ = static_cast<double>(da_) / static_cast<double>(q_);
   if (dynamic_) prior_.emplace(sequences_, n_, q_, options.dynamics_order);
+  if (options.topology != TopologyKind::None) {
+    topology_spec_.kind = options.topology;
+    topology_spec_.neighbors = options.topology_neighbors;
+    topology_spec_.weight = options.topology_weight ? *options.topology_weight : default_topology_weight(da_, q_);
+    validate_topology(topology_spec_, n_);
+    topology_.emplace(lle_weights(Y_, topology_spec_.neighbors, pose_metric(Y_.cols(), active_, scales0)));
+  }
 
   const Matrix X0 = pca_latent(Ya, q_, options.seed);
   Matrix start = X0;
   if (constrained_) {
     // Back constraints: X = K_bc A over the poses weighted by 1/std, A the
     // (ridge-regularised) solution of K_bc A = the PCA start.
-    bc_.weights = Vector::Zero(Y_.cols());
-    for (size_t k = 0; k < active_.size(); ++k) bc_.weights[active_[k]] = 1.0 / stdev[static_cast<Index>(k)];
+    bc_.weights = pose_metric(Y_.cols(), active_, scales0);
     bc_.gamma = options.back_constraint_gamma > 0 ? options.back_constraint_gamma
                                                   : default_back_constraint_gamma(Y_, bc_.weights);
     Kbc_ = back_constraint_kernel(Y_, Y_, bc_.weights, bc_.gamma);
@@ -387,7 +419,7 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
   theta0_[nx_] = std::log(options.initial_kernel.alpha);
   theta0_[nx_ + 1] = std::log(options.initial_kernel.beta);
   theta0_[nx_ + 2] = std::log(options.initial_kernel.gamma);
-  theta0_.segment(nx_ + 3, da_) = (1.0 / stdev.array()).log();
+  theta0_.segment(nx_ + 3, da_) = scales0.array().log();
   if (dynamic_) {
     const DynamicsKernel& k0 = options.initial_dynamics;
     theta0_.segment(nk_, 4) << std::log(k0.alpha), std::log(k0.gamma), std::log(k0.linear), std::log(k0.beta);
@@ -435,8 +467,10 @@ double TrainingObjective::operator()(const Vector& t, Vector* g) {
   X_ = latent(t);
   const Eigen::Map<const Matrix> Z(t.data() + t.size() - nz_, nz_ > 0 ? options_.inducing : 0, q_);
   if (!g) {
-    if (sparse_) return sparse_->value(X_, Z, p, w_);
-    return dense_->value(X_, p, w_) + (dynamic_ ? prior_->value(X_, dk, dyn_weight_) : 0.0);
+    double v = sparse_ ? sparse_->value(X_, Z, p, w_) : dense_->value(X_, p, w_);
+    if (dynamic_) v += prior_->value(X_, dk, dyn_weight_);
+    if (topology_) v += topology_->value(X_, topology_spec_.weight);
+    return v;
   }
   g->resize(t.size());
   double v = 0;
@@ -456,6 +490,10 @@ double TrainingObjective::operator()(const Vector& t, Vector* g) {
     v += prior_->value_and_gradient(X_, dk, dyn_weight_, dgrad_);
     gX_ += dgrad_.X;
     g->segment(nk_, 4) << dgrad_.alpha * dk.alpha, dgrad_.gamma * dk.gamma, dgrad_.linear * dk.linear, dgrad_.beta * dk.beta;
+  }
+  if (topology_) {
+    v += topology_->value_and_gradient(X_, topology_spec_.weight, gTopo_);
+    gX_ += gTopo_;
   }
   if (constrained_) {
     Eigen::Map<Matrix> gA(g->data(), n_, q_);
@@ -482,11 +520,13 @@ ScaledGplvm TrainingObjective::model(const Vector& t) {
     sparse_->value(X_, Z, p, w_);  // find the jitter this point needs
     ScaledGplvm model(Y_, X_, p, w_full, sparse_->last_jitter(), Z, options_.approximation);
     model.set_sequences(sequences_);
+    model.set_topology(topology_spec_);
     return model;
   }
   dense_->value(X_, p, w_);  // find the jitter this point needs
   ScaledGplvm model(Y_, X_, p, w_full, dense_->last_jitter());
   model.set_sequences(sequences_);
+  model.set_topology(topology_spec_);
   if (dynamic_) {
     DynamicsSpec spec;
     spec.kind = options_.dynamics;

@@ -7,6 +7,7 @@
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/skeleton.hpp"
 #include "gplvm_ik/sparse.hpp"
+#include "gplvm_ik/topology.hpp"
 #include "gplvm_ik/training.hpp"
 #include "gplvm_ik/types.hpp"
 #include "gplvm_ik/version.hpp"

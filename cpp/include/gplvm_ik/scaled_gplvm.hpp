@@ -10,6 +10,7 @@
 
 #include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/kernel.hpp"
+#include "gplvm_ik/topology.hpp"
 #include "gplvm_ik/types.hpp"
 
 namespace gplvm_ik {
@@ -151,6 +152,10 @@ class ScaledGplvm {
   // The learned pose-to-latent map g(Y) [M, q] for poses Y[M, D]; needs back
   // constraints.
   Matrix back_project(const MatrixRef& Y) const;
+  // The topology prior the model was trained with (topology.hpp): a record
+  // of how it was fitted; prediction and IK do not use it.
+  const TopologySpec& topology() const { return topology_; }
+  void set_topology(const TopologySpec& spec);  // validate_topology; kind None clears k and lambda
 
   Index num_points() const { return Y_.rows(); }
   Index output_dim() const { return Y_.cols(); }
@@ -204,6 +209,7 @@ class ScaledGplvm {
   std::vector<Sequence> sequences_;
   DynamicsSpec dynamics_;
   BackConstraints back_constraints_;
+  TopologySpec topology_;
   Approximation approximation_ = Approximation::Exact;
   Matrix Z_;
   Matrix L_, A_, Kinv_;

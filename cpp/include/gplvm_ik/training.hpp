@@ -10,6 +10,7 @@
 
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/sparse.hpp"
+#include "gplvm_ik/topology.hpp"
 
 namespace gplvm_ik {
 
@@ -97,14 +98,42 @@ struct FitOptions {
   Index inducing = 0;
   Approximation approximation = Approximation::Vfe;
   std::string inducing_init = "kmeans";
+  // A topology prior on X (topology.hpp, method.md section 8): Lle adds
+  // lambda/2 |(I - W) X|_F^2, W the LLE weights of each training pose from
+  // its topology_neighbors nearest training poses (all sequences: see
+  // topology_prior_weights), in the metric of the fit's starting scales
+  // w = 1/std of each varying column. Combinable with back constraints (the
+  // gradient reaches A through K_bc), dynamics (the priors add) and sparse
+  // models (the prior is on X alone). topology_weight unset: lambda = D_a / q
+  // (see default_topology_weight).
+  TopologyKind topology = TopologyKind::None;
+  Index topology_neighbors = kDefaultTopologyNeighbors;
+  std::optional<double> topology_weight;
 };
+
+// lambda when FitOptions::topology_weight is unset: D_a / q, D_a the varying
+// pose columns. L_GP's data term counts D_a output dimensions per frame and
+// the prior q latent ones; weighting the prior by D_a / q puts the two on
+// the same footing, as balanced GPDM (Wang et al. 2008) does for dynamics.
+// Read as a Gaussian, the residual x_i - sum_j W_ij x_j then has a standard
+// deviation of sqrt(q / D_a) latent units (0.2 for D_a = 50, q = 2): a
+// fifth of the unit length scale and unit spread the fit starts from.
+double default_topology_weight(Index active_dims, Index latent_dim);
+
+// The LLE weights a fit uses for Y[N, D]: k nearest neighbours among all
+// training frames, whatever their sequence (so similar poses of different
+// trials, which the plain GPLVM may put far apart, are tied together; a
+// trial's own temporal neighbours are among them anyway, since consecutive
+// frames are the nearest poses), in the metric of w = 1/std of each varying
+// column (0 for constant ones), kLleRegularization.
+LleWeights topology_prior_weights(const MatrixRef& Y, Index k);
 
 struct FitResult {
   ScaledGplvm model;
   FitStatus status;
   int iterations;
   int evaluations;
-  std::vector<double> history;  // L_GP (+ L_dyn) after each iteration
+  std::vector<double> history;  // L_GP (+ L_dyn + L_topo) after each iteration
 };
 
 // PCA of Y - mean onto q dimensions, each scaled to unit variance; a
@@ -114,8 +143,8 @@ struct FitResult {
 Matrix pca_latent(const MatrixRef& Y, Index latent_dim, std::uint64_t seed = 0);
 
 // The objective fit_scaled_gplvm minimises, as a function of theta (see
-// below), with its gradient: L_GP (or its sparse form) + L_dyn, the latent points X = K_bc A
-// with back constraints (dL/dA = K_bc^T dL/dX). Holds every buffer. Not
+// below), with its gradient: L_GP (or its sparse form) + L_dyn + L_topo, the latent points
+// X = K_bc A with back constraints (dL/dA = K_bc^T dL/dX). Holds every buffer. Not
 // thread-safe.
 class TrainingObjective {
  public:
@@ -128,7 +157,7 @@ class TrainingObjective {
   const Vector& initial_theta() const { return theta0_; }
   // X[N, q] at theta.
   Matrix latent(const Vector& theta) const;
-  // The fitted model at theta (sequences, dynamics, back constraints set).
+  // The fitted model at theta (sequences, dynamics, back constraints, topology set).
   ScaledGplvm model(const Vector& theta);
 
  private:
@@ -147,12 +176,16 @@ class TrainingObjective {
   SparseGradient sgrad_;
   std::optional<GpdmPrior> prior_;
   DynamicsGradient dgrad_;
+  std::optional<TopologyPrior> topology_;
+  TopologySpec topology_spec_;
+  Matrix gTopo_;
   BackConstraints bc_;
   Matrix Kbc_, X_, gX_;
   Vector w_, theta0_;
 };
 
-// Fits the model: minimises L_GP (+ L_dyn with dynamics) over theta =
+// Fits the model: minimises L_GP (+ L_dyn with dynamics, + L_topo with a
+// topology prior) over theta =
 // [vec(X) or vec(A) with back constraints, log alpha, log beta, log gamma,
 // log w (varying columns), log of the dynamics kernel's four parameters,
 // vec(Z) (sparse models)].

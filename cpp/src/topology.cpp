@@ -1,0 +1,177 @@
+#include "gplvm_ik/topology.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include <vector>
+
+#include "detail/parallel.hpp"
+#include "detail/validate.hpp"
+#include "gplvm_ik/errors.hpp"
+
+namespace gplvm_ik {
+
+const char* to_string(TopologyKind kind) { return kind == TopologyKind::Lle ? "lle" : "none"; }
+
+TopologyKind topology_from_string(const std::string& name) {
+  if (name == "none" || name.empty()) return TopologyKind::None;
+  if (name == "lle") return TopologyKind::Lle;
+  detail::fail("topology must be None or 'lle'; got '" + name + "'");
+}
+
+namespace {
+
+void check_neighbors(Index k, Index n) {
+  if (k < 1 || k >= n) {
+    std::ostringstream s;
+    s << "topology_neighbors must be >= 1 and < N = " << n << " (the training frames); got " << k;
+    detail::fail(s.str());
+  }
+}
+
+void check_lambda(double lambda) {
+  if (!(std::isfinite(lambda) && lambda >= 0)) {
+    std::ostringstream s;
+    s << "topology_weight (lambda) must be finite and >= 0; got " << lambda;
+    detail::fail(s.str());
+  }
+}
+
+}  // namespace
+
+void validate_topology(const TopologySpec& spec, Index num_points) {
+  if (!spec.enabled()) return;
+  check_neighbors(spec.neighbors, num_points);
+  check_lambda(spec.weight);
+}
+
+LleWeights lle_weights(const MatrixRef& Y, Index k, const VectorRef& scales, double regularization) {
+  const Index n = Y.rows(), d = Y.cols();
+  if (n < 2 || d < 1) detail::fail("Y must be [N, D] with N >= 2 and D >= 1; got " + detail::shape_of(Y));
+  detail::require_finite("Y", Y);
+  check_neighbors(k, n);
+  if (scales.size() != d) {
+    std::ostringstream s;
+    s << "scales must have D = " << d << " entries; got " << scales.size();
+    detail::fail(s.str());
+  }
+  for (Index c = 0; c < d; ++c)
+    if (!(std::isfinite(scales[c]) && scales[c] >= 0)) {
+      std::ostringstream s;
+      s << "scales must be finite and >= 0; entry " << c << " is " << scales[c];
+      detail::fail(s.str());
+    }
+  if (!(scales.array() > 0).any()) detail::fail("scales must have at least one entry > 0");
+  if (!(std::isfinite(regularization) && regularization >= 0)) {
+    std::ostringstream s;
+    s << "the LLE regularization must be finite and >= 0; got " << regularization;
+    detail::fail(s.str());
+  }
+
+  // The scaled poses, one per column (contiguous), columns of scale 0 left out.
+  std::vector<Index> used;
+  for (Index c = 0; c < d; ++c)
+    if (scales[c] > 0) used.push_back(c);
+  const Index du = static_cast<Index>(used.size());
+  Matrix S(du, n);
+  for (Index r = 0; r < du; ++r) S.row(r) = scales[used[static_cast<size_t>(r)]] * Y.col(used[static_cast<size_t>(r)]).transpose();
+
+  LleWeights W;
+  W.neighbors.resize(n, k);
+  W.weights.resize(n, k);
+  // Rows are independent: the answer does not depend on the thread count.
+  // The differences are taken explicitly (not |a|^2 + |b|^2 - 2 a.b), so
+  // duplicate poses are at distance exactly 0 and ties go by index.
+  std::vector<int> failed(static_cast<size_t>(n), 0);
+  detail::parallel_parts(n, detail::loop_threads(static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(du)),
+                         [&](int, Index begin, Index end) {
+    Vector d2(n);
+    std::vector<Index> order(static_cast<size_t>(n - 1));
+    Matrix Z(du, k), C(k, k);
+    const Vector ones = Vector::Ones(k);
+    for (Index i = begin; i < end; ++i) {
+      d2.noalias() = (S.colwise() - S.col(i)).colwise().squaredNorm().transpose();
+      Index at = 0;
+      for (Index j = 0; j < n; ++j)
+        if (j != i) order[static_cast<size_t>(at++)] = j;
+      std::partial_sort(order.begin(), order.begin() + k, order.end(),
+                        [&](Index a, Index b) { return d2[a] < d2[b] || (d2[a] == d2[b] && a < b); });
+      for (Index m = 0; m < k; ++m) {
+        const Index j = order[static_cast<size_t>(m)];
+        W.neighbors(i, m) = j;
+        Z.col(m) = S.col(j) - S.col(i);
+      }
+      // C = Z^T Z by dot products: the same sums whatever BLAS is linked.
+      for (Index b = 0; b < k; ++b)
+        for (Index a = b; a < k; ++a) C(a, b) = C(b, a) = Z.col(a).dot(Z.col(b));
+      const double trace = C.trace();
+      C.diagonal().array() += trace > 0 ? regularization * trace : regularization;
+      const Eigen::LLT<Matrix> llt(C);
+      if (llt.info() != Eigen::Success) {
+        failed[static_cast<size_t>(i)] = 1;
+        continue;
+      }
+      Vector w = llt.solve(ones);
+      W.weights.row(i) = (w / w.sum()).transpose();
+    }
+  });
+  const auto bad = std::find(failed.begin(), failed.end(), 1);
+  if (bad != failed.end())
+    throw NumericalError("the local Gram matrix of pose " + std::to_string(bad - failed.begin()) +
+                         " is singular (its neighbours are degenerate); use an LLE regularization > 0");
+  return W;
+}
+
+TopologyPrior::TopologyPrior(LleWeights weights) : W_(std::move(weights)) {
+  if (W_.neighbors.rows() != W_.weights.rows() || W_.neighbors.cols() != W_.weights.cols()) {
+    std::ostringstream s;
+    s << "LLE neighbors and weights must have one shape [N, k]; got " << detail::shape_of(W_.neighbors) << " and "
+      << detail::shape_of(W_.weights);
+    detail::fail(s.str());
+  }
+  const Index n = W_.num_points();
+  if (n < 1 || W_.num_neighbors() < 1) detail::fail("LLE weights must be [N, k] with N, k >= 1; got " + detail::shape_of(W_.weights));
+  detail::require_finite("LLE weights", W_.weights);
+  for (Index i = 0; i < W_.neighbors.size(); ++i)
+    if (W_.neighbors.data()[i] < 0 || W_.neighbors.data()[i] >= n) {
+      std::ostringstream s;
+      s << "LLE neighbor indices must lie in [0, N = " << n << "); got " << W_.neighbors.data()[i];
+      detail::fail(s.str());
+    }
+}
+
+void TopologyPrior::residual(const MatrixRef& X, double lambda) {
+  const Index n = W_.num_points(), k = W_.num_neighbors();
+  if (X.rows() != n || X.cols() < 1) {
+    std::ostringstream s;
+    s << "X must be [N, q] with N = " << n << " (the LLE weights' rows) and q >= 1; got " << detail::shape_of(X);
+    detail::fail(s.str());
+  }
+  detail::require_finite("X", X);
+  check_lambda(lambda);
+  R_ = X;
+  for (Index a = 0; a < X.cols(); ++a)
+    for (Index m = 0; m < k; ++m)
+      for (Index i = 0; i < n; ++i) R_(i, a) -= W_.weights(i, m) * X(W_.neighbors(i, m), a);
+}
+
+double TopologyPrior::value(const MatrixRef& X, double lambda) {
+  residual(X, lambda);
+  return 0.5 * lambda * R_.squaredNorm();
+}
+
+double TopologyPrior::value_and_gradient(const MatrixRef& X, double lambda, Matrix& grad) {
+  const double v = value(X, lambda);
+  const Index n = W_.num_points(), k = W_.num_neighbors();
+  // (I - W)^T R: R itself, and each row's residual sent back, weighted, to
+  // the neighbours it was reconstructed from.
+  grad = lambda * R_;
+  for (Index a = 0; a < X.cols(); ++a)
+    for (Index m = 0; m < k; ++m)
+      for (Index i = 0; i < n; ++i) grad(W_.neighbors(i, m), a) -= lambda * W_.weights(i, m) * R_(i, a);
+  return v;
+}
+
+}  // namespace gplvm_ik
