@@ -15,7 +15,8 @@ def main(out: str) -> int:
     (out / "skeleton").mkdir(parents=True, exist_ok=True)
     d = datasets.synthetic_catches(n_trials=2, seed=0)
     Y = d.poses.Y[::6]
-    kinds = [{}, {"back_constraints": "rbf", "dynamics": "gpdm"}, {"inducing": 4, "approximation": "fitc"}]
+    kinds = [{}, {"back_constraints": "rbf", "dynamics": "gpdm"}, {"inducing": 4, "approximation": "fitc"},
+             {"topology": "lle", "topology_neighbors": 4}]
     for i, kind in enumerate(kinds):
         m = gplvm_ik.ScaledGPLVM(2, **kind).fit(Y, sequences=[(0, 8), (8, len(Y))], max_iters=5, progress=False)
         path = out / "model" / f"model{i}.gplvm"

@@ -9,6 +9,7 @@
 #include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/io.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
+#include "gplvm_ik/topology.hpp"
 #include "gplvm_ik/training.hpp"
 
 namespace py = pybind11;
@@ -126,6 +127,9 @@ void bind_gplvm(py::module_& m) {
                              [](const ScaledGplvm& s) { return s.back_constraints().weights; })
       .def_property_readonly("back_constraint_A", [](const ScaledGplvm& s) { return s.back_constraints().A; })
       .def("back_project", &ScaledGplvm::back_project, py::arg("Y"), py::call_guard<py::gil_scoped_release>())
+      .def_property_readonly("topology", [](const ScaledGplvm& s) { return std::string(to_string(s.topology().kind)); })
+      .def_property_readonly("topology_neighbors", [](const ScaledGplvm& s) { return s.topology().neighbors; })
+      .def_property_readonly("topology_weight", [](const ScaledGplvm& s) { return s.topology().weight; })
       .def_property_readonly("active_columns", &ScaledGplvm::active_columns)
       .def("objective", &ScaledGplvm::objective)
       .def("predict", &ScaledGplvm::predict, py::arg("Xnew"), py::call_guard<py::gil_scoped_release>())
@@ -158,6 +162,48 @@ void bind_gplvm(py::module_& m) {
       py::arg("X"), py::arg("sequences"), py::arg("kernel"), py::arg("weight") = 1.0, py::arg("order") = 1,
       "The GPDM prior L_dyn and its gradient: (value, {X, alpha, gamma, linear, beta}).");
 
+  m.def(
+      "lle_weights",
+      [](const MatrixRef& Y, Index k, const VectorRef& scales, double regularization) {
+        LleWeights W;
+        {
+          py::gil_scoped_release release;
+          W = lle_weights(Y, k, scales, regularization);
+        }
+        return py::make_tuple(W.neighbors, W.weights);
+      },
+      py::arg("Y"), py::arg("k"), py::arg("scales"), py::arg("regularization") = kLleRegularization,
+      "LLE weights of each row of Y from its k nearest other rows: (neighbors [N, k], weights [N, k]).");
+  m.def(
+      "topology_prior_weights",
+      [](const MatrixRef& Y, Index k) {
+        LleWeights W;
+        {
+          py::gil_scoped_release release;
+          W = topology_prior_weights(Y, k);
+        }
+        return py::make_tuple(W.neighbors, W.weights);
+      },
+      py::arg("Y"), py::arg("k"), "The LLE weights a fit with a topology prior uses: (neighbors, weights).");
+  m.def(
+      "topology_objective",
+      [](const MatrixRef& X, const Eigen::Matrix<Index, Eigen::Dynamic, Eigen::Dynamic>& neighbors,
+         const MatrixRef& weights, double weight) {
+        Matrix g;
+        double value = 0;
+        {
+          py::gil_scoped_release release;
+          TopologyPrior prior(LleWeights{neighbors, weights});
+          value = prior.value_and_gradient(X, weight, g);
+        }
+        py::dict d;
+        d["X"] = g;
+        return py::make_tuple(value, d);
+      },
+      py::arg("X"), py::arg("neighbors"), py::arg("weights"), py::arg("weight") = 1.0,
+      "The topology prior L_topo = weight/2 |(I - W) X|^2 and its gradient: (value, {X}).");
+  m.def("default_topology_weight", &default_topology_weight, py::arg("active_dims"), py::arg("latent_dim"));
+
   m.def("back_constraint_kernel", &back_constraint_kernel, py::arg("Ya"), py::arg("Yb"), py::arg("weights"),
         py::arg("gamma"), py::call_guard<py::gil_scoped_release>());
   m.def("default_back_constraint_gamma", &default_back_constraint_gamma, py::arg("Y"), py::arg("weights"),
@@ -179,8 +225,12 @@ void bind_gplvm(py::module_& m) {
          double xtol, double ftol, const KernelParams& initial_kernel, std::uint64_t seed, py::object callback,
          std::vector<Sequence> sequences, const std::string& back_constraints, double back_constraint_gamma,
          const std::string& dynamics, int dynamics_order, const DynamicsKernel& initial_dynamics, Index inducing,
-         const std::string& approximation, const std::string& inducing_init) {
+         const std::string& approximation, const std::string& inducing_init, const std::string& topology,
+         Index topology_neighbors, std::optional<double> topology_weight) {
         FitOptions o;
+        o.topology = topology_from_string(topology);
+        o.topology_neighbors = topology_neighbors;
+        o.topology_weight = topology_weight;
         o.inducing = inducing;
         o.approximation = approximation_from_string(approximation);
         o.inducing_init = inducing_init;
@@ -220,7 +270,8 @@ void bind_gplvm(py::module_& m) {
       py::arg("sequences") = std::vector<Sequence>(), py::arg("back_constraints") = "none",
       py::arg("back_constraint_gamma") = 0.0, py::arg("dynamics") = "none", py::arg("dynamics_order") = 1,
       py::arg_v("initial_dynamics", DynamicsKernel(), "DynamicsKernel()"), py::arg("inducing") = 0,
-      py::arg("approximation") = "vfe", py::arg("inducing_init") = "kmeans",
+      py::arg("approximation") = "vfe", py::arg("inducing_init") = "kmeans", py::arg("topology") = "none",
+      py::arg("topology_neighbors") = kDefaultTopologyNeighbors, py::arg("topology_weight") = py::none(),
       "Fits a scaled GPLVM: (model, status, iterations, evaluations, history).");
 }
 

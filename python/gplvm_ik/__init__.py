@@ -8,7 +8,8 @@ from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
 from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
-from gplvm_ik.model import ScaledGPLVM, gpdm_objective, initial_inducing, sgplvm_objective
+from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
+                            topology_objective, topology_prior_weights)
 from gplvm_ik.skeleton import Skeleton
 from gplvm_ik import baselines, datasets, evaluation  # submodules reachable as gplvm_ik.NAME
 
@@ -30,6 +31,9 @@ __all__ = [
     "load_bvh",
     "pose_objective",
     "gpdm_objective",
+    "lle_weights",
+    "topology_objective",
+    "topology_prior_weights",
     "sgplvm_objective",
     "initial_inducing",
     "write_bvh",

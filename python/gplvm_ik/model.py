@@ -72,6 +72,57 @@ def gpdm_objective(X, sequences, alpha=0.2, gamma=1.0, linear=1.0, beta=1000.0, 
                                 as_float("weight", weight), int(order))
 
 
+TOPOLOGIES = (None, "lle")
+TOPOLOGY_NEIGHBORS = 8      # k of a fit's LLE weights (C++ kDefaultTopologyNeighbors)
+LLE_REGULARIZATION = 1e-3   # the local Gram's regularisation, a multiple of its trace (scikit-learn's)
+
+
+def lle_weights(Y, k: int = TOPOLOGY_NEIGHBORS, w=None, regularization: float = LLE_REGULARIZATION):
+    """Locally linear reconstruction weights of each pose (method.md section 8).
+
+    Y[N, D] poses, ``k`` neighbours (1 <= k < N), ``w`` [D] the scales of
+    the pose metric |diag(w) (y - y')| (>= 0; default: ones). Each row y_i
+    is reconstructed from its k nearest other rows (ties: lower index
+    first; duplicates count): with Z[k, D] the scaled differences of its
+    neighbours from it, C = Z Z^T + r I, r = ``regularization`` * trace(C)
+    (or ``regularization`` when the trace is 0), w solves C w = 1 and is
+    normalised to sum 1. Returns ``(neighbors, weights)``, both [N, k]:
+    the sparse rows of W (W[i, neighbors[i, m]] = weights[i, m]).
+    """
+    Ym = as_matrix("Y", Y, shape_hint="[N, D]")
+    scales = np.ones(Ym.shape[1]) if w is None else as_vector("w", w)
+    return _core.lle_weights(Ym, _count("k", k), scales, as_float("regularization", regularization))
+
+
+def topology_prior_weights(Y, k: int = TOPOLOGY_NEIGHBORS):
+    """The LLE weights ``(neighbors, weights)`` [N, k] a fit with
+    ``topology="lle"`` uses for poses Y[N, D]: ``lle_weights`` in the
+    metric of the fit's starting scales w = 1/std of each varying column
+    (0 for constant ones), with neighbours from every sequence."""
+    return _core.topology_prior_weights(as_matrix("Y", Y, shape_hint="[N, D]"), _count("k", k))
+
+
+def topology_objective(X, neighbors, weights, weight: float = 1.0):
+    """The topology prior L_topo (method.md section 8) and its gradient.
+
+    X[N, q] latent points, ``neighbors`` and ``weights`` [N, k] the sparse
+    LLE weights W (from ``lle_weights``), ``weight`` lambda >= 0.
+    L_topo = lambda/2 sum_i |x_i - sum_m weights[i, m] x_{neighbors[i, m]}|^2
+    = lambda/2 |(I - W) X|_F^2. Returns ``(value, grads)``: ``grads["X"]``
+    [N, q] = lambda (I - W)^T (I - W) X. O(N k q): no N x N matrix."""
+    nb = np.asarray(neighbors)
+    if nb.dtype.kind not in "iu":
+        raise ValueError(f"neighbors must be integer indices [N, k]; got dtype {nb.dtype}")
+    return _core.topology_objective(as_matrix("X", X, shape_hint="[N, q]"), np.ascontiguousarray(nb, np.int64),
+                                    as_matrix("weights", weights, shape_hint="[N, k]"), as_float("weight", weight))
+
+
+def _count(name, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer; got {value!r}")
+    return int(value)
+
+
 def _sequences(sequences):
     """A list of (start, stop) integer pairs, or a one-line error."""
     try:
@@ -102,12 +153,23 @@ class ScaledGPLVM:
     latent points (``inducing_init="kmeans"``) or at a farthest-point
     subset of them (``"farthest"``). Sparse models have no back constraints
     or dynamics.
+
+    ``topology="lle"`` adds the topology prior of method.md section 8 to
+    L_GP: lambda/2 sum_i |x_i - sum_j W_ij x_j|^2, W the locally linear
+    reconstruction weights of each training pose from its
+    ``topology_neighbors`` (k, default 8) nearest training poses, over all
+    sequences, in the metric of the fit's starting scales w = 1/std of each
+    varying column. ``topology_weight`` is lambda (default D_a / q, D_a the
+    varying pose columns: the prior counts q latent dimensions per frame
+    against the likelihood's D_a). It combines with back constraints,
+    dynamics and sparse models.
     """
 
     def __init__(self, latent_dim: int = 2, *, back_constraints: Optional[str] = None,
                  dynamics: Optional[str] = None, dynamics_order: int = 1,
                  back_constraint_gamma: Optional[float] = None, inducing: Optional[int] = None,
-                 approximation: str = "vfe", inducing_init: str = "kmeans"):
+                 approximation: str = "vfe", inducing_init: str = "kmeans", topology: Optional[str] = None,
+                 topology_neighbors: int = TOPOLOGY_NEIGHBORS, topology_weight: Optional[float] = None):
         if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)):
             raise ValueError(f"latent_dim must be an integer; got {latent_dim!r}")
         if latent_dim < 1:
@@ -130,6 +192,16 @@ class ScaledGPLVM:
             raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
         if inducing_init not in INDUCING_INITS:
             raise ValueError(f"inducing_init must be 'kmeans' or 'farthest'; got {inducing_init!r}")
+        if topology not in TOPOLOGIES:
+            raise ValueError(f"topology must be None or 'lle'; got {topology!r}")
+        if (isinstance(topology_neighbors, bool) or not isinstance(topology_neighbors, (int, np.integer))
+                or topology_neighbors < 1):
+            raise ValueError(f"topology_neighbors must be an integer >= 1; got {topology_neighbors!r}")
+        if topology_weight is not None and not (np.isfinite(topology_weight) and topology_weight >= 0):
+            raise ValueError(f"topology_weight must be finite and >= 0 (or None: D_a / q); got {topology_weight!r}")
+        self.topology = topology
+        self.topology_neighbors = int(topology_neighbors)
+        self.topology_weight = None if topology_weight is None else float(topology_weight)
         self.inducing = None if inducing is None else int(inducing)
         self.approximation = approximation
         self.inducing_init = inducing_init
@@ -166,7 +238,9 @@ class ScaledGPLVM:
         ``back_constraints="rbf"`` the latent points are X = K_bc(Y, Y) A,
         an RBF map of the poses weighted by 1/std, of width
         ``back_constraint_gamma`` (default: 1 / the median squared distance
-        between weighted poses). If fitting raises anything else (bad input, a
+        between weighted poses). With ``topology="lle"`` the topology prior
+        is added, and the model records its k and lambda (``topology_spec``).
+        If fitting raises anything else (bad input, a
         callback error), this object is left as
         it was.
         """
@@ -204,7 +278,8 @@ class ScaledGPLVM:
                 float(ftol), _core.KernelParams(alpha0, beta0, gamma0), int(seed),
                 on_iteration, seqs, self.back_constraints or "none",
                 float(self.back_constraint_gamma or 0.0), self.dynamics or "none", self.dynamics_order,
-                _core.DynamicsKernel(), int(self.inducing or 0), self.approximation, self.inducing_init)
+                _core.DynamicsKernel(), int(self.inducing or 0), self.approximation, self.inducing_init,
+                self.topology or "none", self.topology_neighbors, self.topology_weight)
         finally:
             if bar is not None:
                 bar.close()
@@ -280,6 +355,17 @@ class ScaledGPLVM:
         return {"kind": self.core.dynamics, "order": self.core.dynamics_order, "weight": self.core.dynamics_weight,
                 "alpha": k.alpha, "gamma": k.gamma, "linear": k.linear, "beta": k.beta}
 
+    @property
+    def has_topology(self) -> bool:
+        return self.core.topology != "none"
+
+    @property
+    def topology_spec(self) -> dict:
+        """The topology prior the model was trained with: kind ("none" or
+        "lle"), neighbors (k) and weight (lambda)."""
+        m = self.core
+        return {"kind": m.topology, "neighbors": m.topology_neighbors, "weight": m.topology_weight}
+
     def back_project(self, Y):
         """The learned pose-to-latent map: X [M, q] = K_bc(Y, Y_train) A for
         poses Y [M, D] (or one pose [D]); needs ``back_constraints="rbf"``."""
@@ -315,6 +401,9 @@ class ScaledGPLVM:
         self.dynamics_order = core.dynamics_order
         if core.is_sparse:
             self.inducing, self.approximation = core.num_inducing, core.approximation
+        if core.topology != "none":
+            self.topology, self.topology_neighbors = core.topology, core.topology_neighbors
+            self.topology_weight = core.topology_weight
         return self
 
     def __repr__(self) -> str:
@@ -323,6 +412,8 @@ class ScaledGPLVM:
         m = self._model
         extra = "".join([", back_constraints='rbf'" if m.has_back_constraints else "",
                          f", dynamics='{m.dynamics}'" if m.dynamics != "none" else "",
+                         (f", topology='{m.topology}', topology_neighbors={m.topology_neighbors}, "
+                          f"topology_weight={m.topology_weight:.4g}") if m.topology != "none" else "",
                          f", inducing={m.num_inducing}, approximation='{m.approximation}'" if m.is_sparse else ""])
         return (f"ScaledGPLVM(latent_dim={m.latent_dim}{extra}, N={m.num_points}, D={m.output_dim}, "
                 f"alpha={m.alpha:.4g}, beta={m.beta:.4g}, gamma={m.gamma:.4g}, "

@@ -146,3 +146,32 @@ def sparse_objective(Y, X, Z, alpha, beta, gamma, w, approximation="vfe"):
     if approximation == "vfe":
         value += 0.5 * beta * D * (N * alpha - np.trace(Q))
     return value + 0.5 * np.sum(X ** 2) + np.log(alpha * beta * gamma)
+
+
+def lle_weights(Y, k, scales, regularization=1e-3):
+    """Dense LLE weights W [N, N] (method.md section 8), as Roweis and Saul
+    and scikit-learn's barycenter weights write them: for each pose, its k
+    nearest other poses in the metric |diag(scales) (y - y')| (ties by lower
+    index), C = Z Z^T of their scaled differences, C + r I with r =
+    regularization * trace(C) (regularization when the trace is 0), w = C^-1 1
+    normalised to sum 1."""
+    Ys = np.asarray(Y, float) * np.asarray(scales, float)
+    N = len(Ys)
+    W = np.zeros((N, N))
+    for i in range(N):
+        d2 = np.array([np.sum((Ys[j] - Ys[i]) ** 2) for j in range(N)])
+        others = [j for j in range(N) if j != i]
+        nb = sorted(others, key=lambda j: (d2[j], j))[:k]
+        Z = Ys[nb] - Ys[i]
+        C = Z @ Z.T
+        tr = np.trace(C)
+        C = C + np.eye(k) * (regularization * tr if tr > 0 else regularization)
+        w = np.linalg.solve(C, np.ones(k))
+        W[i, nb] = w / w.sum()
+    return W
+
+
+def topology_objective(X, W, weight):
+    """L_topo = weight/2 |(I - W) X|_F^2 and its gradient weight (I - W)^T (I - W) X."""
+    R = (np.eye(len(X)) - W) @ X
+    return 0.5 * weight * np.sum(R ** 2), weight * (np.eye(len(X)) - W).T @ R

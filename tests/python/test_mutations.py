@@ -22,7 +22,7 @@ def files(tmp_path_factory):
     trial = data.poses.trial(0)
     trial.to_bvh(d / "catch.bvh")
     Y = data.poses.Y[::4]
-    gplvm_ik.ScaledGPLVM(2, back_constraints="rbf", dynamics="gpdm").fit(
+    gplvm_ik.ScaledGPLVM(2, back_constraints="rbf", dynamics="gpdm", topology="lle", topology_neighbors=4).fit(
         Y, sequences=[(0, 10), (10, len(Y))], max_iters=5, progress=False).save(d / "m.gplvm")
     data.skeleton.save(d / "s.skel")
     return d
