@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
 # Reproduces the results tables of README.md: every IK method of
 # `gplvm-ik evaluate --method` (the scaled GPLVM IK, the paper's method, the
-# learned structures bc / gpdm / bgpdm / bc+gpdm, the baselines dls and nn,
+# learned structures bc / gpdm / bgpdm / bc+gpdm / lle / bc+lle, the baselines dls and nn,
 # and the oracle diagnostic) on training and held-out hand paths, on the
 # synthetic catches (make demo) and on real CMU trials from ../shared.
-# Usage: bash examples/paper_results.sh [OUTDIR]   (about 3 minutes on 2 cores)
+# Usage: bash examples/paper_results.sh [OUTDIR]   (about 4 minutes on 2 cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/results}
 cmu=../shared/data/cmu
 py=.venv/bin/python
-methods="sgplvm paper dls nn bc gpdm bgpdm bc+gpdm oracle"
+methods="sgplvm paper dls nn bc gpdm bgpdm bc+gpdm lle bc+lle oracle"
 mkdir -p "$out"
 $py -m gplvm_ik demo --out "$out/synthetic" > "$out/demo.log" 2>&1
 if [ -d "$cmu" ]; then

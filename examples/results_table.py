@@ -8,8 +8,8 @@ import pathlib
 import sys
 
 out = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "out/results")
-METHODS = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "dls", "nn", "oracle"]
-LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm"]
+METHODS = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "dls", "nn", "oracle"]
+LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle"]
 runs: dict = {}
 for stem, data in (("cc", "CMU CC rig"), ("catch", "CMU 143_20 catch")):
     for m in METHODS:

@@ -14,7 +14,7 @@ import numpy as np
 
 from gplvm_ik import datasets, evaluation, report
 from gplvm_ik.batch import solve_clips
-from gplvm_ik.experiment import (METHODS, MODEL_KINDS, CommandError, check_same_layout, fit_model,
+from gplvm_ik.experiment import (METHODS, MODEL_KINDS, TRAIN_KINDS, CommandError, check_same_layout, fit_model,
                                  infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample, test_metrics)
 from gplvm_ik.ik import IKSolver
 from gplvm_ik.mocap import PoseData
@@ -72,8 +72,8 @@ def _sparse_kind(args, kind: dict) -> dict:
     if args.inducing < 1:
         raise CommandError(f"--inducing must be a positive number of inducing points; got {args.inducing}")
     if kind.get("back_constraints") or kind.get("dynamics"):
-        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle), not with back constraints "
-                           "or dynamics")
+        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with back "
+                           "constraints or dynamics")
     return {"inducing": args.inducing, "approximation": args.approximation}
 
 
@@ -93,19 +93,24 @@ def _plot_poses(folder, method, result, train, test, targets, label, index=None)
 
 
 def cmd_train(args) -> int:
+    if args.kind not in TRAIN_KINDS:
+        why = " (a method of evaluate that trains no model of its own)" if args.kind in METHODS else ""
+        raise CommandError(f"--kind {args.kind} makes no model{why}; choose one of: {', '.join(TRAIN_KINDS)}")
+    kind = dict(MODEL_KINDS[args.kind] or {})
+    kind.update(_sparse_kind(args, kind))
     if args.bvh:
         data = PoseData.concatenate([load_spec(parse_spec(s)) for s in args.bvh])
     else:
         data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
     data = subsample(data, args.max_train_frames)
-    model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet,
-                               **_sparse_kind(args, {}))
+    model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
     skel = out.with_suffix(".skel")
     data.skeleton.save(skel)
-    print(f"trained on {len(data.Y)} frames in {seconds:.1f} s ({model.fit_status}); L_GP = {model.objective():.6g}")
+    print(f"trained a {args.kind} model (q = {args.latent_dim}) on {len(data.Y)} frames in {seconds:.1f} s "
+          f"({model.fit_status}); L_GP = {model.objective():.6g}")
     print(f"model: {out}  skeleton: {skel}")
     return 0
 
@@ -326,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--synthetic", type=int, default=11, metavar="N",
                        help="else: N synthetic catch trials (500 give about 22,000 frames)")
     train.add_argument("--out", default="model.gplvm", help="model file (the skeleton goes beside it, .skel)")
+    train.add_argument("--kind", default="sgplvm", metavar="KIND",
+                       help=f"the model to make, as evaluate --method names it: {', '.join(TRAIN_KINDS)} "
+                            "(default sgplvm, the plain model; paper makes the same model)")
     train.add_argument("--latent-dim", type=int, default=2)
     train.add_argument("--max-iters", type=int, default=300)
     train.add_argument("--max-train-frames", type=int, default=None)
@@ -360,8 +368,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--test", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
     ev.add_argument("--method", required=True,
                     help="sgplvm (the default IK), paper (restarts=0), dls (classical IK), nn (nearest training "
-                         "pose then DLS), bc (back constraints), gpdm, bgpdm (balanced GPDM), bc+gpdm, or oracle "
-                         "(diagnostic: the model's best pose, found knowing the truth)")
+                         "pose then DLS), bc (back constraints), gpdm, bgpdm (balanced GPDM), bc+gpdm, lle (the "
+                         "LLE topology prior), bc+lle, or oracle (diagnostic: the model's best pose, found knowing "
+                         "the truth)")
     ev.add_argument("--latent-dim", type=int, default=2)
     ev.add_argument("--max-train-frames", type=int, default=None, metavar="M")
     ev.add_argument("--max-iters", type=int, default=300)

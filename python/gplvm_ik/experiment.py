@@ -30,9 +30,14 @@ MODEL_KINDS = {
     "gpdm": {"dynamics": "gpdm"},
     "bgpdm": {"dynamics": "balanced"},
     "bc+gpdm": {"back_constraints": "rbf", "dynamics": "gpdm"},
+    "lle": {"topology": "lle"},                     # the LLE topology prior (method.md section 8)
+    "bc+lle": {"back_constraints": "rbf", "topology": "lle"},
     "oracle": {},                                   # diagnostic: needs the true poses
 }
 METHODS = tuple(MODEL_KINDS)
+# What `gplvm-ik train --kind` makes: every method with a model of its own
+# (the oracle is a diagnostic of a model, not a kind of one).
+TRAIN_KINDS = tuple(m for m, kind in MODEL_KINDS.items() if kind is not None and m != "oracle")
 ADULT_HEIGHT_MM = 1550.0  # head to toe along the skeleton, an adult of about 1.7 m
 KNOWN_UNITS = {"millimetres": 1.0, "centimetres": 10.0, "inches": 25.4, "CMU ASF units": 1000 * 2.54 / 45.0,
                "metres": 1000.0}

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gplvm_ik import datasets, experiment
+from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests"}
@@ -140,3 +141,35 @@ def test_train_and_solve(catch_files, tmp_path):
     assert solved.shape[0] == 2 and (tmp_path / "solved.bvh").exists()
     r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet")
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("kind", experiment.TRAIN_KINDS)
+def test_train_makes_every_kind_of_model(catch_files, tmp_path, kind):
+    q = 3 if kind == "bc+lle" else 2
+    r = run("train", "--bvh", *catch_files[:3], "--kind", kind, "--latent-dim", q, "--out", tmp_path / "m.gplvm",
+            "--max-iters", "10", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert f"trained a {kind} model (q = {q})" in r.stdout
+    model = ScaledGPLVM.load(tmp_path / "m.gplvm")
+    want = experiment.MODEL_KINDS[kind]
+    assert model.latent_dim == q
+    assert model.has_back_constraints == (want.get("back_constraints") == "rbf")
+    assert model.dynamics == want.get("dynamics")
+    assert model.topology == want.get("topology")
+
+
+def test_train_refuses_kinds_that_make_no_model_and_takes_inducing_with_lle(catch_files, tmp_path):
+    for kind in ("dls", "nn", "oracle", "magic"):
+        r = run("train", "--bvh", *catch_files[:2], "--kind", kind, "--out", tmp_path / "m.gplvm", "--quiet")
+        assert r.returncode == 2
+        assert r.stderr.count("\n") == 1 and f"--kind {kind} makes no model" in r.stderr, r.stderr
+        assert ", ".join(experiment.TRAIN_KINDS) in r.stderr
+    assert not (tmp_path / "m.gplvm").exists()
+    r = run("train", "--bvh", *catch_files[:2], "--kind", "lle", "--inducing", "12", "--out", tmp_path / "s.gplvm",
+            "--max-iters", "5", "--quiet")
+    assert r.returncode == 0, r.stderr
+    sparse = ScaledGPLVM.load(tmp_path / "s.gplvm")
+    assert sparse.is_sparse and sparse.topology == "lle"
+    r = run("train", "--bvh", *catch_files[:2], "--kind", "bc", "--inducing", "12", "--out", tmp_path / "b.gplvm",
+            "--quiet")
+    assert r.returncode == 2 and "not with back constraints" in r.stderr
