@@ -4,7 +4,9 @@ A fixed number of SCG iterations at N = 500 frames of the synthetic catches
 (D = 27, q = 2, 11 trials as the sequences) for each model kind: plain
 scaled GPLVM (the baseline of this run), RBF back constraints (X = K_bc A:
 one N x N x q product per evaluation more), GPDM and balanced GPDM (a second
-Cholesky, of the M x M dynamics kernel, M = N - sequences), and both. Prints
+Cholesky, of the M x M dynamics kernel, M = N - sequences), both, and the
+LLE topology prior (O(N k q) per evaluation, and the neighbour search and
+local solves once, O(N^2 D + N k^3)). Prints
 seconds per fit, ms per objective evaluation and the ratio to plain, all
 measured in this run, in rounds that alternate the kinds.
 
@@ -29,6 +31,7 @@ KINDS = {
     "gpdm": {"dynamics": "gpdm"},
     "bgpdm": {"dynamics": "balanced"},
     "bc+gpdm": {"back_constraints": "rbf", "dynamics": "gpdm"},
+    "lle": {"topology": "lle"},
 }
 
 
