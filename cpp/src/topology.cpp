@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <sstream>
 #include <vector>
@@ -70,51 +71,80 @@ LleWeights lle_weights(const MatrixRef& Y, Index k, const VectorRef& scales, dou
     detail::fail(s.str());
   }
 
-  // The scaled poses, one per column (contiguous), columns of scale 0 left out.
+  // The scaled poses, one per column (contiguous), columns of scale 0 left
+  // out, centred (distances do not change; the norms below get smaller).
   std::vector<Index> used;
   for (Index c = 0; c < d; ++c)
     if (scales[c] > 0) used.push_back(c);
   const Index du = static_cast<Index>(used.size());
   Matrix S(du, n);
-  for (Index r = 0; r < du; ++r) S.row(r) = scales[used[static_cast<size_t>(r)]] * Y.col(used[static_cast<size_t>(r)]).transpose();
+  for (Index r = 0; r < du; ++r) {
+    const Index c = used[static_cast<size_t>(r)];
+    S.row(r) = scales[c] * (Y.col(c).array() - Y.col(c).mean()).matrix().transpose();
+  }
+  const Vector norms = S.colwise().squaredNorm().transpose();
+  const double largest = norms.maxCoeff();
 
   LleWeights W;
   W.neighbors.resize(n, k);
   W.weights.resize(n, k);
-  // Rows are independent: the answer does not depend on the thread count.
-  // The differences are taken explicitly (not |a|^2 + |b|^2 - 2 a.b), so
-  // duplicate poses are at distance exactly 0 and ties go by index.
+  // Candidates by |a|^2 + |b|^2 - 2 a.b from one product per block of rows
+  // (a few GFLOP/s more than differences), then the k nearest among them by
+  // the differences themselves, so duplicate poses are at distance exactly
+  // 0 and ties go by index. `slack` bounds the product form's rounding
+  // error twice over: every true k-nearest pose is a candidate. Rows are
+  // independent: the answer does not depend on the thread count.
+  constexpr Index kBlock = 64;
+  constexpr double kEps = std::numeric_limits<double>::epsilon();
   std::vector<int> failed(static_cast<size_t>(n), 0);
   detail::parallel_parts(n, detail::loop_threads(static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(du)),
                          [&](int, Index begin, Index end) {
-    Vector d2(n);
-    std::vector<Index> order(static_cast<size_t>(n - 1));
+    Matrix G(n, kBlock);
+    Vector approx(n);
+    std::vector<double> others(static_cast<size_t>(n));
+    std::vector<Index> near;
+    std::vector<double> exact(static_cast<size_t>(n));
     Matrix Z(du, k), C(k, k);
     const Vector ones = Vector::Ones(k);
-    for (Index i = begin; i < end; ++i) {
-      d2.noalias() = (S.colwise() - S.col(i)).colwise().squaredNorm().transpose();
-      Index at = 0;
-      for (Index j = 0; j < n; ++j)
-        if (j != i) order[static_cast<size_t>(at++)] = j;
-      std::partial_sort(order.begin(), order.begin() + k, order.end(),
-                        [&](Index a, Index b) { return d2[a] < d2[b] || (d2[a] == d2[b] && a < b); });
-      for (Index m = 0; m < k; ++m) {
-        const Index j = order[static_cast<size_t>(m)];
-        W.neighbors(i, m) = j;
-        Z.col(m) = S.col(j) - S.col(i);
+    for (Index b0 = begin; b0 < end; b0 += kBlock) {
+      const Index nb = std::min(kBlock, end - b0);
+      G.leftCols(nb).noalias() = S.transpose() * S.middleCols(b0, nb);
+      for (Index r = 0; r < nb; ++r) {
+        const Index i = b0 + r;
+        approx = (norms.array() + norms[i] - 2.0 * G.col(r).array()).matrix();
+        approx[i] = std::numeric_limits<double>::infinity();  // not its own neighbour
+        std::copy(approx.data(), approx.data() + n, others.begin());
+        std::nth_element(others.begin(), others.begin() + (k - 1), others.end());
+        const double slack = 16.0 * static_cast<double>(du + 4) * kEps * (norms[i] + largest);
+        const double cut = others[static_cast<size_t>(k - 1)] + slack;
+        near.clear();
+        for (Index j = 0; j < n; ++j)
+          if (approx[j] <= cut) {
+            near.push_back(j);
+            exact[static_cast<size_t>(j)] = (S.col(j) - S.col(i)).squaredNorm();
+          }
+        std::partial_sort(near.begin(), near.begin() + k, near.end(), [&](Index a, Index b) {
+          const double da = exact[static_cast<size_t>(a)], db = exact[static_cast<size_t>(b)];
+          return da < db || (da == db && a < b);
+        });
+        for (Index m = 0; m < k; ++m) {
+          const Index j = near[static_cast<size_t>(m)];
+          W.neighbors(i, m) = j;
+          Z.col(m) = S.col(j) - S.col(i);
+        }
+        // C = Z^T Z by dot products: the same sums whatever BLAS is linked.
+        for (Index b = 0; b < k; ++b)
+          for (Index a = b; a < k; ++a) C(a, b) = C(b, a) = Z.col(a).dot(Z.col(b));
+        const double trace = C.trace();
+        C.diagonal().array() += trace > 0 ? regularization * trace : regularization;
+        const Eigen::LLT<Matrix> llt(C);
+        if (llt.info() != Eigen::Success) {
+          failed[static_cast<size_t>(i)] = 1;
+          continue;
+        }
+        const Vector w = llt.solve(ones);
+        W.weights.row(i) = (w / w.sum()).transpose();
       }
-      // C = Z^T Z by dot products: the same sums whatever BLAS is linked.
-      for (Index b = 0; b < k; ++b)
-        for (Index a = b; a < k; ++a) C(a, b) = C(b, a) = Z.col(a).dot(Z.col(b));
-      const double trace = C.trace();
-      C.diagonal().array() += trace > 0 ? regularization * trace : regularization;
-      const Eigen::LLT<Matrix> llt(C);
-      if (llt.info() != Eigen::Success) {
-        failed[static_cast<size_t>(i)] = 1;
-        continue;
-      }
-      Vector w = llt.solve(ones);
-      W.weights.row(i) = (w / w.sum()).transpose();
     }
   });
   const auto bad = std::find(failed.begin(), failed.end(), 1);

@@ -105,6 +105,27 @@ TEST(LleWeights, MatchADirectConstrainedLeastSquaresSolveOverTheNearestPoses) {
   EXPECT_LT((dense(W).rowwise().sum().array() - 1.0).abs().maxCoeff(), 1e-13);
 }
 
+// Enough rows for several blocks and threads, spread far apart, in
+// clusters of ten near-copies with k = 7: the product form of the distances
+// (|a|^2 + |b|^2 - 2 a.b) cannot rank the copies, so which seven are the
+// nearest must come from the candidates' exact differences.
+TEST(LleWeights, FindTheNearestPosesAcrossBlocksAndThreadsAmongNearCopies) {
+  std::mt19937_64 rng(3);
+  const Index n = 310, d = 12, k = 7;
+  Matrix Y(n, d);
+  const Matrix centres = 1000.0 * test::random_matrix(n / 10 + 1, d, rng);
+  for (Index i = 0; i < n; ++i) Y.row(i) = centres.row(i / 10) + test::random_matrix(1, d, rng, 1e-5);
+  Y.row(100) = Y.row(37);  // and one exact duplicate
+  const Vector scales = test::random_positive(d, rng, 0.5, 2.0);
+  const LleWeights W = lle_weights(Y, k, scales);
+  for (Index i = 0; i < n; ++i) {
+    const std::vector<Index> want = nearest(Y, scales, i, k);
+    for (Index m = 0; m < k; ++m) ASSERT_EQ(W.neighbors(i, m), want[static_cast<size_t>(m)]) << i << " " << m;
+  }
+  EXPECT_EQ(W.neighbors(37, 0), 100);
+  EXPECT_EQ(W.neighbors(100, 0), 37);
+}
+
 TEST(LleWeights, ReconstructAPoseInTheAffineSpanOfItsNeighbours) {
   std::mt19937_64 rng(4);
   const Index k = 4;

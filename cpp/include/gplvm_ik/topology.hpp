@@ -63,8 +63,9 @@ struct LleWeights {
 // the scaled differences y_j - y_i of its neighbours: C = Z Z^T, C += r I
 // with r = regularization * trace(C) (regularization itself when the trace
 // is 0: every neighbour a duplicate), solve C w = 1, w /= sum(w).
-// The neighbour search compares all pairs: O(N^2 D) time, O(N) memory per
-// thread. Throws std::invalid_argument unless 1 <= k < N, scales has D
+// The neighbour search compares all pairs: O(N^2 D) time as products, split
+// over the cores (20,000 poses of D = 40: about 6 s on two busy cores), and
+// O(N) memory per thread. Throws std::invalid_argument unless 1 <= k < N, scales has D
 // finite entries >= 0 and regularization is finite and >= 0; NumericalError
 // when a local Gram matrix is singular (only possible with regularization 0).
 LleWeights lle_weights(const MatrixRef& Y, Index k, const VectorRef& scales,
