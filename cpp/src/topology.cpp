@@ -97,8 +97,8 @@ LleWeights lle_weights(const MatrixRef& Y, Index k, const VectorRef& scales, dou
   constexpr Index kBlock = 64;
   constexpr double kEps = std::numeric_limits<double>::epsilon();
   std::vector<int> failed(static_cast<size_t>(n), 0);
-  detail::parallel_parts(n, detail::loop_threads(static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(du)),
-                         [&](int, Index begin, Index end) {
+  const double work = static_cast<double>(n) * static_cast<double>(n) * static_cast<double>(du);
+  detail::parallel_parts(n, detail::loop_threads(work), [&](int, Index begin, Index end) {
     Matrix G(n, kBlock);
     Vector approx(n);
     std::vector<double> others(static_cast<size_t>(n));
@@ -162,7 +162,8 @@ TopologyPrior::TopologyPrior(LleWeights weights) : W_(std::move(weights)) {
     detail::fail(s.str());
   }
   const Index n = W_.num_points();
-  if (n < 1 || W_.num_neighbors() < 1) detail::fail("LLE weights must be [N, k] with N, k >= 1; got " + detail::shape_of(W_.weights));
+  if (n < 1 || W_.num_neighbors() < 1)
+    detail::fail("LLE weights must be [N, k] with N, k >= 1; got " + detail::shape_of(W_.weights));
   detail::require_finite("LLE weights", W_.weights);
   for (Index i = 0; i < W_.neighbors.size(); ++i)
     if (W_.neighbors.data()[i] < 0 || W_.neighbors.data()[i] >= n) {

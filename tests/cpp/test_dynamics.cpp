@@ -187,7 +187,9 @@ TEST(BackConstraints, KernelAndDefaultWidth) {
 }
 
 // The whole training objective: dL/dA (back constraints), dL/dX through
-// the dynamics, and the dynamics kernel's log parameters.
+// the dynamics and the topology prior (with back constraints it reaches A
+// through K_bc, with dynamics the two add, with a sparse model it adds to
+// the sparse objective's), and the dynamics kernel's log parameters.
 TEST(TrainingObjective, GradientMatchesCentralDifferencesForEveryModelKind) {
   std::mt19937_64 rng(21);
   const Index n = 36, d = 5;
@@ -200,17 +202,25 @@ TEST(TrainingObjective, GradientMatchesCentralDifferencesForEveryModelKind) {
     BackConstraintKind bc;
     DynamicsKind dyn;
     int order;
+    TopologyKind topology = TopologyKind::None;
+    Index inducing = 0;
   };
-  for (const Kind kind : {Kind{BackConstraintKind::Rbf, DynamicsKind::None, 1},
-                          Kind{BackConstraintKind::None, DynamicsKind::Gpdm, 1},
-                          Kind{BackConstraintKind::None, DynamicsKind::Balanced, 2},
-                          Kind{BackConstraintKind::Rbf, DynamicsKind::Gpdm, 1}}) {
+  const auto bc = BackConstraintKind::Rbf, no_bc = BackConstraintKind::None;
+  const auto gpdm = DynamicsKind::Gpdm, no_dyn = DynamicsKind::None;
+  const auto lle = TopologyKind::Lle;
+  for (const Kind kind : {Kind{bc, no_dyn, 1}, Kind{no_bc, gpdm, 1}, Kind{no_bc, DynamicsKind::Balanced, 2},
+                          Kind{bc, gpdm, 1}, Kind{no_bc, no_dyn, 1, lle}, Kind{bc, no_dyn, 1, lle},
+                          Kind{no_bc, gpdm, 1, lle}, Kind{bc, gpdm, 1, lle}, Kind{no_bc, no_dyn, 1, lle, 8}}) {
     FitOptions o;
     o.latent_dim = 2;
     o.sequences = {{0, 16}, {16, n}};
     o.back_constraints = kind.bc;
     o.dynamics = kind.dyn;
     o.dynamics_order = kind.order;
+    o.topology = kind.topology;
+    o.topology_neighbors = 6;
+    o.topology_weight = 40.0;  // large enough that the prior's part of the gradient is not lost in L_GP's
+    o.inducing = kind.inducing;
     TrainingObjective f(Y, o);
     Vector theta = f.initial_theta() + test::random_matrix(f.initial_theta().size(), 1, rng, 0.05);
     Vector g;
@@ -219,7 +229,8 @@ TEST(TrainingObjective, GradientMatchesCentralDifferencesForEveryModelKind) {
     EXPECT_NEAR(f(theta, nullptr), v, 1e-9 * std::abs(v));
     const Vector num = central_gradient([&](const Vector& t) { return f(t, nullptr); }, theta, 1e-6);
     EXPECT_LT(relative_error(g, num), 1e-5) << "bc " << static_cast<int>(kind.bc) << " dyn "
-                                            << static_cast<int>(kind.dyn);
+                                            << static_cast<int>(kind.dyn) << " topology "
+                                            << static_cast<int>(kind.topology) << " inducing " << kind.inducing;
   }
 }
 

@@ -12,6 +12,7 @@
 #include <limits>
 #include <numeric>
 #include <random>
+#include <tuple>
 #include <vector>
 
 #include "finite_diff.hpp"
@@ -290,56 +291,38 @@ TEST(TopologyPrior, BadInputGivesErrorsNamingTheValue) {
   EXPECT_NE(message([&] { topology_from_string("isomap"); }).find("'isomap'"), std::string::npos);
 }
 
-// L_GP + L_topo (+ L_dyn) through theta, for every combination the prior
-// joins: its gradient reaches A through K_bc with back constraints, adds to
-// the dynamics' dL/dX, and to the sparse objective's.
-TEST(TrainingObjective, GradientWithATopologyPriorMatchesCentralDifferences) {
+// The training objective with the prior is the one without it plus L_topo
+// at X(theta), and its gradient differs by exactly that of theta ->
+// L_topo(X(theta)): a sharper check of the prior's part than the whole
+// objective's central differences (test_dynamics.cpp, every model kind),
+// where it is small against L_GP's.
+TEST(TrainingObjective, WithATopologyPriorAddsItsValueAndGradientThroughX) {
   std::mt19937_64 rng(16);
   const Index n = 36;
   Matrix Y = loop_poses(n, rng);
   Y.col(4).setConstant(0.7);  // a constant column: left out of the metric
-  struct Kind {
-    BackConstraintKind bc;
-    DynamicsKind dyn;
-    Index inducing;
-  };
-  for (const Kind kind : {Kind{BackConstraintKind::None, DynamicsKind::None, 0},
-                          Kind{BackConstraintKind::Rbf, DynamicsKind::None, 0},
-                          Kind{BackConstraintKind::None, DynamicsKind::Gpdm, 0},
-                          Kind{BackConstraintKind::Rbf, DynamicsKind::Gpdm, 0},
-                          Kind{BackConstraintKind::None, DynamicsKind::None, 8}}) {
+  for (const auto& [bc, dyn, inducing] : {std::tuple{BackConstraintKind::None, DynamicsKind::None, Index{0}},
+                                          std::tuple{BackConstraintKind::Rbf, DynamicsKind::Gpdm, Index{0}},
+                                          std::tuple{BackConstraintKind::None, DynamicsKind::None, Index{8}}}) {
     FitOptions o;
     o.sequences = {{0, n / 2}, {n / 2, n}};
-    o.back_constraints = kind.bc;
-    o.dynamics = kind.dyn;
-    o.inducing = kind.inducing;
-    o.topology = TopologyKind::Lle;
-    o.topology_neighbors = 6;
-    o.topology_weight = 40.0;  // large enough that the prior's part of the gradient is not lost in L_GP's
-    TrainingObjective f(Y, o);
+    o.back_constraints = bc;
+    o.dynamics = dyn;
+    o.inducing = inducing;
+    FitOptions with = o;
+    with.topology = TopologyKind::Lle;
+    with.topology_neighbors = 6;
+    with.topology_weight = 40.0;
+    TrainingObjective f(Y, with), f0(Y, o);
     const Vector theta = f.initial_theta() + test::random_matrix(f.initial_theta().size(), 1, rng, 0.05);
-    Vector g;
-    const double v = f(theta, &g);
-    ASSERT_TRUE(std::isfinite(v));
-    EXPECT_NEAR(f(theta, nullptr), v, 1e-9 * std::abs(v));
-    const Vector num = central_gradient([&](const Vector& t) { return f(t, nullptr); }, theta, 1e-6);
-    EXPECT_LT(relative_error(g, num), 1e-5) << "bc " << static_cast<int>(kind.bc) << " dyn "
-                                            << static_cast<int>(kind.dyn) << " inducing " << kind.inducing;
-
-    // The objective is the one without the prior plus L_topo at X(theta),
-    // and the gradients differ by that of theta -> L_topo(X(theta)) (a
-    // sharper check of the prior's part, which is small against L_GP's).
-    FitOptions plain = o;
-    plain.topology = TopologyKind::None;
-    TrainingObjective f0(Y, plain);
+    Vector g, g0;
+    const double v = f(theta, &g), v0 = f0(theta, &g0);
     TopologyPrior prior(topology_prior_weights(Y, 6));
-    Vector g0;
-    const double v0 = f0(theta, &g0);
     EXPECT_NEAR(v, v0 + prior.value(f.latent(theta), 40.0), 1e-9 * std::abs(v));
     const Vector topo = central_gradient([&](const Vector& t) { return prior.value(f.latent(t), 40.0); }, theta);
     EXPECT_GT(topo.norm(), 0.1);
-    EXPECT_LT(relative_error(Vector(g - g0), topo), 1e-6) << "bc " << static_cast<int>(kind.bc) << " dyn "
-                                                         << static_cast<int>(kind.dyn);
+    EXPECT_LT(relative_error(Vector(g - g0), topo), 1e-6) << "bc " << static_cast<int>(bc) << " dyn "
+                                                         << static_cast<int>(dyn) << " inducing " << inducing;
   }
 }
 
