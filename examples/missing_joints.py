@@ -63,8 +63,9 @@ def main() -> int:
               "bc": gplvm_ik.ScaledGPLVM(2, back_constraints="rbf").fit(train, max_iters=300, seed=0)}
     print(f"CMU catch 143_20, whole body: D = {data.Y.shape[1]}, {len(data.modelled_joints)} modelled joints, "
           f"trained on 180 frames, reconstructing {len(truth)} unseen frames")
-    print("| missing | ik | bc | nn | dls | oracle | largest goal errors (mm, deg) | ms per frame (ik, median) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("Mean error of the missing joints (degrees), and each method's largest goal errors (mm; degrees):")
+    print("| missing | ik | bc | nn | dls | oracle | ms per frame (ik, median) |")
+    print("|---|---|---|---|---|---|---|")
     mm = 1000 * 2.54 / 45.0  # CMU ASF units
     for label, missing in MISSING.items():
         observed = [j for j in data.modelled_joints if j not in missing]
@@ -82,11 +83,13 @@ def main() -> int:
                                                                                          orientations=rotations)
         results["oracle"] = OracleSolver(models["ik"], skeleton, effectors).solve_trajectory(
             targets, truth, orientations=rotations)
-        errors = {n: joint_errors_deg(skeleton, r.Y, truth, missing) for n, r in results.items()}
-        worst_mm = max(float(np.max(r.errors)) for r in results.values()) * mm
-        worst_deg = max(float(np.max(np.asarray(r.orientation_errors))) for r in results.values()) * 180 / np.pi
-        print(f"| {label} ({len(missing)} joints) | " + " | ".join(f"{errors[n]:.2f}" for n in results) +
-              f" | {worst_mm:.2g}, {worst_deg:.2g} | {np.median(results['ik'].ms_per_frame):.0f} |")
+        cells = []
+        for r in results.values():
+            goal_mm = float(np.max(r.errors)) * mm
+            goal_deg = float(np.max(np.asarray(r.orientation_errors))) * 180 / np.pi
+            cells.append(f"{joint_errors_deg(skeleton, r.Y, truth, missing):.2f} ({goal_mm:.1g}; {goal_deg:.1g})")
+        print(f"| {label} ({len(missing)} joints) | " + " | ".join(cells) +
+              f" | {np.median(results['ik'].ms_per_frame):.0f} |")
     return 0
 
 

@@ -32,7 +32,7 @@ GOAL_SETS = {
     "hands+head": Goals(("right_hand", "left_hand", "head")),
     "hands+head+rot": Goals(("right_hand", "left_hand", "head"), ("head",)),
 }
-LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm"]
+LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle"]
 BASELINES = ["nn", "dls", "oracle"]
 # (label, training specs, test specs): the README's splits, with both arms modelled.
 SPLITS = [
