@@ -12,22 +12,39 @@ def _pyplot():
     return plt
 
 
-def latent_space(path, model, trials, solved=None, title="Learned latent space"):
-    """The paper's Figure 1: predictive variance as the background (lighter =
-    more certain), one coloured trace per trial, training points as red
-    crosses; ``solved`` maps labels to solved latent paths [T, q] to overlay."""
-    plt = _pyplot()
-    X = model.X[:, :2] if model.X.shape[1] >= 2 else np.column_stack([model.X[:, 0], np.zeros(len(model.X))])
+def latent_plane(X) -> np.ndarray:
+    """The plane the latent figures show: the first two coordinates of
+    latent points X [N, q] ([N, 2]; a zero second coordinate when q = 1)."""
+    X = np.asarray(X, float)
+    return X[:, :2] if X.shape[1] >= 2 else np.column_stack([X[:, 0], np.zeros(len(X))])
+
+
+def latent_grid(model, n: int = 160):
+    """The model's predictive variance over the latent plane: ``gx``, ``gy``
+    [n, n] grid coordinates (the training points' box, padded by 15%) and
+    the variance [n * n] at each (row-major, gy rising with the row); other
+    latent coordinates at their training mean."""
+    X = latent_plane(model.X)
     lo, hi = X.min(0), X.max(0)
     pad = 0.15 * (hi - lo) + 1e-9
-    gx, gy = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], 160),
-                         np.linspace(lo[1] - pad[1], hi[1] + pad[1], 160))
+    gx, gy = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], n),
+                         np.linspace(lo[1] - pad[1], hi[1] + pad[1], n))
     grid = np.column_stack([gx.ravel(), gy.ravel()])
     if model.X.shape[1] > 2:
         grid = np.column_stack([grid, np.tile(model.X[:, 2:].mean(0), (len(grid), 1))])
     elif model.X.shape[1] == 1:
         grid = grid[:, :1]
     _, var = model.predict(grid)
+    return gx, gy, np.asarray(var)
+
+
+def latent_space(path, model, trials, solved=None, title="Learned latent space"):
+    """The paper's Figure 1: predictive variance as the background (lighter =
+    more certain), one coloured trace per trial, training points as red
+    crosses; ``solved`` maps labels to solved latent paths [T, q] to overlay."""
+    plt = _pyplot()
+    X = latent_plane(model.X)
+    gx, gy, var = latent_grid(model)
     fig, ax = plt.subplots(figsize=(7.5, 6.5))
     # Precision on a grey scale: light where the model is certain.
     ax.imshow(np.log(1.0 / var).reshape(gx.shape), origin="lower", cmap="gray",

@@ -1,9 +1,11 @@
 """The demo's report: one self-contained HTML page (``report.html``) with an
 animated 3D pose viewer, the results table and the figures.
 
-The page is ``template.html`` with its script ``viewer.js`` inlined, the
-motions embedded as JSON and the figures as data URIs, so it loads nothing
-from anywhere: it works opened from disk or from a CI artefact.
+The page is ``template.html`` with its scripts inlined (``scene.js``: the
+camera, orbit, zoom and stick figures, shared with the posing page of
+``gplvm_ik.pose``; ``viewer.js``: the playback), the motions embedded as JSON
+and the figures as data URIs, so it loads nothing from anywhere: it works
+opened from disk or from a CI artefact.
 """
 
 from __future__ import annotations
@@ -60,6 +62,11 @@ def trajectory_view(label: str, skeleton: Skeleton, fps: float, targets, figures
             "figures": out}
 
 
+def script(name: str) -> str:
+    """The text of one of the pages' scripts (``scene.js``, ``viewer.js``)."""
+    return (_HERE / name).read_text(encoding="utf-8")
+
+
 def _data_uri(path) -> str:
     return "data:image/png;base64," + base64.b64encode(pathlib.Path(path).read_bytes()).decode("ascii")
 
@@ -100,7 +107,7 @@ def render(metrics: dict, what: str, trajectories: Sequence[dict], figures: Sequ
         latent_dim=metrics["latent_dim"], train_frames=metrics["train_frames"], what=html.escape(what),
         train_seconds=f"{metrics['train_seconds']:.1f}", rows=_rows(metrics), figures=_figures(figures),
         viewer_data=data.replace("</", "<\\/"),  # no "</script>" inside the JSON
-        viewer_script=(_HERE / "viewer.js").read_text(encoding="utf-8"))
+        viewer_script=script("scene.js") + "\n" + script("viewer.js"))
 
 
 def write_report(path, metrics: dict, what: str, trajectories: Sequence[dict], figures: Sequence[tuple] = (),
@@ -112,4 +119,4 @@ def write_report(path, metrics: dict, what: str, trajectories: Sequence[dict], f
     os.replace(tmp, path)
 
 
-__all__ = ["trajectory_view", "render", "write_report"]
+__all__ = ["trajectory_view", "render", "write_report", "script"]
