@@ -190,6 +190,41 @@ def cmd_batch(args) -> int:
     return 0
 
 
+def cmd_pose(args) -> int:
+    try:
+        from gplvm_ik.pose import server
+    except ImportError as exc:
+        raise CommandError(f"the posing server needs the optional extra: pip install 'gplvm_ik[pose]' "
+                           f"({exc.name or exc} is missing)") from None
+    from gplvm_ik.pose import PoseModel
+    if args.model and args.train:
+        raise CommandError("give --model (with --skeleton) or --train, not both")
+    if args.train:
+        data = subsample(PoseData.concatenate([load_spec(parse_spec(s), joints=args.joints) for s in args.train]),
+                         args.max_train_frames)
+        print(f"gplvm-ik pose: training on {len(data.Y)} frames of {len(args.train)} file(s), D = {data.Y.shape[1]}, "
+              f"effectors {', '.join(data.skeleton.effectors)}", file=sys.stderr)
+        model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=True)
+        print(f"gplvm-ik pose: trained in {seconds:.1f} s ({model.fit_status})", file=sys.stderr)
+        skeleton, fps = data.skeleton, data.fps
+    elif args.model:
+        model = ScaledGPLVM.load(args.model)
+        skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
+        if not os.path.isfile(skel_path):
+            raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
+        skeleton, fps = Skeleton.load(skel_path), 25.0
+    else:
+        raise CommandError("give --model M.gplvm [--skeleton S.skel], or --train A.bvh ...")
+    if args.max_ms is not None and not args.max_ms >= 0:
+        raise CommandError("--max-ms must be >= 0 (milliseconds per answer)")
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"gplvm-ik pose: warning: serving on {args.host}, not only this machine: anyone who can reach "
+              f"{args.host}:{args.port} can drive the solver", file=sys.stderr)
+    shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps)
+    server.serve(shared, args.host, args.port)
+    return 0
+
+
 def _demo_data(args):
     if args.bvh:
         specs = [parse_spec(s) for s in args.bvh]
@@ -354,6 +389,25 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     batch.add_argument("--quiet", action="store_true")
     batch.set_defaults(func=cmd_batch)
+
+    pose = sub.add_parser("pose", help="a local page to pose a character by dragging its hands and head "
+                                       "(needs gplvm_ik[pose])")
+    pose.add_argument("--model", help="model file (with --skeleton, default: the model's .skel)")
+    pose.add_argument("--skeleton", help="skeleton file")
+    pose.add_argument("--train", nargs="+", metavar="FILE", help="instead: fit a model on these BVH files first")
+    pose.add_argument("--joints", default="arms", help="with --train: upper, arms (default: both hands and the "
+                                                      "head) or full (also the feet)")
+    pose.add_argument("--max-train-frames", type=int, default=500, metavar="M")
+    pose.add_argument("--latent-dim", type=int, default=2)
+    pose.add_argument("--max-iters", type=int, default=300)
+    pose.add_argument("--seed", type=int, default=0)
+    pose.add_argument("--host", default="127.0.0.1",
+                      help="address to bind (default 127.0.0.1: this machine only; others print a warning)")
+    pose.add_argument("--port", type=int, default=8765, help="port (default 8765; 0: any free one)")
+    pose.add_argument("--max-ms", type=float, default=8.0, metavar="MS",
+                      help="time budget per answer (default 8 ms, within one 60 Hz display frame)")
+    pose.add_argument("--no-budget", action="store_true", help="no time budget: every answer fully converged")
+    pose.set_defaults(func=cmd_pose)
 
     ev = sub.add_parser("evaluate", help="train on some files, solve the hand paths of others, write JSON metrics")
     ev.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")

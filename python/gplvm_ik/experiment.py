@@ -73,8 +73,9 @@ def parse_spec(text: str) -> FileSpec:
     return spec
 
 
-def load_spec(spec: FileSpec, fps: float = 25.0) -> PoseData:
-    data = load_bvh(spec.path).to_features(fps=fps)
+def load_spec(spec: FileSpec, fps: float = 25.0, joints: Optional[str] = None) -> PoseData:
+    """The pose features of a file spec (``joints``: as ``Motion.to_features`` takes it)."""
+    data = load_bvh(spec.path).to_features(fps=fps, joints=joints)
     if spec.start is not None and spec.stop is not None:
         n = len(data.Y)
         if spec.start >= n or spec.stop > n:

@@ -4,19 +4,15 @@ chromium; elsewhere these tests skip and say why)."""
 
 import json
 import re
-import shutil
-import socket
 import subprocess
-import threading
 
 import numpy as np
 import pytest
+from browser import CHROMIUM, FLAGS, SKIP_REASON, Recorder, host_of
 
 from gplvm_ik import datasets, report
 
-CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")) if p), None)
-needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (make test installs Debian's "
-                                                              "chromium; apt-get install chromium)")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason=SKIP_REASON)
 
 
 def _viewer_data(page: str) -> dict:
@@ -66,61 +62,17 @@ def test_the_viewer_record_holds_the_true_joint_positions():
     assert "a &lt;test&gt;" in page
 
 
-class _Recorder:
-    """A proxy that answers nothing and records every connection made to it:
-    the browser is pointed at it, so any network load the page makes lands here."""
-
-    def __init__(self):
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.listen(16)
-        self.port = self.sock.getsockname()[1]
-        self.requests = []
-        threading.Thread(target=self._serve, daemon=True).start()
-
-    def _serve(self):
-        while True:
-            try:
-                conn, _ = self.sock.accept()
-            except OSError:
-                return
-            with conn:
-                conn.settimeout(2)
-                try:
-                    self.requests.append(conn.recv(200).decode("latin-1").split("\r\n")[0])
-                except OSError:
-                    self.requests.append("(no request line)")
-
-    def close(self):
-        self.sock.close()
-
-
-# The browser's own services (component updates, sign-in, network time), which
-# it calls whatever page it shows: not the page's loads.
-BROWSER_OWN = {"update.googleapis.com", "accounts.google.com", "clients2.google.com"}
-
-
-def _host(request_line: str) -> str:
-    target = request_line.split()[1] if len(request_line.split()) > 1 else ""
-    return re.sub(r"^[a-z]+://", "", target).split("/")[0].split(":")[0]
-
-
 def _chromium(tmp_path, url, *mode):
-    recorder = _Recorder()
+    recorder = Recorder()
     try:
         r = subprocess.run(
-            [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             "--disable-extensions", "--disable-features=NetworkTimeServiceQuerying,OptimizationHints,Translate",
-             "--enable-logging=stderr", "--v=0", f"--user-data-dir={tmp_path / 'profile'}",
+            [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
              f"--proxy-server=http://127.0.0.1:{recorder.port}", "--proxy-bypass-list=<-loopback>",
              "--window-size=1100,900", "--virtual-time-budget=3000", *mode, url],
             capture_output=True, text=True, timeout=120)
     finally:
         recorder.close()
-    # An empty line: a connection opened and closed with nothing asked (the
-    # browser's speculative preconnect at shutdown), so nothing was loaded.
-    return r, [q for q in recorder.requests if q and _host(q) not in BROWSER_OWN]
+    return r, recorder.foreign()
 
 
 @needs_chromium
@@ -129,7 +81,7 @@ def test_the_network_check_sees_a_page_that_loads_from_the_network(tmp_path):
     page.write_text('<html><body><img src="http://example.com/x.png">'
                     '<script src="https://cdn.jsdelivr.net/npm/three"></script></body></html>')
     _, requests = _chromium(tmp_path, page.as_uri(), "--dump-dom")
-    assert sorted(_host(q) for q in requests) == ["cdn.jsdelivr.net", "example.com"]
+    assert sorted(host_of(q) for q in requests) == ["cdn.jsdelivr.net", "example.com"]
 
 
 @needs_chromium

@@ -36,7 +36,8 @@
     // world point at that screen position on the plane of that depth.
     function camera(L) {
       const cy = Math.cos(view.yaw), sy = Math.sin(view.yaw), cp = Math.cos(view.pitch), sp = Math.sin(view.pitch);
-      const dist = 2.2 * L.size / view.zoom, f = Math.min(canvas.width, canvas.height) * 1.1 * dist / L.size;
+      // Zooming moves the camera in: at zoom 1 the scene's size spans 1.1 times the canvas's shorter side.
+      const dist = 2.2 * L.size / view.zoom, f = Math.min(canvas.width, canvas.height) * 1.1 * 2.2;
       function project(p, dx) {
         const q = upright(p);
         const x = q[0] + (dx || 0) - L.centre[0], y = q[1] - L.centre[1], z = q[2] - L.centre[2];
