@@ -392,20 +392,33 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     evaluations = 1;
   }
   auto time_left = [&] { return !w.has_deadline || !detail::past_deadline(w); };
+  int warm_evaluations = 0;
   if (time_left()) {
     IkResult r = solve_from(goals, x0, y0, workspace);
     evaluations += r.iterations;
+    warm_evaluations = r.iterations;
     // The anytime answer is only the fallback: a search that met the goals
     // replaces it (so a budget that is never reached changes nothing).
     if (!w.has_deadline || r.status != IkStatus::Infeasible || better(r, best)) best = std::move(r);
   }
   const double gamma = model_->kernel().gamma;
   // Every start after the warm one: skipped within sqrt(min_d2) kernel
-  // lengths of the answer so far, capped at restart_evaluations.
+  // lengths of the answer so far, capped at restart_evaluations, and all of
+  // them together at restart_evaluations or the warm start's own count if
+  // that was more. Two restarts of 15 each made a frame cost up to four
+  // warm solves on unseen paths (a restart's evaluation projects f(x) from
+  // scratch, so it costs more than a warm one), and the frames where the
+  // restarts run (answers away from the seeds) were the tail; a shared
+  // budget keeps a frame within about twice its warm start.
+  const int restart_budget = std::max(options_.restart_evaluations, warm_evaluations);
+  int restart_used = 0;
   auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
     if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
-    w.start_options.max_evaluations = std::min(options_.max_evaluations, options_.restart_evaluations);
+    const int cap = std::min({options_.max_evaluations, options_.restart_evaluations, restart_budget - restart_used});
+    if (cap < 1) return;
+    w.start_options.max_evaluations = cap;
     IkResult r = solve_from(goals, xs, ys, workspace);
+    restart_used += r.iterations;
     evaluations += r.iterations;
     if (better(r, best)) best = std::move(r);
   };

@@ -154,7 +154,9 @@ class IKSolver:
     returns the best answer found that meets the hard goals (at least the
     warm start's latent point with f(x) projected onto them), with status
     ``"deadline"``; None (default) means no budget. ``restart_evaluations``
-    caps the objective evaluations of every start after the warm start.
+    caps the objective evaluations of every start after the warm start, and
+    of all of them together in a frame (or the warm start's own count, if
+    more): a frame costs at most about twice its warm start.
     ``weights`` (one per effector, default 0): 0 makes a goal a hard
     equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
     that may be out of reach). Each frame starts from the previous answer

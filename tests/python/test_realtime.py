@@ -115,3 +115,24 @@ def test_progress_chunks_carry_the_dynamics_across(catches, model):
     chunked = solver.solve_trajectory(targets, progress=True, chunk=7)
     np.testing.assert_array_equal(chunked.Y, whole.Y)
     np.testing.assert_array_equal(chunked.X, whole.X)
+
+
+@pytest.mark.parametrize("cap", [3, 15])
+def test_the_starts_after_the_warm_one_share_one_budget_per_frame(catches, cap):
+    """The restarts of a frame take at most restart_evaluations each and
+    max(restart_evaluations, the warm start's evaluations) together, so a
+    frame costs at most about twice its warm start (the frame-time tail)."""
+    model = gplvm_ik.ScaledGPLVM(2).fit(catches.poses.trial(0).Y, max_iters=60, seed=0)
+    targets = catches.skeleton.effector_positions(catches.poses.trial(4).Y)  # a path the model never saw
+    solver = gplvm_ik.IKSolver(model, catches.skeleton, restarts=4, restart_evaluations=cap)
+    warm = gplvm_ik.IKSolver(model, catches.skeleton, restarts=0)
+    path = solver.solve_trajectory(targets)
+    x, y = solver.start()
+    extra = []
+    for t, target in enumerate(targets):
+        w = warm.solve(target, x, y)  # the frame's warm start alone
+        extra.append(path.iterations[t] - w.iterations)
+        assert path.iterations[t] - w.iterations <= max(cap, w.iterations), t
+        x, y = path.X[t], path.Y[t]
+    assert max(extra) > 0  # restarts ran
+    assert path.converged_fraction == 1.0

@@ -54,9 +54,11 @@ struct IkOptions {
   // the answer so far are skipped. 0 gives the paper's method exactly.
   int restarts = 2;
   // Objective evaluations each start after the warm start may take (the
-  // restarts, the dynamics' mean, the back projection). A start that has
-  // not settled by then is searching a flat region far from what the model
-  // knows; its best point so far still competes. Bounds the frame's tail.
+  // restarts, the dynamics' mean, the back projection), and all of them
+  // together in one frame (or as many as the warm start took, if more). A
+  // start that has not settled by then is searching a flat region far from
+  // what the model knows; its best point so far still competes. Bounds the
+  // frame's tail: about twice its warm start.
   int restart_evaluations = 15;
   // Scales the dynamics prior of a model with dynamics in solve_trajectory
   // (1: the model's own predictive density; 0: dynamics ignored).
