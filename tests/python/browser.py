@@ -24,7 +24,10 @@ SKIP_REASON = "no chromium on PATH (make test installs Debian's chromium; apt-ge
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-extensions",
          "--disable-features=NetworkTimeServiceQuerying,OptimizationHints,Translate,AutofillServerCommunication",
-         "--enable-logging=stderr", "--v=0"]
+         "--enable-logging=stderr", "--v=0",
+         # A page driven by the tests is never in the background: no timer throttling.
+         "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+         "--disable-backgrounding-occluded-windows"]
 
 # The browser's own services (component updates, sign-in, network time), which
 # it calls whatever page it shows: not the page's loads.

@@ -13,7 +13,7 @@
   const lctx = latent.getContext("2d");
   const el = function (role) { return root.querySelector("[data-role=" + role + "]"); };
   const scene = window.GplvmScene.create(canvas, "y");
-  scene.view.zoom = 0.7;  // one figure: room around it to drag the hands
+  scene.view.zoom = 0.8;  // one figure: room around it to drag the hands
   const HIT_PX = 16;
 
   let init = null, pose = null, L = null, path = null, frame = 0, playing = false, clock = 0, last = null;
@@ -22,7 +22,7 @@
   // last target of a free handle (a ghost ring), where pinning it puts the pin.
   const pinned = new Set(), targets = {}, remembered = {}, pending = [], trail = [];
   let held = null;  // the head orientation captured when its goal was switched on
-  const state = { log: [], latencies: [], errors: [], ready: false, handles: screenHandles, path: null,
+  const state = { log: [], latencies: [], stages: [], drawMs: [], errors: [], ready: false, handles: screenHandles, path: null,
                   exportUrl: null, sent: -1 };
   window.gplvmPose = state;
 
@@ -41,6 +41,13 @@
 
   function draw() {
     if (!init) return;
+    const t0 = performance.now();
+    paint();
+    state.drawMs.push(performance.now() - t0);
+    if (state.drawMs.length > 1000) state.drawMs.shift();
+  }
+
+  function paint() {
     const P = scene.camera(L);
     const ctx = scene.ctx;
     scene.background(L, P);
@@ -96,21 +103,26 @@
       }
     }
     octx.putImageData(img, 0, 0);
-    latentImage = off;
+    // The figure's fixed part, once: the variance image at the canvas's size and the training points.
+    latentImage = document.createElement("canvas");
+    latentImage.width = latent.width;
+    latentImage.height = latent.height;
+    const bg = latentImage.getContext("2d");
+    bg.imageSmoothingEnabled = true;
+    bg.drawImage(off, 0, 0, latent.width, latent.height);
+    bg.strokeStyle = "#d02020";
+    bg.lineWidth = 1;
+    bg.beginPath();
+    init.latent.points.forEach(function (p) {
+      const s = latentPixel(p);
+      bg.moveTo(s[0] - 2, s[1] - 2); bg.lineTo(s[0] + 2, s[1] + 2);
+      bg.moveTo(s[0] - 2, s[1] + 2); bg.lineTo(s[0] + 2, s[1] - 2);
+    });
+    bg.stroke();
   }
 
   function drawLatent(x, sigma2Path) {
-    lctx.imageSmoothingEnabled = true;
-    lctx.drawImage(latentImage, 0, 0, latent.width, latent.height);
-    lctx.strokeStyle = "#d02020";
-    lctx.lineWidth = 1;
-    init.latent.points.forEach(function (p) {
-      const s = latentPixel(p);
-      lctx.beginPath();
-      lctx.moveTo(s[0] - 2, s[1] - 2); lctx.lineTo(s[0] + 2, s[1] + 2);
-      lctx.moveTo(s[0] - 2, s[1] + 2); lctx.lineTo(s[0] + 2, s[1] - 2);
-      lctx.stroke();
-    });
+    lctx.drawImage(latentImage, 0, 0);
     const pts = path && state.showPathLatent ? path.x : trail;
     if (pts.length > 1) {
       lctx.strokeStyle = "#10a0c0";
@@ -205,7 +217,7 @@
       const t = P.unproject([px[0] - grab[0], px[1] - grab[1]], depth);
       targets[dragging] = t;
       seq += 1;
-      pending.push([seq, e.timeStamp]);
+      pending.push([seq, e.timeStamp, performance.now()]);
       send({ type: "drag", effector: dragging, target: t, seq: seq });
       draw();
     },
@@ -333,7 +345,11 @@
       if (!playing) { el("frame").dataset.scrubbed = "0"; state.showPathLatent = false; }
       draw();
       const drawn = performance.now();
-      while (pending.length && pending[0][0] <= msg.seq) state.latencies.push(drawn - pending.shift()[1]);
+      while (pending.length && pending[0][0] <= msg.seq) {
+        const ev = pending.shift();
+        state.latencies.push(drawn - ev[1]);
+        state.stages.push([ev[2] - ev[1], drawn - ev[2]]);  // event to handler, handler to pose drawn
+      }
       state.log.push({ seq: msg.seq, solved: msg.solved, start: msg.start, x: msg.x, y: msg.y, joints: msg.joints,
                        status: msg.status, error_mm: msg.error_mm, sigma2: msg.sigma2, ms: msg.ms, drawn: drawn });
       status(msg.status + ": goals " + (msg.solved.effectors.join(", ") || "none (home pose)") +

@@ -108,10 +108,9 @@ class PoseModel:
         first = self.solver(tuple(self.effectors[:1]))
         self.home_x, self.home_y = first.start()
         self.mm_per_unit = infer_mm_per_unit(skeleton)[0]
-        # The scene's extent: joints of up to 200 training poses, so the
-        # camera does not move while the figure does.
-        Y = model.Y[np.linspace(0, len(model.Y) - 1, min(200, len(model.Y))).round().astype(int)]
-        P = skeleton.joint_positions(Y).reshape(-1, 3)
+        # The scene's extent: the home pose's joints, so the camera stays
+        # put while the figure moves.
+        P = skeleton.joint_positions(self.home_y)
         self.size = float(np.ptp(P, axis=0).max()) or 1.0
         self.centre = 0.5 * (P.min(0) + P.max(0))
         lo, hi = P.min(0), P.max(0)

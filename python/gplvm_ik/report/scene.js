@@ -93,28 +93,43 @@
       }
     }
 
-    // Bones from each joint to its parent, and a dot per joint.
+    // Bones from each joint to its parent, and a dot per joint (one path
+    // each: a figure costs two strokes, whatever its joint count).
     function figure(P, joints, parents, colour, dx) {
+      const S = joints.map(function (p) { return P.project(p, dx); });
+      ctx.strokeStyle = colour;
+      ctx.lineWidth = 3;
+      ctx.beginPath();
       parents.forEach(function (par, j) {
-        if (par >= 0) polyline([P.project(joints[par], dx), P.project(joints[j], dx)], colour, 3);
+        if (par < 0) return;
+        ctx.moveTo(S[par][0], S[par][1]);
+        ctx.lineTo(S[j][0], S[j][1]);
       });
-      joints.forEach(function (p) { dot(P.project(p, dx), 2.5, colour); });
+      ctx.stroke();
+      ctx.fillStyle = colour;
+      ctx.beginPath();
+      S.forEach(function (s) { ctx.moveTo(s[0] + 2.5, s[1]); ctx.arc(s[0], s[1], 2.5, 0, 2 * Math.PI); });
+      ctx.fill();
     }
 
     // Drag to orbit and wheel to zoom, then redraw(). hooks.down(e) may
     // claim a pointer-down (returning true): its moves and the release go
-    // to hooks.move(e) and hooks.up(e) instead of the orbit.
+    // to hooks.move(e) and hooks.up(e) instead of the orbit. A claimed drag
+    // follows pointerrawupdate where the browser has it: every move as it
+    // arrives, not only the one aligned to the next display frame.
     function controls(redraw, hooks) {
       hooks = hooks || {};
       let drag = null, claimed = false;
+      const raw = "onpointerrawupdate" in window;
       canvas.addEventListener("pointerdown", function (e) {
         claimed = hooks.down ? hooks.down(e) === true : false;
         drag = [e.clientX, e.clientY];
         canvas.setPointerCapture(e.pointerId);
       });
+      if (raw) canvas.addEventListener("pointerrawupdate", function (e) { if (drag && claimed) hooks.move(e); });
       canvas.addEventListener("pointermove", function (e) {
         if (!drag) return;
-        if (claimed) { hooks.move(e); return; }
+        if (claimed) { if (!raw) hooks.move(e); return; }
         view.yaw += 0.01 * (e.clientX - drag[0]);
         view.pitch = Math.max(-1.5, Math.min(1.5, view.pitch + 0.01 * (e.clientY - drag[1])));
         drag = [e.clientX, e.clientY];
