@@ -35,6 +35,8 @@ bench: install
 	$(PY) bench/bench_ik.py
 	$(PY) bench/bench_fit.py
 	$(PY) bench/bench_sparse.py
+	bash tools/system_deps.sh --browser
+	$(PY) bench/bench_pose.py
 
 # The C++ library, its tests and the C++ host under ASan + UBSan, the host's
 # threads under TSan, and a 60 s fuzz run per file reader (tools/sanitize.sh).

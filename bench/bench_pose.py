@@ -8,9 +8,11 @@ along a circle by real mouse events at 60 Hz, with 1, 2 and 3 goals: alone,
 with left_hand pinned, with left_hand and head pinned. The page records, for
 every drag event, the time from the event to the end of drawing the first
 pose that answers it (the server coalesces drags that come faster than it
-solves, so one pose may answer several events). Printed per case: median,
-p95, p99 and max of that latency, the server's own solve time per pose
-(median, p99), poses per event and frames the budget cut short.
+solves, so one pose may answer several events); the browser shows it at its
+next display frame. Printed per case: median, p95, p99 and max of that
+latency and its two parts (event to the page's handler; handler to pose
+drawn), the server's own solve time per pose (median, p99), poses per event
+and frames the budget cut short.
 
 Usage: python bench/bench_pose.py [--events 240] [--screenshot docs/images/pose.png]
 """
@@ -88,10 +90,12 @@ async def one_case(browser, url, pins, events, shot=None):
     await page.wait_for("(function (s) { const l = s.log[s.log.length - 1]; return l && l.seq >= s.sent; })"
                         "(window.gplvmPose)")
     latencies = await page.evaluate("window.gplvmPose.latencies")
+    stages = np.array(await page.evaluate("window.gplvmPose.stages"), float).reshape(-1, 2)[-events:]
     log = (await page.evaluate("window.gplvmPose.log.map(p => [p.ms, p.status, p.error_mm, p.solved.effectors])"))
     log = log[start:]
     dragged = [p for p in log if "right_hand" in p[3]]
     return {"goals": len(pins) + 1, "pinned": list(pins), "latency_ms": stats(latencies[:events]),
+            "event_to_handler_ms": stats(stages[:, 0]), "handler_to_drawn_ms": stats(stages[:, 1]),
             "solve_ms": stats([p[0] for p in dragged]), "poses": len(dragged), "events": events,
             "deadline_frames": sum(p[1] == "deadline" for p in dragged),
             "max_goal_error_mm": max(p[2] for p in dragged), "console_errors": page.console_errors}
@@ -136,6 +140,10 @@ def main():
         print(f"{r['goals']:5d} | {lat['median']:31.2f} {lat['p95']:6.2f} {lat['p99']:6.2f} {lat['max']:6.2f} | "
               f"{sol['median']:15.2f} {sol['p99']:6.2f} | {r['poses']:5d}/{r['events']:<6d} | "
               f"{r['deadline_frames']:10d} | {r['max_goal_error_mm']:.2g}")
+        a, b = r["event_to_handler_ms"], r["handler_to_drawn_ms"]
+        print(f"      where it goes: event to the page's handler {a['median']:.2f} / p99 {a['p99']:.2f} ms, handler "
+              f"to pose drawn (WebSocket both ways, the server, the solve, drawing) {b['median']:.2f} / p99 "
+              f"{b['p99']:.2f} ms")
         if r["console_errors"]:
             print("   console errors:", r["console_errors"])
     pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -50,12 +50,17 @@ def rig():
     return _fit(d), d.skeleton
 
 
+def _save(pair, folder):
+    """A (model, skeleton) pair as files in folder: (model path, skeleton path)."""
+    model, skeleton = pair
+    model.save(folder / "m.gplvm")
+    skeleton.save(folder / "m.skel")
+    return folder / "m.gplvm", folder / "m.skel"
+
+
 @pytest.fixture(params=["synthetic", "rig"])
 def files(request, tmp_path):
-    model, skeleton = request.getfixturevalue(request.param)
-    model.save(tmp_path / "m.gplvm")
-    skeleton.save(tmp_path / "m.skel")
-    return tmp_path / "m.gplvm", tmp_path / "m.skel"
+    return _save(request.getfixturevalue(request.param), tmp_path)
 
 
 def _msg(**kw) -> str:
@@ -511,8 +516,7 @@ def test_dragging_in_the_browser_shows_exactly_iksolvers_poses(files, tmp_path):
 @needs_aiohttp
 def test_keyframes_in_the_browser_solve_play_and_export(rig, tmp_path):
     model, skeleton = rig
-    model.save(tmp_path / "m.gplvm")
-    skeleton.save(tmp_path / "m.skel")
+    model_path, _ = _save(rig, tmp_path)
 
     async def scenario(url):
         async with Browser(tmp_path / "profile") as b:
@@ -536,7 +540,7 @@ def test_keyframes_in_the_browser_solve_play_and_export(rig, tmp_path):
             await asyncio.sleep(0.3)  # a few frames of playback
             return path, bvh, page.console_errors
 
-    with PoseProcess("--model", str(tmp_path / "m.gplvm"), "--no-budget") as server:
+    with PoseProcess("--model", str(model_path), "--no-budget") as server:
         path, bvh, console = asyncio.run(scenario(server.url))
     assert console == []
     assert path["effectors"] == ["right_hand"] and len(path["times"]) == 21
@@ -571,10 +575,8 @@ class _OtherSite(http.server.BaseHTTPRequestHandler):
 @needs_browser
 @needs_aiohttp
 def test_a_cross_origin_page_cannot_connect(synthetic, tmp_path):
-    model, skeleton = synthetic
-    model.save(tmp_path / "m.gplvm")
-    skeleton.save(tmp_path / "m.skel")
-    with PoseProcess("--model", str(tmp_path / "m.gplvm")) as server:
+    model_path, _ = _save(synthetic, tmp_path)
+    with PoseProcess("--model", str(model_path)) as server:
         _OtherSite.target = server.url.replace("http://", "ws://") + "ws"
         other = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _OtherSite)
         threading.Thread(target=other.serve_forever, daemon=True).start()
@@ -591,3 +593,25 @@ def test_a_cross_origin_page_cannot_connect(synthetic, tmp_path):
         log = server.log()
     assert result == "refused"
     assert f"Origin 'http://127.0.0.1:{other.server_address[1]}' is not this server's" in log
+
+
+@needs_aiohttp
+def test_pose_trains_a_model_first_with_train_and_warns_off_loopback(tmp_path):
+    if not RIG.is_file():
+        pytest.skip(f"no {RIG} (the shared CMU data)")
+    with PoseProcess("--train", str(RIG), "--max-iters", "20", "--max-train-frames", "80", "--host", "0.0.0.0") as s:
+        async def ask():
+            async with aiohttp.ClientSession() as http:
+                async with http.ws_connect(s.url + "ws") as ws:
+                    return json.loads((await ws.receive()).data)
+        init = asyncio.run(ask())
+        log = s.log()
+    assert init["effectors"] == ["right_hand", "left_hand", "head"] and init["model"]["N"] == 80
+    assert "training on 80 frames" in log and "warning: serving on 0.0.0.0" in log
+
+
+@needs_aiohttp
+def test_pose_refuses_both_a_model_and_training_files(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "gplvm_ik", "pose", "--model", "m.gplvm", "--train", "a.bvh"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2 and "give --model (with --skeleton) or --train, not both" in r.stderr
