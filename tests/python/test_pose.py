@@ -615,3 +615,23 @@ def test_pose_refuses_both_a_model_and_training_files(tmp_path):
     r = subprocess.run([sys.executable, "-m", "gplvm_ik", "pose", "--model", "m.gplvm", "--train", "a.bvh"],
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "give --model (with --skeleton) or --train, not both" in r.stderr
+
+
+@needs_aiohttp
+def test_ctrl_c_stops_the_server_with_a_page_still_connected(synthetic, tmp_path):
+    model_path, _ = _save(synthetic, tmp_path)
+    server = PoseProcess("--model", str(model_path))
+
+    async def scenario():
+        async with aiohttp.ClientSession() as http:
+            async with http.ws_connect(server.url + "ws") as ws:
+                assert json.loads((await ws.receive()).data)["type"] == "init"
+                await asyncio.get_running_loop().run_in_executor(None, server.close)  # SIGINT, then wait
+                msg = await ws.receive()
+                while msg.type == aiohttp.WSMsgType.TEXT:  # the home pose, then the close
+                    msg = await ws.receive()
+                return msg.type, msg.data  # a CLOSE message's data: its code
+    kind, code = asyncio.run(scenario())
+    assert server.proc.returncode == 0, server.log()  # stopped by itself, not killed after the wait
+    assert kind == aiohttp.WSMsgType.CLOSE and code == aiohttp.WSCloseCode.GOING_AWAY
+    assert "gplvm-ik pose: stopped" in server.log()

@@ -20,7 +20,7 @@ import secrets
 import sys
 from typing import Iterable, List, Set
 
-from aiohttp import WSMsgType, web
+from aiohttp import WSCloseCode, WSMsgType, web
 
 from gplvm_ik import report
 from gplvm_ik.pose.session import MessageError, PoseModel, PoseSession, encode
@@ -47,6 +47,7 @@ class PoseServer:
         self.allowed: Set[str] = set()
         self.refused: List[str] = []
         self.sessions: dict = {}
+        self.sockets: Set[web.WebSocketResponse] = set()
         self.log = log
         self.executor = concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="pose-ik")
         self.app = web.Application(middlewares=[self._guard], client_max_size=64 * 1024)
@@ -108,6 +109,7 @@ class PoseServer:
         token = secrets.token_urlsafe(16)
         session = PoseSession(self.shared, token)
         self.sessions[token] = session
+        self.sockets.add(ws)
         lock = asyncio.Lock()
         wake = asyncio.Event()
 
@@ -124,7 +126,13 @@ class PoseServer:
                 plan = session.take()
                 while plan is not None:
                     try:
-                        reply = await loop.run_in_executor(self.executor, session.run, plan)
+                        # A pose (within its budget) is solved right here: a worker
+                        # thread's two wake-ups cost more than the solve on a busy
+                        # machine. A path (up to seconds) goes to a worker.
+                        if plan.kind == "pose":
+                            reply = session.run(plan)
+                        else:
+                            reply = await loop.run_in_executor(self.executor, session.run, plan)
                     except (ValueError, ArithmeticError) as exc:  # the library's own refusals
                         reply = {"type": "error", "seq": plan.seq, "message": str(exc).splitlines()[0][:300]}
                     await send(reply)
@@ -152,11 +160,13 @@ class PoseServer:
         finally:
             task.cancel()
             self.sessions.pop(token, None)
+            self.sockets.discard(ws)
         return ws
 
     async def _close_sockets(self, app) -> None:
-        for session in list(self.sessions.values()):
-            session.bvh = None
+        # Open pages would otherwise hold the shutdown for aiohttp's grace period.
+        for ws in list(self.sockets):
+            await ws.close(code=WSCloseCode.GOING_AWAY, message=b"the server stopped")
 
     async def _stop_workers(self, app) -> None:
         self.executor.shutdown(wait=False)
