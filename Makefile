@@ -36,6 +36,8 @@ bench: install
 	$(PY) bench/bench_fit.py
 	$(PY) bench/bench_sparse.py
 	$(PY) bench/bench_goals.py
+	bash tools/system_deps.sh --browser
+	$(PY) bench/bench_pose.py
 
 # The C++ library, its tests and the C++ host under ASan + UBSan, the host's
 # threads under TSan, and a 60 s fuzz run per file reader (tools/sanitize.sh).
@@ -58,6 +60,8 @@ $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy nlopt pytest matplotlib ruff mypy "dask[distributed]"
+	# gplvm_ik[pose]: the posing server (gplvm-ik pose) and its browser tests.
+	$(PY) -m pip install -q "aiohttp>=3.9"
 	touch $@
 
 venv: $(VENV)/.deps
