@@ -98,19 +98,29 @@ def print_tables(results: dict, kinds) -> None:
             cells = [f"{table[g][method]['pose_err_deg']:.2f} / {table[g][method]['pose_step_err_deg']:.2f}"
                      for g in GOAL_SETS]
             print(f"| {method} | " + " | ".join(cells) + " |")
-        print("\nbest learned method vs the lookup (nn) and DLS, largest goal errors and frame times:\n")
-        print("| goals | best learned | vs nn | vs dls | goal err max (mm) | orientation err max (deg) | "
-              "ms median / p99 / max |")
-        print("|---|---|---|---|---|---|---|")
+        print("\nbest learned method vs the lookup (nn) and DLS; the largest goal errors of every method but the "
+              "oracle (a single projection, no search: it may miss) and the oracle's; the best method's frame "
+              "times and the default's (sgplvm):\n")
+        print("| goals | best learned | vs nn | vs dls | goal err max, mm (deg) | oracle's | best: ms median / p99 / "
+              "max | sgplvm: ms median / p99 / max |")
+        print("|---|---|---|---|---|---|---|---|")
+        methods = [m for m in list(kinds) + BASELINES if m != "oracle"]
         for g in GOAL_SETS:
             best = min(kinds, key=lambda m: table[g][m]["pose_err_deg"])
             b, nn, dls = (table[g][m]["pose_err_deg"] for m in (best, "nn", "dls"))
-            worst_goal = max(table[g][m]["goal_err_mm_max"] for m in list(kinds) + BASELINES)
-            rot = [table[g][m]["orientation_err_deg_max"] for m in list(kinds) + BASELINES]
-            rot_text = "-" if rot[0] is None else f"{max(rot):.2g}"
-            r = table[g][best]
+
+            def goal_text(ms):
+                mm = max(table[g][m]["goal_err_mm_max"] for m in ms)
+                rot = [table[g][m]["orientation_err_deg_max"] for m in ms]
+                return f"{mm:.2g}" + ("" if rot[0] is None else f" ({max(rot):.2g})")
+
+            def times(m):
+                r = table[g][m]
+                return f"{r['ms_median']:.2f} / {r['ms_p99']:.2f} / {r['ms_max']:.2f}"
+
             print(f"| {g} | {best} {b:.2f} | {100 * (1 - b / nn):+.0f}% | {100 * (1 - b / dls):+.0f}% | "
-                  f"{worst_goal:.2g} | {rot_text} | {r['ms_median']:.2f} / {r['ms_p99']:.2f} / {r['ms_max']:.2f} |")
+                  f"{goal_text(methods)} | {goal_text(['oracle'])} | {times(best)} | "
+                  f"{times('sgplvm') if 'sgplvm' in kinds else '-'} |")
 
 
 def main(argv=None) -> int:

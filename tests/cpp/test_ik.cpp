@@ -40,6 +40,24 @@ Fixture make_fixture() {
   return {s, ScaledGplvm(Y, X, {1.0, 500.0, 2.0}, w)};
 }
 
+// The tip's true positions [T, 3] and orientations [T, 4] at training poses
+// first, first + stride, ...: goals that some pose meets exactly.
+struct PathGoals {
+  Matrix targets, orientations;
+};
+
+PathGoals true_goals(const Fixture& f, Index T, Index stride, Index first) {
+  SkeletonWorkspace sw(f.skeleton);
+  PathGoals g{Matrix(T, 3), Matrix(T, 4)};
+  for (Index t = 0; t < T; ++t) {
+    const Vector y = f.model.Y().row(stride * t + first).transpose();
+    g.targets.row(t) = f.skeleton.effector_position(y, 0, sw).transpose();
+    const Eigen::Quaterniond q(sw.rotation[2]);
+    g.orientations.row(t) << q.w(), q.x(), q.y(), q.z();
+  }
+  return g;
+}
+
 }  // namespace
 
 TEST(PoseLikelihood, GradientMatchesCentralDifferences) {
@@ -176,15 +194,8 @@ TEST(DlsSolver, MeetsPositionAndOrientationGoals) {
   Fixture f = make_fixture();
   const Vector home = f.model.Y().row(0).transpose();
   const DlsSolver dls(f.skeleton, home, {"tip"});
-  SkeletonWorkspace sw(f.skeleton);
   const Index T = 5;
-  Matrix targets(T, 3), orientations(T, 4);
-  for (Index t = 0; t < T; ++t) {
-    const Vector y = f.model.Y().row(5 * t + 3).transpose();
-    targets.row(t) = f.skeleton.effector_position(y, 0, sw).transpose();
-    const Eigen::Quaterniond q(sw.rotation[2]);
-    orientations.row(t) << q.w(), q.x(), q.y(), q.z();
-  }
+  const auto [targets, orientations] = true_goals(f, T, 5, 3);
   const TrajectoryResult with = dls.solve_trajectory(targets, Matrix(), orientations);
   const Matrix Q = f.skeleton.effector_orientations(with.Y, 0);
   for (Index t = 0; t < T; ++t) {
@@ -217,15 +228,8 @@ TEST(IkStream, AnOrientationRowOfNanIsNoOrientationGoal) {
   IkOptions o;
   o.restarts = 0;
   const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
-  SkeletonWorkspace sw(f.skeleton);
   const Index T = 4;
-  Matrix targets(T, 3), orientations(T, 4);
-  for (Index t = 0; t < T; ++t) {
-    const Vector y = f.model.Y().row(6 * t + 2).transpose();
-    targets.row(t) = f.skeleton.effector_position(y, 0, sw).transpose();
-    const Eigen::Quaterniond q(sw.rotation[2]);
-    orientations.row(t) << q.w(), q.x(), q.y(), q.z();
-  }
+  const auto [targets, orientations] = true_goals(f, T, 6, 2);
   const Vector w = Vector::Zero(1), ow = Vector::Zero(1);
   const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
   IkWorkspace ws(solver);
@@ -250,15 +254,9 @@ TEST(IkStream, ATargetOfNanIsNoPositionGoal) {
   IkOptions o;
   o.restarts = 0;
   const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
-  SkeletonWorkspace sw(f.skeleton);
   const Index T = 3;
-  Matrix targets = Matrix::Constant(T, 3, std::numeric_limits<double>::quiet_NaN()), orientations(T, 4);
-  for (Index t = 0; t < T; ++t) {
-    const Vector y = f.model.Y().row(7 * t + 4).transpose();
-    f.skeleton.effector_position(y, 0, sw);
-    const Eigen::Quaterniond q(sw.rotation[2]);
-    orientations.row(t) << q.w(), q.x(), q.y(), q.z();
-  }
+  const Matrix orientations = true_goals(f, T, 7, 4).orientations;
+  const Matrix targets = Matrix::Constant(T, 3, std::numeric_limits<double>::quiet_NaN());
   const Vector w = Vector::Zero(1), ow = Vector::Zero(1);
   const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
   IkWorkspace ws(solver);
