@@ -91,7 +91,8 @@ double project(const IkSolver& s, Impl& w, double s2) {
     return hard < best_hard * (1 - 1e-12) || (hard <= best_hard * (1 + 1e-12) && phi < best_phi);
   };
   bool any_hard = false;
-  double previous_hard = std::numeric_limits<double>::infinity();
+  double previous_hard = std::numeric_limits<double>::infinity(), best_hard_seen = previous_hard;
+  int best_at = 0;
   for (int it = 0; it < 60; ++it) {
     ++w.projection_iterations;
     for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
@@ -159,11 +160,25 @@ double project(const IkSolver& s, Impl& w, double s2) {
     const double size = std::sqrt(w.step.dot(w2.cwiseProduct(w.step)) / s2);
     const double rounding = 1e-15 * std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2);
     const double tol = w.final_projection ? 1e-9 : 1e-6;
-    // Met: to kMet, or to the solver's constraint tolerance once the goals'
-    // residual stops falling (many orientation goals leave a floor of about
-    // 1e-9 from the damping of their ill-scaled normal matrix C).
-    const bool met = hard <= kMet || (hard <= s.options().constraint_tol && hard >= 0.5 * previous_hard);
+    // Met: to kMet, or to the tolerance at which a goal counts as met once
+    // the goals' residual stops falling: several goals of different kinds
+    // (positions in file units, orientations in radians) leave a floor of
+    // 1e-9 to 1e-7 from the damping of their ill-scaled normal matrix C,
+    // where the iteration would otherwise run to its cap every time.
+    const bool met = hard <= kMet || (hard <= s.options().feasible_tol && hard >= 0.5 * previous_hard);
     previous_hard = hard;
+    // Far from the goals full Gauss-Newton steps can cycle without getting
+    // nearer (seen with three goals on an unseen trial: the residual
+    // wandering between 0.05 and 0.2 for all 60 iterations): with no new
+    // best in kStall iterations (twice the Anderson depth) this x is left as
+    // it is, unmet, and SLSQP's line search steps back from it. The final
+    // projection of an answer (and project()) runs to the end.
+    constexpr int kStall = 2 * Impl::kAndersonDepth;
+    if (hard < best_hard_seen) {
+      best_hard_seen = hard;
+      best_at = it;
+    }
+    if (!w.final_projection && best_hard_seen > s.options().feasible_tol && it - best_at >= kStall) break;
     const bool done = (nh == 0 || met) && size <= tol * std::sqrt(2.0 * phi) + rounding;
     w.col = w.ya;  // this iterate
     w.ya += w.step;
