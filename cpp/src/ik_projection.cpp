@@ -170,15 +170,19 @@ double project(const IkSolver& s, Impl& w, double s2) {
     // Far from the goals full Gauss-Newton steps can cycle without getting
     // nearer (seen with three goals on an unseen trial: the residual
     // wandering between 0.05 and 0.2 for all 60 iterations): with no new
-    // best in kStall iterations (twice the Anderson depth) this x is left as
-    // it is, unmet, and SLSQP's line search steps back from it. The final
+    // best in kStall iterations (twice the Anderson depth) while the best is
+    // still far (kFar: 1% of the effectors' reach, or 0.01 rad), this x is
+    // left as it is, unmet, and SLSQP's line search steps back from it.
+    // Nearer than that, many goals converge slowly but do converge (twenty
+    // observed joints' orientations), so the iteration goes on. The final
     // projection of an answer (and project()) runs to the end.
     constexpr int kStall = 2 * Impl::kAndersonDepth;
+    constexpr double kFar = 1e-2;
     if (hard < best_hard_seen) {
       best_hard_seen = hard;
       best_at = it;
     }
-    if (!w.final_projection && best_hard_seen > s.options().feasible_tol && it - best_at >= kStall) break;
+    if (!w.final_projection && best_hard_seen > kFar && it - best_at >= kStall) break;
     const bool done = (nh == 0 || met) && size <= tol * std::sqrt(2.0 * phi) + rounding;
     w.col = w.ya;  // this iterate
     w.ya += w.step;

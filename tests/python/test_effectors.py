@@ -305,3 +305,25 @@ def test_observed_joints_are_orientation_goals_without_positions(tmp_path):
     np.testing.assert_array_equal(nn.lookup(targets), brute)
     with pytest.raises(ValueError, match="needs an orientation goal"):
         gplvm_ik.IKSolver(model, sk, effectors).solve_trajectory(targets)
+
+
+@needs_cmu
+def test_a_leg_filled_in_from_twenty_observed_joints_meets_every_goal():
+    """Twenty orientation goals (every joint but the right leg's) and the
+    pelvis position: many goals whose projection converges slowly, and
+    must not be cut short (a stall rule once left 2-degree misses here)."""
+    data = gplvm_ik.load_bvh(CMU / "143_20_30fps.bvh").to_features(joints="full")
+    train = gplvm_ik.PoseData(Y=data.Y[:180], skeleton=data.skeleton, fps=data.fps, trials=[(0, 180)])
+    model = _fit(train, iters=300)
+    missing = ["RightUpLeg", "RightLeg", "RightFoot"]
+    observed = [j for j in data.modelled_joints if j not in missing]
+    effectors = observed + ["pelvis"]
+    sk = data.skeleton.with_effectors(effectors)
+    truth = data.Y[180:270]
+    targets = np.full((len(truth), len(effectors), 3), np.nan)
+    targets[:, -1] = sk.effector_positions(truth, "pelvis")
+    r = gplvm_ik.IKSolver(model, sk, effectors).solve_trajectory(
+        targets, orientations={j: sk.effector_orientations(truth, j) for j in observed})
+    assert r.converged_fraction == 1.0
+    assert np.max(r.orientation_errors) < 1e-5
+    assert np.max(np.linalg.norm(sk.effector_positions(r.Y, "pelvis") - targets[:, -1], axis=1)) < 1e-5
