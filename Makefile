@@ -59,7 +59,7 @@ system:
 $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy nlopt pytest matplotlib ruff mypy "dask[distributed]"
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest matplotlib ruff mypy "dask[distributed]"
 	# gplvm_ik[pose]: the posing server (gplvm-ik pose) and its browser tests.
 	$(PY) -m pip install -q "aiohttp>=3.9"
 	touch $@

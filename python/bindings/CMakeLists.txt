@@ -23,14 +23,14 @@ else()
   set(_stage ${CMAKE_CURRENT_BINARY_DIR}/stub_stage)
   set(_stubs ${CMAKE_CURRENT_BINARY_DIR}/stubs)
   # The module is imported alone (an empty gplvm_ik package beside it), so
-  # the stubs describe the bindings, not whatever gplvm_ik is installed.
+  # the stubs describe the bindings, not whatever gplvm_ik is installed;
+  # generate_stubs.py puts that stage before the inherited path, not instead.
   add_custom_command(TARGET _core POST_BUILD
     COMMAND ${CMAKE_COMMAND} -E rm -rf ${_stage} ${_stubs}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${_stage}/gplvm_ik
     COMMAND ${CMAKE_COMMAND} -E touch ${_stage}/gplvm_ik/__init__.py
     COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_core> ${_stage}/gplvm_ik/
-    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${_stage}
-            ${Python_EXECUTABLE} -m pybind11_stubgen gplvm_ik._core -o ${_stubs} --exit-code
+    COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/generate_stubs.py ${_stage} ${_stubs}
     COMMENT "Generating the type stubs gplvm_ik/_core.pyi"
     VERBATIM)
   install(FILES ${_stubs}/gplvm_ik/_core.pyi DESTINATION gplvm_ik COMPONENT python)

@@ -6,6 +6,7 @@ with its hot paths in C++ (the private module ``gplvm_ik._core``).
 
 from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
+from gplvm_ik._extras import MissingExtraError
 from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
 from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
@@ -22,6 +23,7 @@ __all__ = [
     "IKResult",
     "IKSolver",
     "IKStream",
+    "MissingExtraError",
     "Motion",
     "NumericalError",
     "PoseData",

@@ -13,6 +13,7 @@ import sys
 import numpy as np
 
 from gplvm_ik import datasets, evaluation, report
+from gplvm_ik._extras import MissingExtraError, require
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.experiment import (METHODS, MODEL_KINDS, TRAIN_KINDS, CommandError, Goals, check_same_layout,
                                  fit_model, infer_mm_per_unit, load_spec, parse_joints, parse_spec, solve_test,
@@ -31,6 +32,8 @@ def cmd_evaluate(args) -> int:
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
     test_specs = [parse_spec(s) for s in args.test]
+    if args.plot:
+        require("matplotlib", "plots", "--plot")  # before training, not after
     train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors) for s in train_specs])
     train = subsample(train, args.max_train_frames)
     tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors)) for s in test_specs]
@@ -190,11 +193,7 @@ def cmd_batch(args) -> int:
                                "it was trained on another rig or joint set (see --joints)")
     client = None
     if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
-        client = Client(args.scheduler)
+        client = require("distributed", "distributed", "--scheduler").Client(args.scheduler)
     targets = [goals.targets(c) for c in clips]
     orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
     try:
@@ -290,6 +289,7 @@ def _demo_data(args):
 
 
 def cmd_demo(args) -> int:
+    require("matplotlib", "plots", "the demo (its figures)")  # before training, not after
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     train, test, test_label, what, balls = _demo_data(args)
@@ -499,7 +499,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (CommandError, ValueError, OSError) as exc:
+    except (CommandError, MissingExtraError, ValueError, OSError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"gplvm-ik {args.command}: error: {message}", file=sys.stderr)
         return 2

@@ -1,15 +1,17 @@
-"""Figures of the paper's experiment (matplotlib, written to PNG files)."""
+"""Figures of the paper's experiment, written to PNG files. They need
+matplotlib, the ``plots`` extra: ``pip install 'gplvm_ik[plots]'``."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from gplvm_ik._extras import require
+
 
 def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+    """matplotlib.pyplot on the file-only Agg backend (MissingExtraError without matplotlib)."""
+    require("matplotlib", "plots", "plotting").use("Agg")
+    return require("matplotlib.pyplot", "plots", "plotting")
 
 
 def latent_plane(X) -> np.ndarray:

@@ -231,3 +231,30 @@ def test_train_refuses_kinds_that_make_no_model_and_takes_inducing_with_lle(catc
     r = run("train", "--bvh", *catch_files[:2], "--kind", "bc", "--inducing", "12", "--out", tmp_path / "b.gplvm",
             "--quiet")
     assert r.returncode == 2 and "not with back constraints" in r.stderr
+
+
+def _run_without(module, *args, cwd=None):
+    """The command with ``module`` unimportable, as on a host without that extra."""
+    code = f"import sys; sys.modules[{module!r}] = None; from gplvm_ik.cli import main; sys.exit(main(sys.argv[1:]))"
+    return subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def test_without_matplotlib_the_figures_ask_for_the_plots_extra(catch_files, tmp_path):
+    r = _run_without("matplotlib", "demo", "--out", tmp_path / "out", "--trials", "2", "--max-iters", "5")
+    assert r.returncode == 2
+    assert r.stderr.strip() == ("gplvm-ik demo: error: the demo (its figures) needs matplotlib, which is not "
+                                "installed: pip install 'gplvm_ik[plots]'")
+    assert not (tmp_path / "out" / "model.gplvm").exists()  # it said so before training
+    r = _run_without("matplotlib", "evaluate", "--train", *catch_files[:2], "--test", catch_files[2], "--method",
+                     "dls", "--json", tmp_path / "m.json", "--plot", tmp_path / "figs", "--quiet")
+    assert r.returncode == 2 and "--plot needs matplotlib" in r.stderr and "gplvm_ik[plots]" in r.stderr
+    assert not (tmp_path / "m.json").exists()
+    # Everything that draws nothing works without it.
+    r = _run_without("matplotlib", "evaluate", "--train", *catch_files[:2], "--test", catch_files[2], "--method",
+                     "dls", "--json", tmp_path / "m.json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    code = ("import sys; sys.modules['matplotlib'] = None\nfrom gplvm_ik import plots, MissingExtraError\n"
+            "try:\n    plots.ik_result('x.png', 25, None, None, None, 'title')\n"
+            "except MissingExtraError as e:\n    print(e)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert r.stdout.strip() == "plotting needs matplotlib, which is not installed: pip install 'gplvm_ik[plots]'"
