@@ -14,12 +14,13 @@ demo: install
 
 test: install cpp consumer
 	bash tools/system_deps.sh --browser
+	bash tools/node_deps.sh
 	$(PY) -m ruff check python tests bench examples tools
 	$(PY) -m mypy
 	cd $(BUILD)/cpp && ctest --output-on-failure -j2
 	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) $(PY) -m pytest tests/python
 
-# Our BVH export against Blender's own importer (installs Debian's blender).
+# Our BVH and glTF exports against Blender's own importers (installs Debian's blender).
 interop: install
 	bash tools/system_deps.sh --blender
 	$(PY) -m pytest tests/python/test_interop_blender.py -ra
@@ -59,7 +60,8 @@ system:
 $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest matplotlib ruff mypy "dask[distributed]"
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest matplotlib \
+	  "pygltflib>=1.16" ruff mypy "dask[distributed]"
 	# gplvm_ik[pose]: the posing server (gplvm-ik pose) and its browser tests.
 	$(PY) -m pip install -q "aiohttp>=3.9"
 	touch $@

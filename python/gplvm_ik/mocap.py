@@ -15,6 +15,8 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from gplvm_ik import rigs, rotations
+from gplvm_ik._files import write_atomically
+from gplvm_ik.gltf import write_gltf
 from gplvm_ik.skeleton import Skeleton
 
 _CHANNELS = {f"{a}{kind}" for a in "XYZ" for kind in ("position", "rotation")}
@@ -504,6 +506,11 @@ class PoseData:
         """Write poses (default: ``Y``) as a BVH file at ``fps``."""
         write_bvh(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps)
 
+    def to_gltf(self, path, Y=None, metres_per_unit: float = 1.0) -> None:
+        """Write poses (default: ``Y``) as glTF 2.0 at ``fps`` (``gltf.write_gltf``;
+        the ``gltf`` extra)."""
+        write_gltf(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps, metres_per_unit)
+
 
 def _align_hemispheres(Y, reference, first_quat):
     for s in range(first_quat, Y.shape[1], 4):
@@ -542,7 +549,6 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
     names, parents, offsets = skeleton.joint_names, skeleton.parents, skeleton.offsets
     J = len(names)
     translated = set(skeleton.translated_joints) | {j for j in range(J) if parents[j] < 0}
-    core = skeleton.core
     children: Dict[int, List[int]] = {j: [] for j in range(J)}
     for j in range(J):
         if parents[j] >= 0:
@@ -585,17 +591,7 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
         if parents[j] < 0:
             walk(j)
     T = len(Y)
-    quats = np.tile(skeleton.fixed_rotations, (T, 1, 1))
-    trans = np.zeros((T, J, 3))
-    for j in range(J):
-        s = core.rotation_slot(j)
-        if s >= 0:
-            quats[:, j] = rotations.normalize(Y[:, s:s + 4])
-        s = core.translation_slot(j)
-        if s >= 0:
-            trans[:, j] = Y[:, s:s + 3]
-        if j in translated:
-            trans[:, j] += offsets[j]
+    quats, trans = skeleton.local_transforms(Y)
     euler = np.degrees(rotations.to_euler("ZYX", quats))
     lines.extend(["MOTION", f"Frames: {T}", f"Frame Time: {frame_time:.9g}"])
     for t in range(T):
@@ -605,12 +601,4 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
                 row += list(trans[t, j])
             row += list(euler[t, j])
         lines.append(" ".join(f"{v:.9g}" for v in row))
-    path = os.fspath(path)
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "w") as f:
-            f.write("\n".join(lines) + "\n")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    write_atomically(path, ("\n".join(lines) + "\n").encode())

@@ -116,6 +116,26 @@ class Skeleton:
         Q = self._core.effector_orientations(Ym, self._core.effector_index(name))
         return Q[0] if single else Q
 
+    def local_transforms(self, Y):
+        """Each joint's transform in its parent's frame, per pose of Y [T, D]:
+        rotations [T, J, 4] (unit w, x, y, z: the pose's quaternion, or the
+        joint's fixed rotation) and translations [T, J, 3] (the bone offset
+        plus the pose's translation, if the joint has one). FK composes them:
+        R_j = R_parent R(q_j), P_j = P_parent + R_parent (o_j + t_j)."""
+        Ym, _ = self._poses(Y)
+        c, T, J = self._core, len(Ym), self.num_joints
+        quats = np.tile(self.fixed_rotations, (T, 1, 1))
+        trans = np.tile(self.offsets, (T, 1, 1))
+        for j in range(J):
+            s = c.rotation_slot(j)
+            if s >= 0:
+                q = Ym[:, s:s + 4]
+                quats[:, j] = q / np.linalg.norm(q, axis=1, keepdims=True)
+            s = c.translation_slot(j)
+            if s >= 0:
+                trans[:, j] += Ym[:, s:s + 3]
+        return quats, trans
+
     def effector_jacobian(self, y, name: str = "right_hand"):
         """d(effector position)/dy [3, D] at one pose y [D] (analytic)."""
         return self._core.effector_jacobian(as_vector("y", y), self._core.effector_index(name))
