@@ -10,7 +10,7 @@ CMAKE_GEN := -G Ninja
 .PHONY: demo test interop bench sanitize fuzz system venv install cpp consumer clean
 
 demo: install
-	$(PY) -m gplvm_ik demo --out out
+	$(PY) -m gplvm_ik demo --out out --gltf
 
 test: install cpp consumer
 	bash tools/system_deps.sh --browser

@@ -4,9 +4,9 @@
 # Debian/Ubuntu only (apt-get); elsewhere it says what to install and stops.
 # Optional programs the tests use when present (--browser: Chromium for the
 # report's viewer test, the posing page's tests and bench_pose.py;
-# --blender: Blender for the BVH interop test; --node: Node.js and npm for
-# the glTF validator) are installed the same way; when that fails the
-# script says so and succeeds, and those tests skip.
+# --blender: Blender for the BVH and glTF interop tests; --node: Node.js
+# and npm for the glTF validator) are installed the same way; when that
+# fails the script says so and succeeds, and those tests skip.
 set -euo pipefail
 
 packages=(libeigen3-dev libnlopt-dev libopenblas-dev libgtest-dev cmake ninja-build g++ python3-venv)
@@ -16,7 +16,8 @@ if [ "${1:-}" = "--fuzz" ]; then packages+=(clang libclang-rt-14-dev libfuzzer-1
 optional=""
 if [ "${1:-}" = "--browser" ]; then packages=(chromium); optional="the report's browser test"; fi
 if [ "${1:-}" = "--node" ]; then packages=(nodejs npm); optional="the glTF validator test"; fi
-if [ "${1:-}" = "--blender" ]; then packages=(blender); optional="the Blender BVH test"; fi
+# Blender's glTF importer imports numpy (Debian's blender does not depend on it).
+if [ "${1:-}" = "--blender" ]; then packages=(blender python3-numpy); optional="the Blender BVH and glTF tests"; fi
 
 if ! command -v dpkg-query >/dev/null 2>&1; then
   cat >&2 <<'MSG'

@@ -19,7 +19,8 @@ from gplvm_ik.experiment import (METHODS, MODEL_KINDS, TRAIN_KINDS, CommandError
                                  fit_model, infer_mm_per_unit, load_spec, parse_joints, parse_spec, solve_test,
                                  subsample, test_metrics)
 from gplvm_ik.ik import IKSolver
-from gplvm_ik.mocap import PoseData
+from gplvm_ik.gltf import write_gltf
+from gplvm_ik.mocap import PoseData, write_bvh
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
@@ -129,7 +130,15 @@ def cmd_train(args) -> int:
     return 0
 
 
+def _gltf_wanted(args) -> bool:
+    """--gltf, checked before any work: glTF export needs the gltf extra."""
+    if args.gltf:
+        require("pygltflib", "gltf", "--gltf")
+    return bool(args.gltf)
+
+
 def cmd_solve(args) -> int:
+    _gltf_wanted(args)
     goals = Goals.parse(args.effectors, args.orientation)
     model = ScaledGPLVM.load(args.model)
     skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
@@ -172,15 +181,18 @@ def cmd_solve(args) -> int:
     np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
                header=",".join([f"x{i}" for i in range(result.X.shape[1])] + skeleton.feature_names()),
                comments="")
-    from gplvm_ik.mocap import write_bvh
     write_bvh(out.with_suffix(".bvh"), skeleton, result.Y, 1.0 / 25.0)
+    written = [out.with_suffix(".csv"), out.with_suffix(".bvh")]
+    if args.gltf:
+        write_gltf(out.with_suffix(".glb"), skeleton, result.Y, 1.0 / 25.0, infer_mm_per_unit(skeleton)[0] / 1000)
+        written.append(out.with_suffix(".glb"))
     print(f"solved {len(targets)} frames: largest goal error {result.errors.max():.3g} (file units), "
-          f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {out.with_suffix('.csv')} and "
-          f"{out.with_suffix('.bvh')}")
+          f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {', '.join(map(str, written))}")
     return 0
 
 
 def cmd_batch(args) -> int:
+    _gltf_wanted(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
     model = ScaledGPLVM.load(args.model)
@@ -211,6 +223,8 @@ def cmd_batch(args) -> int:
     for spec, clip, r, stem in zip(specs, clips, results, stems):
         mm = args.mm_per_unit if args.mm_per_unit is not None else infer_mm_per_unit(clip.skeleton)[0]
         clip.to_bvh(out / f"{stem}_ik.bvh", r.Y)
+        if args.gltf:
+            clip.to_gltf(out / f"{stem}_ik.glb", r.Y, mm / 1000)
         m = test_metrics("sgplvm", r, clip, spec.label, mm, model, None, goals)
         rows.append([spec.label, m["frames"], m["hand_err_mm"]["max"], m["pose_err_deg"]["mean"],
                      m["pose_step_err_deg"]["mean"], m["ms_per_frame"]["median"], m["ms_per_frame"]["p99"],
@@ -226,7 +240,7 @@ def cmd_batch(args) -> int:
     os.replace(tmp, out / "metrics.csv")
     print(f"solved {len(clips)} clips ({sum(len(c.Y) for c in clips)} frames) "
           f"{'on ' + args.scheduler if args.scheduler else 'on this machine'}; wrote {out}/metrics.csv and "
-          f"{len(clips)} *_ik.bvh")
+          f"{len(clips)} *_ik.bvh{' and *_ik.glb' if args.gltf else ''}")
     return 0
 
 
@@ -290,6 +304,7 @@ def _demo_data(args):
 
 def cmd_demo(args) -> int:
     require("matplotlib", "plots", "the demo (its figures)")  # before training, not after
+    _gltf_wanted(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     train, test, test_label, what, balls = _demo_data(args)
@@ -312,9 +327,10 @@ def cmd_demo(args) -> int:
         ours, targets = solve_test("sgplvm", model, train, data, progress=True)
         dls, _ = solve_test("dls", model, train, data)
         runs[name] = (data, label, targets[:, 0], ours, dls)  # the right hand's path [T, 3]
-        data.to_bvh(out / f"{name}_truth.bvh")
-        data.to_bvh(out / f"{name}_ik.bvh", ours.Y)
-        data.to_bvh(out / f"{name}_dls.bvh", dls.Y)
+        for kind, Y in (("truth", data.Y), ("ik", ours.Y), ("dls", dls.Y)):
+            data.to_bvh(out / f"{name}_{kind}.bvh", Y)
+            if args.gltf:
+                data.to_gltf(out / f"{name}_{kind}.glb", Y, mm / 1000)
 
     from gplvm_ik import plots
     plots.latent_space(out / "fig1_latent.png", model, train.trials,
@@ -357,7 +373,7 @@ def cmd_demo(args) -> int:
               f"{s['pose_err_deg']['mean']:.3g} deg mean, latent jump ratio {s['latent_jump_ratio']:.3g}, "
               f"{s['ms_per_frame']['median']:.3g} ms/frame; DLS pose error {d['pose_err_deg']['mean']:.3g} deg")
     print(f"wrote {out}/: fig1_latent.png fig2_train_ik.png fig3_test_ik.png fig4_poses.png metrics.json model.gplvm "
-          f"model.skel *_ik.bvh *_dls.bvh *_truth.bvh report.html")
+          f"model.skel *_ik.bvh *_dls.bvh *_truth.bvh{' (and .glb)' if args.gltf else ''} report.html")
     return 0
 
 
@@ -397,6 +413,11 @@ def _goal_arguments(p, orientation: bool = True) -> None:
                        help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
 
 
+def _gltf_argument(p, what: str) -> None:
+    p.add_argument("--gltf", action="store_true",
+                   help=f"{what}, in metres (needs the gltf extra: pip install 'gplvm_ik[gltf]')")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gplvm-ik", description="Scaled GPLVM inverse kinematics: the paper's experiment.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -409,6 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--max-iters", type=int, default=300, help="SCG iterations (default 300)")
     demo.add_argument("--seed", type=int, default=0)
     _sparse_arguments(demo)
+    _gltf_argument(demo, "also write every motion as glTF 2.0 (.glb) beside its BVH")
     demo.set_defaults(func=cmd_demo)
 
     train = sub.add_parser("train", help="fit a model on BVH files or the synthetic catches")
@@ -436,6 +458,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--bvh", help="take the goals' path (and skeleton) of this BVH file")
     _goal_arguments(solve)
     solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
+    _gltf_argument(solve, "also write STEM.glb (glTF 2.0)")
     solve.add_argument("--quiet", action="store_true")
     solve.set_defaults(func=cmd_solve)
 
@@ -449,6 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="a dask.distributed scheduler (tcp://host:8786); default: this machine's cores")
     batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(batch)
+    _gltf_argument(batch, "also write DIR/STEM_ik.glb (glTF 2.0) per clip")
     batch.add_argument("--quiet", action="store_true")
     batch.set_defaults(func=cmd_batch)
 

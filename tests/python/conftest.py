@@ -28,10 +28,11 @@ def consumer_binary():
 
 @pytest.fixture(scope="session")
 def demo_dir(tmp_path_factory):
-    """The output folder of `gplvm-ik demo` with its default settings (what
-    `make demo` writes), made once per test run."""
+    """The output folder of `gplvm-ik demo --gltf` with its default settings
+    (what `make demo` writes), made once per test run."""
     out = tmp_path_factory.mktemp("demo") / "out"
-    r = subprocess.run([sys.executable, "-m", "gplvm_ik", "demo", "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "gplvm_ik", "demo", "--out", str(out), "--gltf"], capture_output=True,
+                       text=True)
     if r.returncode != 0:
         pytest.fail(f"gplvm-ik demo failed:\n{r.stderr}")
     return out

@@ -13,6 +13,7 @@ import pytest
 
 import gplvm_ik
 from gplvm_ik import datasets
+from gltf_reference import joint_positions
 from gplvm_ik.batch import solve_clips
 
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
@@ -114,7 +115,7 @@ def test_the_batch_command_writes_a_bvh_and_a_metrics_row_per_clip(setup, tmp_pa
     gplvm_ik.ScaledGPLVM(2).fit(train, max_iters=40).save(tmp_path / "m.gplvm")
     files = files[8:]
     r = subprocess.run([sys.executable, "-m", "gplvm_ik", "batch", "--model", str(tmp_path / "m.gplvm"), "--bvh",
-                        *map(str, files), f"{files[0]}:0-20", "--out", str(tmp_path / "out")],
+                        *map(str, files), f"{files[0]}:0-20", "--out", str(tmp_path / "out"), "--gltf"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "batch IK" in r.stderr  # the progress bar
@@ -124,8 +125,12 @@ def test_the_batch_command_writes_a_bvh_and_a_metrics_row_per_clip(setup, tmp_pa
     assert [int(row["frames"]) for row in rows] == [len(d.poses.trial(i).Y) for i in (8, 9, 10)] + [20]
     for row in rows:
         assert float(row["hand_err_mm_max"]) < 1e-3 and float(row["converged_fraction"]) == 1.0
-        solved = gplvm_ik.load_bvh(tmp_path / "out" / row["solved_bvh"]).to_features()
-        assert len(solved.Y) == int(row["frames"])
+        motion = gplvm_ik.load_bvh(tmp_path / "out" / row["solved_bvh"])
+        assert len(motion.to_features().Y) == int(row["frames"])
+        # The glTF beside it holds the same motion (the clips are in metres).
+        glb = tmp_path / "out" / row["solved_bvh"].replace(".bvh", ".glb")
+        P = motion.joint_positions()
+        np.testing.assert_allclose(joint_positions(glb, motion.joint_names), P, atol=1e-6 * np.ptp(P))
     r = subprocess.run([sys.executable, "-m", "gplvm_ik", "batch", "--model", str(tmp_path / "m.gplvm"), "--bvh",
                         str(tmp_path / "missing.bvh"), "--out", str(tmp_path / "o2")], capture_output=True, text=True)
     assert r.returncode == 2 and "no such file" in r.stderr

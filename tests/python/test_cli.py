@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from gplvm_ik import datasets, experiment
+from gltf_reference import joint_positions
+from gplvm_ik import datasets, experiment, load_bvh
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
@@ -167,7 +168,8 @@ def test_solve_with_several_goals_from_a_csv(catch_files, tmp_path):
 def test_demo_writes_every_file(demo_dir):
     names = {p.name for p in demo_dir.iterdir()}
     assert {"fig1_latent.png", "fig2_train_ik.png", "fig3_test_ik.png", "fig4_poses.png", "metrics.json",
-            "model.gplvm", "model.skel", "train_ik.bvh", "test_ik.bvh", "report.html"} <= names
+            "model.gplvm", "model.skel", "report.html"} <= names
+    assert {f"{n}_{k}.{x}" for n in ("train", "test") for k in ("truth", "ik", "dls") for x in ("bvh", "glb")} <= names
     assert not [n for n in names if ".tmp" in n]
     metrics = json.loads((demo_dir / "metrics.json").read_text())
     assert metrics["results"]["train"]["sgplvm"]["hand_err_mm"]["max"] < 1.0
@@ -197,8 +199,19 @@ def test_train_and_solve(catch_files, tmp_path):
     assert r.returncode == 0, r.stderr
     solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1, ndmin=2)
     assert solved.shape[0] == 2 and (tmp_path / "solved.bvh").exists()
-    r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet")
+    r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet",
+            "--gltf")
     assert r.returncode == 0, r.stderr
+    assert "s2.glb" in r.stdout
+    # s2.glb holds the solved poses of s2.csv, in metres (the files are).
+    skeleton = load_bvh(catch_files[3]).to_features().skeleton
+    Y = np.loadtxt(tmp_path / "s2.csv", delimiter=",", skiprows=1, ndmin=2)[:, 2:]
+    P = skeleton.joint_positions(Y)
+    np.testing.assert_allclose(joint_positions(tmp_path / "s2.glb", skeleton.joint_names), P, atol=1e-6 * np.ptp(P))
+    r = _run_without("pygltflib", "solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out",
+                     tmp_path / "s3", "--quiet", "--gltf")
+    assert r.returncode == 2 and "--gltf needs pygltflib" in r.stderr and "gplvm_ik[gltf]" in r.stderr
+    assert not (tmp_path / "s3.csv").exists()
 
 
 @pytest.mark.parametrize("kind", experiment.TRAIN_KINDS)

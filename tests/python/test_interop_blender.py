@@ -1,9 +1,11 @@
-"""Our BVH export as another program reads it: Blender's own BVH importer
-(`make interop` installs Debian's blender; without it these tests skip).
+"""Our BVH and glTF exports as another program reads them: Blender's own
+BVH and glTF importers (`make interop` installs Debian's blender; without it
+these tests skip).
 
 Blender imports a Y-up file into its Z-up world: (x, y, z) -> (x, -z, y).
 Every joint's world position, every frame, must match ours to 1e-6 of the
-body's size (Blender keeps single precision)."""
+body's size from BVH (Blender keeps single precision) and to 1e-5 from glTF
+(whose file holds single precision)."""
 
 import json
 import pathlib
@@ -14,22 +16,28 @@ import numpy as np
 import pytest
 
 from gplvm_ik import datasets
+from gplvm_ik.gltf import write_gltf
 from gplvm_ik.mocap import load_bvh, write_bvh
 
 BLENDER = shutil.which("blender")
-SCRIPT = pathlib.Path(__file__).parent / "interop" / "blender_bvh_positions.py"
+INTEROP = pathlib.Path(__file__).parent / "interop"
+CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 pytestmark = pytest.mark.skipif(BLENDER is None, reason="blender is not installed (make interop installs it)")
 
 
-def blender_positions(bvh, tmp_path):
-    """(joint names, heads [T, J, 3] in our axes) as Blender's importer places them."""
-    out = tmp_path / (pathlib.Path(bvh).stem + ".json")
-    r = subprocess.run([BLENDER, "-b", "--factory-startup", "-noaudio", "-P", str(SCRIPT), "--", str(bvh), str(out)],
-                       capture_output=True, text=True, timeout=300)
+def run_blender(script, path, *args, tmp_path):
+    """(joint names, heads [T, J, 3] in our axes) as ``script`` reports Blender placing them."""
+    out = tmp_path / (pathlib.Path(path).name + ".json")
+    r = subprocess.run([BLENDER, "-b", "--factory-startup", "-noaudio", "-P", str(INTEROP / script), "--", str(path),
+                        *map(str, args), str(out)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and out.exists(), (r.stdout + r.stderr)[-3000:]
     got = json.loads(out.read_text())
     H = np.asarray(got["heads"], float)
     return got["names"], np.stack([H[..., 0], H[..., 2], -H[..., 1]], axis=-1)  # Blender's Z-up back to Y-up
+
+
+def blender_positions(bvh, tmp_path):
+    return run_blender("blender_bvh_positions.py", bvh, tmp_path=tmp_path)
 
 
 def assert_blender_agrees(bvh, poses, skeleton, tmp_path):
@@ -66,3 +74,44 @@ def test_blender_reads_a_motion_that_walks_away_from_its_offset(tmp_path):
     Y[:, :3] += np.linspace([0, 0, 0], [1.5, 0.1, -2.0], len(Y))  # the root moves
     write_bvh(tmp_path / "moving.bvh", skeleton, Y, 1 / 25)
     assert_blender_agrees(tmp_path / "moving.bvh", Y, skeleton, tmp_path)
+
+
+def assert_blender_reads_gltf_as_we_do(path, poses, skeleton, frame_time, metres_per_unit, tmp_path):
+    ours = skeleton.joint_positions(poses) * metres_per_unit
+    names, theirs = run_blender("blender_gltf_positions.py", path, repr(frame_time), len(poses), tmp_path=tmp_path)
+    theirs = theirs[:, [names.index(n) for n in skeleton.joint_names]]
+    size = np.ptp(ours.reshape(-1, 3), axis=0).max()
+    assert theirs.shape == ours.shape
+    err = np.abs(theirs - ours).max() / size
+    print(f"{pathlib.Path(path).name}: Blender's glTF importer within {err:.2g} of the body's size")
+    assert err < 1e-5, f"Blender places {path} differently from us: {err:.3g} of the body's size"
+
+
+@pytest.mark.parametrize("name", ["test_ik.glb", "train_truth.glb", "test_dls.glb"])
+def test_blender_reads_the_demos_gltf_as_we_do(demo_dir, tmp_path, name):
+    """The demo's glTF files hold the motions of its BVH files (synthetic catches: metres)."""
+    motion = load_bvh(demo_dir / name.replace(".glb", ".bvh"))
+    assert_blender_reads_gltf_as_we_do(demo_dir / name, motion.features(), motion.skeleton, 1 / 25, 1.0,
+                                      tmp_path)
+
+
+@pytest.mark.parametrize("suffix, fps, metres_per_unit", [(".glb", 25, 1.0), (".gltf", 30, 0.01)])
+def test_blender_reads_gltf_of_a_motion_that_walks_away_from_its_offset(tmp_path, suffix, fps, metres_per_unit):
+    d = datasets.synthetic_catches(n_trials=1, seed=2)
+    is_root = (d.skeleton.parents < 0)[:, None]
+    skeleton = d.skeleton.with_offsets(d.skeleton.offsets + np.array([0.3, 0.6, -0.2]) * is_root)
+    Y = d.poses.Y.copy()
+    Y[:, :3] += np.linspace([0, 0, 0], [1.5, 0.1, -2.0], len(Y))
+    path = tmp_path / f"moving{suffix}"
+    write_gltf(path, skeleton, Y, 1 / fps, metres_per_unit=metres_per_unit)
+    assert_blender_reads_gltf_as_we_do(path, Y, skeleton, 1 / fps, metres_per_unit, tmp_path)
+
+
+@pytest.mark.skipif(not CMU.is_dir(), reason="../shared/data/cmu is not present")
+def test_blender_reads_gltf_of_a_real_rig_as_we_do(tmp_path):
+    """Every joint of a CMU rig (31 joints, in ASF units, a frame time of 0.0333333 s), the fixed ones too."""
+    motion = load_bvh(CMU / "143_20_30fps.bvh")
+    Y = motion.features()[:120]
+    write_gltf(tmp_path / "cmu.glb", motion.skeleton, Y, motion.frame_time, metres_per_unit=2.54 / 45.0)
+    assert_blender_reads_gltf_as_we_do(tmp_path / "cmu.glb", Y, motion.skeleton, motion.frame_time, 2.54 / 45.0,
+                                       tmp_path)
