@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BUILD := build
 CMAKE_GEN := -G Ninja
 
-.PHONY: demo test interop bench sanitize fuzz system venv install cpp consumer clean
+.PHONY: demo test interop package bench sanitize fuzz system venv install cpp consumer clean
 
 demo: install
 	$(PY) -m gplvm_ik demo --out out --gltf
@@ -24,6 +24,13 @@ test: install cpp consumer
 interop: install
 	bash tools/system_deps.sh --blender
 	$(PY) -m pytest tests/python/test_interop_blender.py -ra
+
+# The package as users and packagers build it (slow: one more build of the
+# core): python -m build makes the sdist and, from it, the wheel, in pip's
+# isolation, from a clean copy of the tracked files; the wheel is installed
+# into a new venv with its runtime dependencies only, and fits and solves.
+package: venv
+	$(PY) -m pytest tests/package -ra
 
 bench: install
 	bash tools/system_deps.sh --bench
@@ -61,7 +68,7 @@ $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest matplotlib \
-	  "pygltflib>=1.16" ruff mypy "dask[distributed]"
+	  "pygltflib>=1.16" ruff mypy "dask[distributed]" build
 	# gplvm_ik[pose]: the posing server (gplvm-ik pose) and its browser tests.
 	$(PY) -m pip install -q "aiohttp>=3.9"
 	touch $@
