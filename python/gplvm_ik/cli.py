@@ -27,6 +27,7 @@ from gplvm_ik.skeleton import Skeleton
 # -- subcommands ----------------------------------------------------------------
 
 def cmd_evaluate(args) -> int:
+    """``gplvm-ik evaluate``: train on some files, solve the hand paths of others, write JSON metrics."""
     if args.method not in METHODS:
         raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(METHODS)}")
     goals = Goals.parse(args.effectors, args.orientation)
@@ -104,6 +105,7 @@ def _plot_poses(folder, method, result, train, test, targets, label, index=None,
 
 
 def cmd_train(args) -> int:
+    """``gplvm-ik train``: fit a model on BVH files or synthetic catches (any --kind); save it and its skeleton."""
     if args.kind not in TRAIN_KINDS:
         why = " (a method of evaluate that trains no model of its own)" if args.kind in METHODS else ""
         raise CommandError(f"--kind {args.kind} makes no model{why}; choose one of: {', '.join(TRAIN_KINDS)}")
@@ -138,6 +140,7 @@ def _gltf_wanted(args) -> bool:
 
 
 def cmd_solve(args) -> int:
+    """``gplvm-ik solve``: IK for a CSV of hand targets or a BVH file's hand path; write CSV and BVH (and glTF)."""
     _gltf_wanted(args)
     goals = Goals.parse(args.effectors, args.orientation)
     model = ScaledGPLVM.load(args.model)
@@ -192,6 +195,7 @@ def cmd_solve(args) -> int:
 
 
 def cmd_batch(args) -> int:
+    """``gplvm-ik batch``: many clips' hand paths, here or on a Dask cluster; a BVH (and glTF) and metrics each."""
     _gltf_wanted(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
@@ -303,6 +307,7 @@ def _demo_data(args):
 
 
 def cmd_demo(args) -> int:
+    """``gplvm-ik demo``: the paper's experiment end to end: train, solve, figures, metrics, motions, report."""
     require("matplotlib", "plots", "the demo (its figures)")  # before training, not after
     _gltf_wanted(args)
     out = pathlib.Path(args.out)
@@ -419,6 +424,7 @@ def _gltf_argument(p, what: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``gplvm-ik`` argument parser with its subcommands (the docs' command-line page is made from it)."""
     p = _Parser(prog="gplvm-ik", description="Scaled GPLVM inverse kinematics: the paper's experiment.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -520,6 +526,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run ``gplvm-ik`` with ``argv`` (default: sys.argv[1:]); returns the exit status (2: a one-line error)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -139,6 +139,7 @@ class CatchDataset:
 
     @property
     def skeleton(self) -> Skeleton:
+        """The catcher's skeleton (the poses' skeleton)."""
         return self.poses.skeleton
 
 

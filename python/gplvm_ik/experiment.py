@@ -51,12 +51,15 @@ class CommandError(Exception):
 
 @dataclass
 class FileSpec:
+    """A BVH file and optionally a frame range of it: ``path``, ``start``,
+    ``stop`` (frames at 25 Hz, stop exclusive; None for the whole file)."""
     path: str
     start: Optional[int] = None
     stop: Optional[int] = None
 
     @property
     def label(self) -> str:
+        """The file's name, with ``:START-END`` for a range."""
         name = os.path.basename(self.path)
         return name if self.start is None else f"{name}:{self.start}-{self.stop}"
 
@@ -80,7 +83,8 @@ def parse_spec(text: str) -> FileSpec:
 
 def load_spec(spec: FileSpec, fps: float = 25.0, joints=None, effectors=None) -> PoseData:
     """A file spec's poses (``Motion.to_features``: ``joints`` a preset or
-    names, ``effectors`` the skeleton's effectors, default the common ones)."""
+    names, ``effectors`` the skeleton's effectors, default the common ones),
+    cut to its range (CommandError for a range outside the file)."""
     data = load_bvh(spec.path).to_features(fps=fps, joints=joints, effectors=effectors)
     if spec.start is not None and spec.stop is not None:
         n = len(data.Y)
@@ -126,6 +130,7 @@ def infer_mm_per_unit(skeleton: Skeleton):
 
 
 def check_same_layout(train: PoseData, test: PoseData, label: str):
+    """CommandError unless ``test`` models the joints ``train`` does, in the same layout."""
     if test.modelled_joints != train.modelled_joints:
         raise CommandError(f"{label} does not share the modelled joints of the training data "
                            f"({test.modelled_joints} vs {train.modelled_joints})")
@@ -134,6 +139,7 @@ def check_same_layout(train: PoseData, test: PoseData, label: str):
 
 
 def subsample(data: PoseData, max_frames: Optional[int]) -> PoseData:
+    """At most ``max_frames`` evenly spaced frames of ``data`` (all of it for None)."""
     if not max_frames or len(data.Y) <= max_frames:
         return data
     idx = np.linspace(0, len(data.Y) - 1, max_frames).round().astype(int)
@@ -214,6 +220,7 @@ class Goals:
 # -- the experiment -------------------------------------------------------------
 
 def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True, **kind):
+    """(a ScaledGPLVM of ``kind``, e.g. ``back_constraints="rbf"``, fitted to ``data``; seconds it took)."""
     t0 = time.perf_counter()
     model = ScaledGPLVM(latent_dim=latent_dim, **kind).fit(data, max_iters=max_iters, seed=seed, progress=progress)
     return model, time.perf_counter() - t0

@@ -80,6 +80,7 @@ class TrajectoryResult:
 
     @classmethod
     def concatenate(cls, parts: Sequence["TrajectoryResult"]) -> "TrajectoryResult":
+        """The frames of several results, in order, as one result (a field any part lacks is None)."""
         def joined(f):
             if f == "statuses":
                 return sum((p.statuses for p in parts), [])
@@ -89,6 +90,7 @@ class TrajectoryResult:
 
     @property
     def converged_fraction(self) -> float:
+        """Share of the frames whose status is not ``"infeasible"`` (0 for no frames)."""
         return float(np.mean([s != "infeasible" for s in self.statuses])) if self.statuses else 0.0
 
 

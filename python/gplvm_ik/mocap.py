@@ -249,14 +249,17 @@ class Motion:
     # -- basic facts ----------------------------------------------------------
     @property
     def num_frames(self) -> int:
+        """Number of frames T."""
         return len(self.values)
 
     @property
     def fps(self) -> float:
+        """Frames per second (1 / ``frame_time``)."""
         return 1.0 / self.frame_time
 
     @property
     def duration(self) -> float:
+        """Seconds from the first frame to the last."""
         return (self.num_frames - 1) * self.frame_time
 
     @property
@@ -459,10 +462,12 @@ class PoseData:
 
     @property
     def feature_names(self):
+        """A name per pose-vector entry (``Skeleton.feature_names``)."""
         return self.skeleton.feature_names()
 
     @property
     def modelled_joints(self):
+        """Names of the joints with a quaternion in the pose vector."""
         names = self.skeleton.joint_names
         return [names[j] for j in self.skeleton.rotated_joints]
 
@@ -473,6 +478,7 @@ class PoseData:
                        sources=self.sources[i:i + 1] if len(self.sources) > i else [])
 
     def effector_positions(self, name: str = "right_hand") -> np.ndarray:
+        """Positions [T, 3] of effector ``name`` in every pose of ``Y`` (file units)."""
         return self.skeleton.effector_positions(self.Y, name)
 
     @staticmethod

@@ -324,6 +324,7 @@ class ScaledGPLVM:
 
     @property
     def is_fitted(self) -> bool:
+        """True once ``fit`` (or ``load``) has made the model."""
         return self._model is not None
 
     X = property(lambda self: self.core.X, doc="Latent points [N, q].")
@@ -342,10 +343,12 @@ class ScaledGPLVM:
 
     @property
     def has_dynamics(self) -> bool:
+        """True for a model with a GPDM dynamics prior (method.md section 5)."""
         return self.core.dynamics != "none"
 
     @property
     def has_back_constraints(self) -> bool:
+        """True for a model whose latent points are a function of the poses (back constraints)."""
         return self.core.has_back_constraints
 
     @property

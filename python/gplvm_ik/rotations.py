@@ -23,11 +23,13 @@ def multiply(a, b):
 
 
 def conjugate(q):
+    """Conjugates [..., 4] (the inverse rotations of unit quaternions)."""
     q = np.asarray(q, float)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def normalize(q):
+    """Unit quaternions [..., 4]: q / |q|."""
     q = np.asarray(q, float)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 

@@ -48,6 +48,7 @@ class Skeleton:
     # -- description --------------------------------------------------------
     @property
     def core(self) -> _core.Skeleton:
+        """The C++ ``gplvm_ik::Skeleton`` this wraps (``gplvm_ik._core.Skeleton``)."""
         return self._core
 
     joint_names = property(lambda self: list(self._core.names), doc="Joint names [J].")
@@ -55,10 +56,12 @@ class Skeleton:
     offsets = property(lambda self: self._core.offsets, doc="Bone offsets [J, 3] in the parent's frame.")
     fixed_rotations = property(lambda self: self._core.fixed_rotations,
                                doc="Local rotations [J, 4] of joints not in the pose vector.")
-    translated_joints = property(lambda self: list(self._core.translated_joints))
-    rotated_joints = property(lambda self: list(self._core.rotated_joints))
+    translated_joints = property(lambda self: list(self._core.translated_joints),
+                                 doc="Joints with a translation in the pose vector, in its order.")
+    rotated_joints = property(lambda self: list(self._core.rotated_joints),
+                              doc="Joints with a quaternion in the pose vector, in its order.")
     feature_dim = property(lambda self: self._core.feature_dim, doc="Length D of a pose vector.")
-    num_joints = property(lambda self: self._core.num_joints)
+    num_joints = property(lambda self: self._core.num_joints, doc="Number of joints J.")
 
     @property
     def effectors(self):
@@ -71,6 +74,7 @@ class Skeleton:
         return self.joint_names[joint], np.asarray(offset)
 
     def joint_index(self, name: str) -> int:
+        """Index of the joint called ``name`` (ValueError naming the joints there are)."""
         return self._core.joint_index(name)
 
     def feature_names(self):
@@ -178,6 +182,7 @@ class Skeleton:
 
     @classmethod
     def load(cls, path) -> "Skeleton":
+        """Read a skeleton file written by ``save`` (or by C++ ``Skeleton::save``)."""
         return cls._wrap(_core.Skeleton.load(os.fspath(path)))
 
     def __repr__(self) -> str:
