@@ -7,23 +7,35 @@ PY := $(VENV)/bin/python
 BUILD := build
 CMAKE_GEN := -G Ninja
 
-.PHONY: demo test interop package bench sanitize fuzz system venv install cpp consumer clean
+.PHONY: demo test interop package docs docs-html bench sanitize fuzz system venv install cpp consumer clean
 
 demo: install
 	$(PY) -m gplvm_ik demo --out out --gltf
 
-test: install cpp consumer
+test: install cpp consumer docs-html
 	bash tools/system_deps.sh --browser
 	bash tools/node_deps.sh
 	$(PY) -m ruff check python tests bench examples tools
 	$(PY) -m mypy
 	cd $(BUILD)/cpp && ctest --output-on-failure -j2
-	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) $(PY) -m pytest tests/python
+	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) GPLVM_IK_DOCS_HTML=$(abspath $(DOCS_HTML)) \
+	  $(PY) -m pytest tests/python
 
 # Our BVH and glTF exports against Blender's own importers (installs Debian's blender).
 interop: install
 	bash tools/system_deps.sh --blender
 	$(PY) -m pytest tests/python/test_interop_blender.py -ra
+
+# The documentation site (docs/, Sphinx) with warnings as errors and every
+# reference resolved, then its test: every public name documented, no broken
+# link, and the pages in headless Chromium (equations rendered, no network).
+DOCS_HTML := $(BUILD)/docs/html
+docs-html: install
+	$(PY) -m sphinx -W --keep-going -n -q -b html docs $(DOCS_HTML)
+
+docs: docs-html
+	bash tools/system_deps.sh --browser
+	GPLVM_IK_DOCS_HTML=$(abspath $(DOCS_HTML)) $(PY) -m pytest tests/python/test_docs.py -ra
 
 # The package as users and packagers build it (slow: one more build of the
 # core): python -m build makes the sdist and, from it, the wheel, in pip's
@@ -68,7 +80,8 @@ $(VENV)/.deps: pyproject.toml | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest matplotlib \
-	  "pygltflib>=1.16" ruff mypy "dask[distributed]" build
+	  "pygltflib>=1.16" ruff mypy "dask[distributed]" build \
+	  "sphinx>=7" furo "myst-parser>=2" "sphinx-argparse>=0.4" sphinx-mathjax-offline
 	# gplvm_ik[pose]: the posing server (gplvm-ik pose) and its browser tests.
 	$(PY) -m pip install -q "aiohttp>=3.9"
 	touch $@

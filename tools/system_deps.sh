@@ -3,10 +3,10 @@
 # missing: Eigen, NLopt, OpenBLAS (BLAS + LAPACK), GoogleTest, CMake, Ninja.
 # Debian/Ubuntu only (apt-get); elsewhere it says what to install and stops.
 # Optional programs the tests use when present (--browser: Chromium for the
-# report's viewer test, the posing page's tests and bench_pose.py;
-# --blender: Blender for the BVH and glTF interop tests; --node: Node.js
-# and npm for the glTF validator) are installed the same way; when that
-# fails the script says so and succeeds, and those tests skip.
+# report's viewer test, the posing page's tests, bench_pose.py and the
+# docs' test; --blender: Blender for the BVH and glTF interop tests;
+# --node: Node.js and npm for the glTF validator) are installed the same
+# way; when that fails the script says so and succeeds, and those tests skip.
 set -euo pipefail
 
 packages=(libeigen3-dev libnlopt-dev libopenblas-dev libgtest-dev cmake ninja-build g++ python3-venv)

@@ -13,8 +13,12 @@ namespace py = pybind11;
 PYBIND11_MODULE(_core, m) {
   m.doc() = "C++ core of gplvm_ik (private: import from gplvm_ik instead)";
   m.attr("__version__") = gplvm_ik::kVersion;
-  py::register_exception<gplvm_ik::NumericalError>(m, "NumericalError", PyExc_ValueError);
-  py::register_exception<gplvm_ik::FileFormatError>(m, "FileFormatError", PyExc_ValueError);
+  py::register_exception<gplvm_ik::NumericalError>(m, "NumericalError", PyExc_ValueError).doc() =
+      "A kernel matrix K that stays indefinite after every jitter retry (docs: the mathematics,\n"
+      "training). A ValueError.";
+  py::register_exception<gplvm_ik::FileFormatError>(m, "FileFormatError", PyExc_ValueError).doc() =
+      "A model or skeleton file that is truncated, corrupted, of another format or of an unsupported\n"
+      "version; the message names the file. A ValueError.";
   // FileWriteError -> OSError(errno, message, path): Python picks the subclass
   // (FileNotFoundError, PermissionError, ...) from errno.
   py::register_exception_translator([](std::exception_ptr p) {

@@ -163,7 +163,8 @@ class IKSolver:
     more): a frame costs at most about twice its warm start.
     ``weights`` (one per effector, default 0): 0 makes a goal a hard
     equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
-    that may be out of reach). Each frame starts from the previous answer
+    that may be out of reach); ``orientation_weights`` do the same for
+    orientation goals. Each frame starts from the previous answer
     (method.md section 4) and, unless ``restarts=0`` (the paper's method
     exactly), also from the ``restarts`` training poses whose effectors lie
     nearest the targets; the best answer is kept (goals met first, then the

@@ -52,7 +52,7 @@ class Skeleton:
         return self._core
 
     joint_names = property(lambda self: list(self._core.names), doc="Joint names [J].")
-    parents = property(lambda self: np.asarray(self._core.parents), doc="Parent index per joint (-1: root).")
+    parents = property(lambda self: np.asarray(self._core.parents), doc="Parent index per joint; -1 for a root.")
     offsets = property(lambda self: self._core.offsets, doc="Bone offsets [J, 3] in the parent's frame.")
     fixed_rotations = property(lambda self: self._core.fixed_rotations,
                                doc="Local rotations [J, 4] of joints not in the pose vector.")

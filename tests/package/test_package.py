@@ -68,7 +68,7 @@ def test_the_wheel_carries_the_module_its_stubs_and_py_typed(dist):
                       if line.startswith("Requires-Dist:") and "extra ==" not in line)
     assert requires == ["numpy>=1.22", "scipy>=1.8"], requires  # what the code imports, no more
     extras = {line.split(":", 1)[1].strip() for line in metadata.splitlines() if line.startswith("Provides-Extra:")}
-    assert {"plots", "gltf", "distributed"} <= extras
+    assert {"plots", "gltf", "distributed", "docs"} <= extras
 
 
 def test_the_wheel_installed_alone_fits_and_solves(dist, tmp_path):

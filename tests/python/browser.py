@@ -14,6 +14,7 @@ import json
 import re
 import shutil
 import socket
+import subprocess
 import threading
 from typing import Any, Dict, List, Optional
 
@@ -73,6 +74,22 @@ class Recorder:
 def host_of(request_line: str) -> str:
     target = request_line.split()[1] if len(request_line.split()) > 1 else ""
     return re.sub(r"^[a-z]+://", "", target).split("/")[0].split(":")[0]
+
+
+def run_headless(tmp_path, url: str, *mode: str):
+    """Open ``url`` in headless Chromium with ``mode`` (``--dump-dom``,
+    ``--screenshot=PATH``) behind a Recorder: (the finished process, the
+    requests the page sent off the machine)."""
+    recorder = Recorder()
+    try:
+        r = subprocess.run(
+            [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
+             f"--proxy-server=http://127.0.0.1:{recorder.port}", "--proxy-bypass-list=<-loopback>",
+             "--window-size=1100,900", "--virtual-time-budget=3000", *mode, url],
+            capture_output=True, text=True, timeout=120)
+    finally:
+        recorder.close()
+    return r, recorder.foreign()
 
 
 class CdpError(RuntimeError):

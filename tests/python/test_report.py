@@ -4,11 +4,10 @@ chromium; elsewhere these tests skip and say why)."""
 
 import json
 import re
-import subprocess
 
 import numpy as np
 import pytest
-from browser import CHROMIUM, FLAGS, SKIP_REASON, Recorder, host_of
+from browser import CHROMIUM, SKIP_REASON, host_of, run_headless
 
 from gplvm_ik import datasets, report
 
@@ -62,32 +61,19 @@ def test_the_viewer_record_holds_the_true_joint_positions():
     assert "a &lt;test&gt;" in page
 
 
-def _chromium(tmp_path, url, *mode):
-    recorder = Recorder()
-    try:
-        r = subprocess.run(
-            [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
-             f"--proxy-server=http://127.0.0.1:{recorder.port}", "--proxy-bypass-list=<-loopback>",
-             "--window-size=1100,900", "--virtual-time-budget=3000", *mode, url],
-            capture_output=True, text=True, timeout=120)
-    finally:
-        recorder.close()
-    return r, recorder.foreign()
-
-
 @needs_chromium
 def test_the_network_check_sees_a_page_that_loads_from_the_network(tmp_path):
     page = tmp_path / "loads.html"
     page.write_text('<html><body><img src="http://example.com/x.png">'
                     '<script src="https://cdn.jsdelivr.net/npm/three"></script></body></html>')
-    _, requests = _chromium(tmp_path, page.as_uri(), "--dump-dom")
+    _, requests = run_headless(tmp_path, page.as_uri(), "--dump-dom")
     assert sorted(host_of(q) for q in requests) == ["cdn.jsdelivr.net", "example.com"]
 
 
 @needs_chromium
-def test_the_viewer_runs_in_headless_chromium(demo_dir, tmp_path):
+def test_the_viewer_runs_in_headlessrun_headless(demo_dir, tmp_path):
     url = (demo_dir / "report.html").as_uri()
-    r, requests = _chromium(tmp_path, url, "--dump-dom")
+    r, requests = run_headless(tmp_path, url, "--dump-dom")
     assert r.returncode == 0, r.stderr[-2000:]
     assert requests == [], f"the page made network requests: {requests}"
     assert "Uncaught" not in r.stderr, [line for line in r.stderr.splitlines() if "CONSOLE" in line]
@@ -98,7 +84,7 @@ def test_the_viewer_runs_in_headless_chromium(demo_dir, tmp_path):
     assert re.search(r"frame \d+ / %d" % frames, r.stdout)  # the readout was written
 
     shot = tmp_path / "report.png"
-    r, requests = _chromium(tmp_path, url, f"--screenshot={shot}")
+    r, requests = run_headless(tmp_path, url, f"--screenshot={shot}")
     assert r.returncode == 0 and shot.exists(), r.stderr[-2000:]
     assert requests == []
     import matplotlib.image
