@@ -1,7 +1,13 @@
-"""The public names other programs call, reachable after a plain import."""
+"""The public names other programs call, reachable after a plain import, and the front pages' examples."""
 
+import pathlib
+import re
 import subprocess
 import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_public_names_after_import_gplvm_ik():
@@ -16,3 +22,20 @@ def test_public_names_after_import_gplvm_ik():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def _first_python_block(path: pathlib.Path) -> str:
+    m = re.search(r"```python\n(.*?)```", path.read_text(), re.S)
+    assert m, f"no Python example in {path}"
+    return m.group(1)
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/getting-started.md"])
+def test_the_front_pages_python_example_runs(tmp_path, page):
+    """The examples a new user copies first: they run as written (in a
+    scratch folder, since they write files), so they cannot drift from the code."""
+    pytest.importorskip("pygltflib", reason="the example writes glTF (pip install 'gplvm_ik[gltf]')")
+    code = _first_python_block(ROOT / page)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (tmp_path / "catch.glb").is_file() and (tmp_path / "catch.gplvm").is_file()
