@@ -15,7 +15,7 @@ demo: install
 test: install cpp consumer docs-html
 	bash tools/system_deps.sh --browser
 	bash tools/node_deps.sh
-	$(PY) -m ruff check python tests bench examples tools
+	$(PY) -m ruff check python tests bench examples tools docs
 	$(PY) -m mypy
 	cd $(BUILD)/cpp && ctest --output-on-failure -j2
 	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) GPLVM_IK_DOCS_HTML=$(abspath $(DOCS_HTML)) \

@@ -24,6 +24,7 @@ myst_heading_anchors = 3
 html_theme = "furo"
 html_title = f"gplvm_ik {release}"
 html_permalinks_icon = "#"
+smartquotes = False  # "--gltf" and 'gplvm_ik[gltf]' stay as typed, ready to copy
 
 # Every reference must resolve (a missing one fails the build) ...
 nitpicky = True
