@@ -204,6 +204,7 @@ class Goals:
 
     @property
     def label(self) -> str:
+        """A short name of the goals, e.g. ``right_hand+head +head orientation``."""
         return "+".join(self.effectors) + "".join(f" +{n} orientation" for n in self.oriented)
 
     def targets(self, data: PoseData) -> np.ndarray:
