@@ -360,12 +360,13 @@ class ScaledGPLVM:
 
     @property
     def has_topology(self) -> bool:
+        """True for a model fitted with a topology prior (``topology="lle"``)."""
         return self.core.topology != "none"
 
     @property
     def topology_spec(self) -> dict:
-        """The topology prior the model was trained with: kind ("none" or
-        "lle"), neighbors (k) and weight (lambda)."""
+        """The topology prior the model was trained with, as a dict of kind
+        ("none" or "lle"), neighbors (k) and weight (lambda)."""
         m = self.core
         return {"kind": m.topology, "neighbors": m.topology_neighbors, "weight": m.topology_weight}
 
