@@ -33,6 +33,7 @@ nitpicky = True
 nitpick_ignore_regex = [
     ("py:class", r"(numpy|np|scipy|distributed|pathlib|os|argparse|types)\..*"),
     ("py:class", r"(optional|array-like|callable)"),
+    ("py:obj", r"typing\..*"),  # pieces of a split annotation, e.g. "typing.Tuple[str" of Tuple[str, ...]
     ("py:class", r"gplvm_ik\._core\..*"),  # the private C++ module; its Python wrappers are documented
     ("py:exc", r"(ValueError|ImportError|OSError)"),
 ]

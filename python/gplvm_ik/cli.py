@@ -249,6 +249,7 @@ def cmd_batch(args) -> int:
 
 
 def cmd_pose(args) -> int:
+    """``gplvm-ik pose``: serve the posing page for a model (or one trained here) on localhost."""
     try:
         from gplvm_ik.pose import server
     except ImportError as exc:

@@ -68,7 +68,7 @@ def test_the_wheel_carries_the_module_its_stubs_and_py_typed(dist):
                       if line.startswith("Requires-Dist:") and "extra ==" not in line)
     assert requires == ["numpy>=1.22", "scipy>=1.8"], requires  # what the code imports, no more
     extras = {line.split(":", 1)[1].strip() for line in metadata.splitlines() if line.startswith("Provides-Extra:")}
-    assert {"plots", "gltf", "distributed", "docs"} <= extras
+    assert {"plots", "gltf", "distributed", "pose", "docs"} <= extras
 
 
 def test_the_wheel_installed_alone_fits_and_solves(dist, tmp_path):
@@ -93,7 +93,7 @@ def test_the_wheel_installed_alone_fits_and_solves(dist, tmp_path):
         target = data.skeleton.effector_positions(data.poses.Y[10])
         r = solver.solve(target)
         assert np.linalg.norm(data.skeleton.effector_positions(r.y) - target) < 1e-6, r.error
-        for extra in ("matplotlib", "pygltflib", "distributed"):
+        for extra in ("matplotlib", "pygltflib", "distributed", "aiohttp"):
             assert importlib.util.find_spec(extra) is None, f"{extra} came with the wheel"
         demo = subprocess.run([sys.executable, "-m", "gplvm_ik", "demo", "--out", "out"], capture_output=True,
                               text=True)

@@ -43,8 +43,8 @@ def public_names():
     """Every public name a user can reach: the package's __all__ (as
     gplvm_ik.NAME), each public module's own classes and functions, and the
     public methods and properties of those classes."""
-    modules = ["gplvm_ik"] + [f"gplvm_ik.{m.name}" for m in pkgutil.iter_modules(gplvm_ik.__path__)
-                              if not m.name.startswith("_")]
+    modules = ["gplvm_ik"] + [m.name for m in pkgutil.walk_packages(gplvm_ik.__path__, "gplvm_ik.")
+                              if not any(part.startswith("_") for part in m.name.split("."))]
     names = {}
     for module_name in modules:
         module = importlib.import_module(module_name)
@@ -134,7 +134,8 @@ def test_the_api_and_guide_pages_exist(site):
     for name in ("gplvm_ik.ScaledGPLVM", "gplvm_ik.IKSolver", "gplvm_ik.write_gltf", "gplvm_ik.load_bvh"):
         assert f'id="{name}"' in api, f"{name} is not on the API page"
     for page in ("getting-started", "math", "guides/training", "guides/ik", "guides/realtime", "guides/batches",
-                 "guides/cpp", "guides/formats", "guides/cli", "guides/evaluation", "api/rotations"):
+                 "guides/posing", "guides/cpp", "guides/formats", "guides/cli", "guides/evaluation", "api/rotations",
+                 "api/pose"):
         assert (site / f"{page}.html").is_file(), page
     cli = (site / "guides" / "cli.html").read_text(encoding="utf-8")
     for option in ("--gltf", "--inducing", "--scheduler", "--mm-per-unit"):  # generated from the parser

@@ -58,6 +58,7 @@ class PoseServer:
         self.app.on_cleanup.append(self._stop_workers)
 
     def allow(self, hosts: Iterable[str]) -> None:
+        """Answer requests whose ``Host`` is one of ``hosts`` (and WebSockets from those origins) only."""
         self.allowed = {h.lower() for h in hosts}
 
     def _origins(self) -> Set[str]:

@@ -71,6 +71,7 @@ class Keyframe:
     orientations: Dict[str, np.ndarray]
 
     def message(self) -> dict:
+        """The keyframe as the page receives it: its time, targets and orientations as lists."""
         return {"time": self.time, "targets": {k: floats(v) for k, v in self.targets.items()},
                 "orientations": {k: floats(v) for k, v in self.orientations.items()}}
 
@@ -119,6 +120,7 @@ class PoseModel:
         self._init: Optional[dict] = None
 
     def solver(self, effectors: Tuple[str, ...]) -> IKSolver:
+        """The IKSolver for these goal effectors, made once and shared by the connections."""
         with self._lock:
             s = self._solvers.get(effectors)
             if s is None:
@@ -134,6 +136,7 @@ class PoseModel:
                                           for e in self.effectors}}
 
     def sigma2(self, x) -> float:
+        """The model's predictive variance sigma^2(x) at a latent point x [q]."""
         return float(self.model.predict(np.asarray(x, float)[None, :])[1][0])
 
     def init_message(self) -> dict:
@@ -325,6 +328,7 @@ class PoseSession:
                  if self.path else 0}]
 
     def keyframes_message(self) -> dict:
+        """The page's message listing every keyframe of the session."""
         return {"type": "keyframes", "keyframes": [k.message() for k in self.keyframes]}
 
     # -- solving --------------------------------------------------------------
