@@ -80,6 +80,7 @@ class TrajectoryResult:
 
     @classmethod
     def concatenate(cls, parts: Sequence["TrajectoryResult"]) -> "TrajectoryResult":
+        """The frames of several results, in order, as one result (a field any part lacks is None)."""
         def joined(f):
             if f == "statuses":
                 return sum((p.statuses for p in parts), [])
@@ -89,6 +90,7 @@ class TrajectoryResult:
 
     @property
     def converged_fraction(self) -> float:
+        """Share of the frames whose status is not ``"infeasible"`` (0 for no frames)."""
         return float(np.mean([s != "infeasible" for s in self.statuses])) if self.statuses else 0.0
 
 
@@ -161,7 +163,8 @@ class IKSolver:
     more): a frame costs at most about twice its warm start.
     ``weights`` (one per effector, default 0): 0 makes a goal a hard
     equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
-    that may be out of reach). Each frame starts from the previous answer
+    that may be out of reach); ``orientation_weights`` do the same for
+    orientation goals. Each frame starts from the previous answer
     (method.md section 4) and, unless ``restarts=0`` (the paper's method
     exactly), also from the ``restarts`` training poses whose effectors lie
     nearest the targets; the best answer is kept (goals met first, then the

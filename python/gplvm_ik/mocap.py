@@ -15,6 +15,8 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from gplvm_ik import rigs, rotations
+from gplvm_ik._files import write_atomically
+from gplvm_ik.gltf import write_gltf
 from gplvm_ik.skeleton import Skeleton
 
 _CHANNELS = {f"{a}{kind}" for a in "XYZ" for kind in ("position", "rotation")}
@@ -247,14 +249,17 @@ class Motion:
     # -- basic facts ----------------------------------------------------------
     @property
     def num_frames(self) -> int:
+        """Number of frames T."""
         return len(self.values)
 
     @property
     def fps(self) -> float:
+        """Frames per second (1 / ``frame_time``)."""
         return 1.0 / self.frame_time
 
     @property
     def duration(self) -> float:
+        """Seconds from the first frame to the last."""
         return (self.num_frames - 1) * self.frame_time
 
     @property
@@ -457,10 +462,12 @@ class PoseData:
 
     @property
     def feature_names(self):
+        """A name per pose-vector entry (``Skeleton.feature_names``)."""
         return self.skeleton.feature_names()
 
     @property
     def modelled_joints(self):
+        """Names of the joints with a quaternion in the pose vector."""
         names = self.skeleton.joint_names
         return [names[j] for j in self.skeleton.rotated_joints]
 
@@ -471,6 +478,7 @@ class PoseData:
                        sources=self.sources[i:i + 1] if len(self.sources) > i else [])
 
     def effector_positions(self, name: str = "right_hand") -> np.ndarray:
+        """Positions [T, 3] of effector ``name`` in every pose of ``Y`` (file units)."""
         return self.skeleton.effector_positions(self.Y, name)
 
     @staticmethod
@@ -503,6 +511,11 @@ class PoseData:
     def to_bvh(self, path, Y=None) -> None:
         """Write poses (default: ``Y``) as a BVH file at ``fps``."""
         write_bvh(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps)
+
+    def to_gltf(self, path, Y=None, metres_per_unit: float = 1.0) -> None:
+        """Write poses (default: ``Y``) as glTF 2.0 at ``fps`` (``gltf.write_gltf``;
+        the ``gltf`` extra)."""
+        write_gltf(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps, metres_per_unit)
 
 
 def _align_hemispheres(Y, reference, first_quat):
@@ -542,7 +555,6 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
     names, parents, offsets = skeleton.joint_names, skeleton.parents, skeleton.offsets
     J = len(names)
     translated = set(skeleton.translated_joints) | {j for j in range(J) if parents[j] < 0}
-    core = skeleton.core
     children: Dict[int, List[int]] = {j: [] for j in range(J)}
     for j in range(J):
         if parents[j] >= 0:
@@ -585,17 +597,7 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
         if parents[j] < 0:
             walk(j)
     T = len(Y)
-    quats = np.tile(skeleton.fixed_rotations, (T, 1, 1))
-    trans = np.zeros((T, J, 3))
-    for j in range(J):
-        s = core.rotation_slot(j)
-        if s >= 0:
-            quats[:, j] = rotations.normalize(Y[:, s:s + 4])
-        s = core.translation_slot(j)
-        if s >= 0:
-            trans[:, j] = Y[:, s:s + 3]
-        if j in translated:
-            trans[:, j] += offsets[j]
+    quats, trans = skeleton.local_transforms(Y)
     euler = np.degrees(rotations.to_euler("ZYX", quats))
     lines.extend(["MOTION", f"Frames: {T}", f"Frame Time: {frame_time:.9g}"])
     for t in range(T):
@@ -605,12 +607,4 @@ def write_bvh(path, skeleton: Skeleton, Y, frame_time: float) -> None:
                 row += list(trans[t, j])
             row += list(euler[t, j])
         lines.append(" ".join(f"{v:.9g}" for v in row))
-    path = os.fspath(path)
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "w") as f:
-            f.write("\n".join(lines) + "\n")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    write_atomically(path, ("\n".join(lines) + "\n").encode())

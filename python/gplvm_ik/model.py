@@ -324,6 +324,7 @@ class ScaledGPLVM:
 
     @property
     def is_fitted(self) -> bool:
+        """True once ``fit`` (or ``load``) has made the model."""
         return self._model is not None
 
     X = property(lambda self: self.core.X, doc="Latent points [N, q].")
@@ -342,10 +343,12 @@ class ScaledGPLVM:
 
     @property
     def has_dynamics(self) -> bool:
+        """True for a model with a GPDM dynamics prior (method.md section 5)."""
         return self.core.dynamics != "none"
 
     @property
     def has_back_constraints(self) -> bool:
+        """True for a model whose latent points are a function of the poses (back constraints)."""
         return self.core.has_back_constraints
 
     @property
@@ -357,12 +360,13 @@ class ScaledGPLVM:
 
     @property
     def has_topology(self) -> bool:
+        """True for a model fitted with a topology prior (``topology="lle"``)."""
         return self.core.topology != "none"
 
     @property
     def topology_spec(self) -> dict:
-        """The topology prior the model was trained with: kind ("none" or
-        "lle"), neighbors (k) and weight (lambda)."""
+        """The topology prior the model was trained with, as a dict of kind
+        ("none" or "lle"), neighbors (k) and weight (lambda)."""
         m = self.core
         return {"kind": m.topology, "neighbors": m.topology_neighbors, "weight": m.topology_weight}
 

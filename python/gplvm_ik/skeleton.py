@@ -48,17 +48,20 @@ class Skeleton:
     # -- description --------------------------------------------------------
     @property
     def core(self) -> _core.Skeleton:
+        """The C++ ``gplvm_ik::Skeleton`` this wraps (``gplvm_ik._core.Skeleton``)."""
         return self._core
 
     joint_names = property(lambda self: list(self._core.names), doc="Joint names [J].")
-    parents = property(lambda self: np.asarray(self._core.parents), doc="Parent index per joint (-1: root).")
+    parents = property(lambda self: np.asarray(self._core.parents), doc="Parent index per joint; -1 for a root.")
     offsets = property(lambda self: self._core.offsets, doc="Bone offsets [J, 3] in the parent's frame.")
     fixed_rotations = property(lambda self: self._core.fixed_rotations,
                                doc="Local rotations [J, 4] of joints not in the pose vector.")
-    translated_joints = property(lambda self: list(self._core.translated_joints))
-    rotated_joints = property(lambda self: list(self._core.rotated_joints))
+    translated_joints = property(lambda self: list(self._core.translated_joints),
+                                 doc="Joints with a translation in the pose vector, in its order.")
+    rotated_joints = property(lambda self: list(self._core.rotated_joints),
+                              doc="Joints with a quaternion in the pose vector, in its order.")
     feature_dim = property(lambda self: self._core.feature_dim, doc="Length D of a pose vector.")
-    num_joints = property(lambda self: self._core.num_joints)
+    num_joints = property(lambda self: self._core.num_joints, doc="Number of joints J.")
 
     @property
     def effectors(self):
@@ -71,6 +74,7 @@ class Skeleton:
         return self.joint_names[joint], np.asarray(offset)
 
     def joint_index(self, name: str) -> int:
+        """Index of the joint called ``name`` (ValueError naming the joints there are)."""
         return self._core.joint_index(name)
 
     def feature_names(self):
@@ -116,6 +120,26 @@ class Skeleton:
         Q = self._core.effector_orientations(Ym, self._core.effector_index(name))
         return Q[0] if single else Q
 
+    def local_transforms(self, Y):
+        """Each joint's transform in its parent's frame, per pose of Y [T, D]:
+        rotations [T, J, 4] (unit w, x, y, z: the pose's quaternion, or the
+        joint's fixed rotation) and translations [T, J, 3] (the bone offset
+        plus the pose's translation, if the joint has one). FK composes them:
+        R_j = R_parent R(q_j), P_j = P_parent + R_parent (o_j + t_j)."""
+        Ym, _ = self._poses(Y)
+        c, T, J = self._core, len(Ym), self.num_joints
+        quats = np.tile(self.fixed_rotations, (T, 1, 1))
+        trans = np.tile(self.offsets, (T, 1, 1))
+        for j in range(J):
+            s = c.rotation_slot(j)
+            if s >= 0:
+                q = Ym[:, s:s + 4]
+                quats[:, j] = q / np.linalg.norm(q, axis=1, keepdims=True)
+            s = c.translation_slot(j)
+            if s >= 0:
+                trans[:, j] += Ym[:, s:s + 3]
+        return quats, trans
+
     def effector_jacobian(self, y, name: str = "right_hand"):
         """d(effector position)/dy [3, D] at one pose y [D] (analytic)."""
         return self._core.effector_jacobian(as_vector("y", y), self._core.effector_index(name))
@@ -158,6 +182,7 @@ class Skeleton:
 
     @classmethod
     def load(cls, path) -> "Skeleton":
+        """Read a skeleton file written by ``save`` (or by C++ ``Skeleton::save``)."""
         return cls._wrap(_core.Skeleton.load(os.fspath(path)))
 
     def __repr__(self) -> str:

@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from gplvm_ik import datasets, experiment
+from gltf_reference import joint_positions
+from gplvm_ik import datasets, experiment, load_bvh
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
@@ -167,7 +168,8 @@ def test_solve_with_several_goals_from_a_csv(catch_files, tmp_path):
 def test_demo_writes_every_file(demo_dir):
     names = {p.name for p in demo_dir.iterdir()}
     assert {"fig1_latent.png", "fig2_train_ik.png", "fig3_test_ik.png", "fig4_poses.png", "metrics.json",
-            "model.gplvm", "model.skel", "train_ik.bvh", "test_ik.bvh", "report.html"} <= names
+            "model.gplvm", "model.skel", "report.html"} <= names
+    assert {f"{n}_{k}.{x}" for n in ("train", "test") for k in ("truth", "ik", "dls") for x in ("bvh", "glb")} <= names
     assert not [n for n in names if ".tmp" in n]
     metrics = json.loads((demo_dir / "metrics.json").read_text())
     assert metrics["results"]["train"]["sgplvm"]["hand_err_mm"]["max"] < 1.0
@@ -197,8 +199,19 @@ def test_train_and_solve(catch_files, tmp_path):
     assert r.returncode == 0, r.stderr
     solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1, ndmin=2)
     assert solved.shape[0] == 2 and (tmp_path / "solved.bvh").exists()
-    r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet")
+    r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet",
+            "--gltf")
     assert r.returncode == 0, r.stderr
+    assert "s2.glb" in r.stdout
+    # s2.glb holds the solved poses of s2.csv, in metres (the files are).
+    skeleton = load_bvh(catch_files[3]).to_features().skeleton
+    Y = np.loadtxt(tmp_path / "s2.csv", delimiter=",", skiprows=1, ndmin=2)[:, 2:]
+    P = skeleton.joint_positions(Y)
+    np.testing.assert_allclose(joint_positions(tmp_path / "s2.glb", skeleton.joint_names), P, atol=1e-6 * np.ptp(P))
+    r = _run_without("pygltflib", "solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out",
+                     tmp_path / "s3", "--quiet", "--gltf")
+    assert r.returncode == 2 and "--gltf needs pygltflib" in r.stderr and "gplvm_ik[gltf]" in r.stderr
+    assert not (tmp_path / "s3.csv").exists()
 
 
 @pytest.mark.parametrize("kind", experiment.TRAIN_KINDS)
@@ -231,3 +244,30 @@ def test_train_refuses_kinds_that_make_no_model_and_takes_inducing_with_lle(catc
     r = run("train", "--bvh", *catch_files[:2], "--kind", "bc", "--inducing", "12", "--out", tmp_path / "b.gplvm",
             "--quiet")
     assert r.returncode == 2 and "not with back constraints" in r.stderr
+
+
+def _run_without(module, *args, cwd=None):
+    """The command with ``module`` unimportable, as on a host without that extra."""
+    code = f"import sys; sys.modules[{module!r}] = None; from gplvm_ik.cli import main; sys.exit(main(sys.argv[1:]))"
+    return subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def test_without_matplotlib_the_figures_ask_for_the_plots_extra(catch_files, tmp_path):
+    r = _run_without("matplotlib", "demo", "--out", tmp_path / "out", "--trials", "2", "--max-iters", "5")
+    assert r.returncode == 2
+    assert r.stderr.strip() == ("gplvm-ik demo: error: the demo (its figures) needs matplotlib, which is not "
+                                "installed: pip install 'gplvm_ik[plots]'")
+    assert not (tmp_path / "out" / "model.gplvm").exists()  # it said so before training
+    r = _run_without("matplotlib", "evaluate", "--train", *catch_files[:2], "--test", catch_files[2], "--method",
+                     "dls", "--json", tmp_path / "m.json", "--plot", tmp_path / "figs", "--quiet")
+    assert r.returncode == 2 and "--plot needs matplotlib" in r.stderr and "gplvm_ik[plots]" in r.stderr
+    assert not (tmp_path / "m.json").exists()
+    # Everything that draws nothing works without it.
+    r = _run_without("matplotlib", "evaluate", "--train", *catch_files[:2], "--test", catch_files[2], "--method",
+                     "dls", "--json", tmp_path / "m.json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    code = ("import sys; sys.modules['matplotlib'] = None\nfrom gplvm_ik import plots, MissingExtraError\n"
+            "try:\n    plots.ik_result('x.png', 25, None, None, None, 'title')\n"
+            "except MissingExtraError as e:\n    print(e)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert r.stdout.strip() == "plotting needs matplotlib, which is not installed: pip install 'gplvm_ik[plots]'"
