@@ -175,14 +175,19 @@ double project(const IkSolver& s, Impl& w, double s2) {
     // left as it is, unmet, and SLSQP's line search steps back from it.
     // Nearer than that, many goals converge slowly but do converge (twenty
     // observed joints' orientations), so the iteration goes on. The final
-    // projection of an answer (and project()) runs to the end.
+    // projection of an answer (and project()) runs to the end, and so does
+    // every projection of a frame's second search (IkSolver::solve) when
+    // all its starts ended unmet after one gave up.
     constexpr int kStall = 2 * Impl::kAndersonDepth;
     constexpr double kFar = 1e-2;
     if (hard < best_hard_seen) {
       best_hard_seen = hard;
       best_at = it;
     }
-    if (!w.final_projection && best_hard_seen > kFar && it - best_at >= kStall) break;
+    if (!w.final_projection && !w.patient && best_hard_seen > kFar && it - best_at >= kStall) {
+      w.gave_up = true;
+      break;
+    }
     const bool done = (nh == 0 || met) && size <= tol * std::sqrt(2.0 * phi) + rounding;
     w.col = w.ya;  // this iterate
     w.ya += w.step;

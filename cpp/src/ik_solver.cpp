@@ -383,6 +383,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   w.projection_iterations = 0;
   w.start_options = options_;
   w.cut = false;
+  w.patient = w.gave_up = false;
   w.has_deadline = std::isfinite(options_.max_seconds);
   if (w.has_deadline)
     w.deadline = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.max_seconds));
@@ -395,67 +396,83 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     evaluations = 1;
   }
   auto time_left = [&] { return !w.has_deadline || !detail::past_deadline(w); };
-  int warm_evaluations = 0;
-  if (time_left()) {
-    IkResult r = solve_from(goals, x0, y0, workspace);
-    evaluations += r.iterations;
-    warm_evaluations = r.iterations;
-    // The anytime answer is only the fallback: a search that met the goals
-    // replaces it (so a budget that is never reached changes nothing).
-    if (!w.has_deadline || r.status != IkStatus::Infeasible || better(r, best)) best = std::move(r);
-  }
   const double gamma = model_->kernel().gamma;
-  // Every start after the warm one: skipped within sqrt(min_d2) kernel
-  // lengths of the answer so far, capped at restart_evaluations, and all of
-  // them together at restart_evaluations or the warm start's own count if
-  // that was more. Two restarts of 15 each made a frame cost up to four
-  // warm solves on unseen paths (a restart's evaluation projects f(x) from
-  // scratch, so it costs more than a warm one), and the frames where the
-  // restarts run (answers away from the seeds) were the tail; a shared
-  // budget keeps a frame within about twice its warm start.
-  const int restart_budget = std::max(options_.restart_evaluations, warm_evaluations);
-  int restart_used = 0;
-  auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
-    if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
-    const int cap = std::min({options_.max_evaluations, options_.restart_evaluations, restart_budget - restart_used});
-    if (cap < 1) return;
-    w.start_options.max_evaluations = cap;
-    IkResult r = solve_from(goals, xs, ys, workspace);
-    restart_used += r.iterations;
-    evaluations += r.iterations;
-    if (better(r, best)) best = std::move(r);
-  };
-  // Where the motion would go next (the dynamics' mean) and where the
-  // learned pose-to-latent map puts the previous pose: starts that know
-  // the path, not only the last point of it.
-  // The reduced formulation starts from x alone; only the joint one needs a
-  // start pose (f(x), one more GP prediction).
   const bool joint = options_.formulation == IkFormulation::Joint;
-  if (prior.active()) try_start(prior.mean, joint ? predicted_pose(prior.mean) : Vector(y0), 1e-2);
-  if (model_->back_constraints().enabled()) {
-    const Vector xs = model_->back_project(y0.transpose()).row(0).transpose();
-    try_start(xs, joint ? predicted_pose(xs) : Vector(y0), 1e-2);
-  }
-  if (options_.restarts > 0) {
-    // Also start from the training poses whose effectors lie nearest the
-    // targets, and keep the best answer: a warm start alone cannot cross
-    // between distant parts of the latent space.
-    const Index n = num_candidates(), E = static_cast<Index>(goals.size());
-    for (Index i = 0; i < n; ++i) {
-      double d = 0;
-      for (Index e = 0; e < E; ++e)  // position goals only
-        if (goals[static_cast<size_t>(e)].has_position)
-          d += (train_effectors_.row(i).segment<3>(3 * e).transpose() - goals[static_cast<size_t>(e)].target)
-                   .squaredNorm();
-      w.distance[static_cast<size_t>(i)] = {d, i};
+  // The starts: the warm one, then the dynamics' mean, the back projection
+  // and the restarts.
+  auto search = [&](bool second) {
+    w.start_options.max_evaluations = options_.max_evaluations;
+    int warm_evaluations = 0;
+    if (time_left()) {
+      IkResult r = solve_from(goals, x0, y0, workspace);
+      evaluations += r.iterations;
+      warm_evaluations = r.iterations;
+      // The anytime answer is only the fallback: a search that met the goals
+      // replaces it (so a budget that is never reached changes nothing).
+      // On a second search the warm start competes like any other.
+      if (second ? better(r, best) : (!w.has_deadline || r.status != IkStatus::Infeasible || better(r, best)))
+        best = std::move(r);
     }
-    const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
-    std::partial_sort(w.distance.begin(), w.distance.begin() + static_cast<std::ptrdiff_t>(k), w.distance.end());
-    for (size_t c = 0; c < k; ++c) {
-      // A seed within one kernel length of the answer so far adds nothing.
-      const Index i = w.distance[c].second;
-      try_start(candidate_X_.row(i).transpose(), candidate_Y_.row(i).transpose(), 1.0);
+    // Every start after the warm one: skipped within sqrt(min_d2) kernel
+    // lengths of the answer so far, capped at restart_evaluations, and all of
+    // them together at restart_evaluations or the warm start's own count if
+    // that was more. Two restarts of 15 each made a frame cost up to four
+    // warm solves on unseen paths (a restart's evaluation projects f(x) from
+    // scratch, so it costs more than a warm one), and the frames where the
+    // restarts run (answers away from the seeds) were the tail; a shared
+    // budget keeps a frame within about twice its warm start.
+    const int restart_budget = std::max(options_.restart_evaluations, warm_evaluations);
+    int restart_used = 0;
+    auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
+      if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
+      const int cap = std::min({options_.max_evaluations, options_.restart_evaluations, restart_budget - restart_used});
+      if (cap < 1) return;
+      w.start_options.max_evaluations = cap;
+      IkResult r = solve_from(goals, xs, ys, workspace);
+      restart_used += r.iterations;
+      evaluations += r.iterations;
+      if (better(r, best)) best = std::move(r);
+    };
+    // Where the motion would go next (the dynamics' mean) and where the
+    // learned pose-to-latent map puts the previous pose: starts that know
+    // the path, not only the last point of it.
+    // The reduced formulation starts from x alone; only the joint one needs a
+    // start pose (f(x), one more GP prediction).
+    if (prior.active()) try_start(prior.mean, joint ? predicted_pose(prior.mean) : Vector(y0), 1e-2);
+    if (model_->back_constraints().enabled()) {
+      const Vector xs = model_->back_project(y0.transpose()).row(0).transpose();
+      try_start(xs, joint ? predicted_pose(xs) : Vector(y0), 1e-2);
     }
+    if (options_.restarts > 0) {
+      // Also start from the training poses whose effectors lie nearest the
+      // targets, and keep the best answer: a warm start alone cannot cross
+      // between distant parts of the latent space.
+      const Index n = num_candidates(), E = static_cast<Index>(goals.size());
+      for (Index i = 0; i < n; ++i) {
+        double d = 0;
+        for (Index e = 0; e < E; ++e)  // position goals only
+          if (goals[static_cast<size_t>(e)].has_position)
+            d += (train_effectors_.row(i).segment<3>(3 * e).transpose() - goals[static_cast<size_t>(e)].target)
+                     .squaredNorm();
+        w.distance[static_cast<size_t>(i)] = {d, i};
+      }
+      const size_t k = std::min<size_t>(static_cast<size_t>(options_.restarts), static_cast<size_t>(n));
+      std::partial_sort(w.distance.begin(), w.distance.begin() + static_cast<std::ptrdiff_t>(k), w.distance.end());
+      for (size_t c = 0; c < k; ++c) {
+        // A seed within one kernel length of the answer so far adds nothing.
+        const Index i = w.distance[c].second;
+        try_start(candidate_X_.row(i).transpose(), candidate_Y_.row(i).transpose(), 1.0);
+      }
+    }
+  };
+  search(false);
+  if (best.status == IkStatus::Infeasible && w.gave_up && time_left()) {
+    // The search's projections gave up on cycling far from the goals, and
+    // every start ended unmet: the starts once more, with every projection
+    // let run (many slowly converging goals need it).
+    w.patient = true;
+    search(true);
+    w.patient = false;
   }
   if (best.status == IkStatus::Infeasible && options_.formulation == IkFormulation::Reduced && time_left()) {
     // The projection of f(x) onto the goals is Gauss-Newton and can stall
@@ -473,10 +490,11 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   return best;
 }
 
-bool IkSolver::better(const IkResult& a, const IkResult& b) {
+bool IkSolver::better(const IkResult& a, const IkResult& b) const {
   const bool fa = a.status != IkStatus::Infeasible, fb = b.status != IkStatus::Infeasible;
   if (fa != fb) return fa;
-  if (!fa) return a.error < b.error;
+  // Both unmet: the nearer, orientation goals counted as the hard rule does.
+  if (!fa) return std::max(a.error / scale_, a.orientation_error) < std::max(b.error / scale_, b.orientation_error);
   return a.objective < b.objective;
 }
 

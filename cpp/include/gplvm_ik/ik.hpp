@@ -192,8 +192,9 @@ class IkSolver {
   IkResult solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                        IkWorkspace& ws) const;
   IkResult project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const;
-  // Goals met first, then the lower objective (or, both unmet, the smaller error).
-  static bool better(const IkResult& a, const IkResult& b);
+  // Goals met first, then the lower objective (or, both unmet, the smaller
+  // error: the larger of the position error over the scale and the angle).
+  bool better(const IkResult& a, const IkResult& b) const;
   // Restart candidates: the training points (X, Y) of a dense model, the
   // inducing points and their predicted poses (Z, f(Z)) of a sparse one, so
   // that a frame's cost does not grow with N.

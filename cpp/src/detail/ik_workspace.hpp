@@ -88,6 +88,10 @@ struct IkWorkspace::Impl {
   // correction (L changes by its square; dL/dx to 1e-6, below what SLSQP's
   // tolerances resolve); at the answer, 1e-9.
   bool final_projection = false;
+  // A frame's second search after every start ended unmet and some
+  // projection gave up early on a cycling Gauss-Newton iteration (gave_up):
+  // this time none gives up.
+  bool patient = false, gave_up = false;
   // The point of the last reduced evaluation and its sigma^2 (its
   // prediction fills the likelihood workspace).
   std::vector<double> last_z;
