@@ -414,14 +414,17 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
         best = std::move(r);
     }
     // Every start after the warm one: skipped within sqrt(min_d2) kernel
-    // lengths of the answer so far, capped at restart_evaluations, and all of
-    // them together at restart_evaluations or the warm start's own count if
-    // that was more. Two restarts of 15 each made a frame cost up to four
-    // warm solves on unseen paths (a restart's evaluation projects f(x) from
-    // scratch, so it costs more than a warm one), and the frames where the
-    // restarts run (answers away from the seeds) were the tail; a shared
-    // budget keeps a frame within about twice its warm start.
-    const int restart_budget = std::max(options_.restart_evaluations, warm_evaluations);
+    // lengths of the answer so far, capped at restart_evaluations, and with
+    // shared_restart_budget all of them together at restart_evaluations or
+    // the warm start's own count if that was more. Two restarts of 15 each
+    // make a frame cost up to four warm solves on unseen paths (a restart's
+    // evaluation projects f(x) from scratch, so it costs more than a warm
+    // one), and the frames where the restarts run (answers away from the
+    // seeds) are the tail; a shared budget keeps a frame within about twice
+    // its warm start.
+    const int restart_budget = options_.shared_restart_budget
+                                   ? std::max(options_.restart_evaluations, warm_evaluations)
+                                   : std::numeric_limits<int>::max();
     int restart_used = 0;
     auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
       if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;

@@ -73,6 +73,7 @@ void bind_ik(py::module_& m) {
       .def_readwrite("max_seconds", &IkOptions::max_seconds)
       .def_readwrite("restarts", &IkOptions::restarts)
       .def_readwrite("restart_evaluations", &IkOptions::restart_evaluations)
+      .def_readwrite("shared_restart_budget", &IkOptions::shared_restart_budget)
       .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
       .def_property(
           "formulation", [](const IkOptions& o) { return o.formulation == IkFormulation::Reduced ? "reduced" : "joint"; },

@@ -158,9 +158,11 @@ class IKSolver:
     returns the best answer found that meets the hard goals (at least the
     warm start's latent point with f(x) projected onto them), with status
     ``"deadline"``; None (default) means no budget. ``restart_evaluations``
-    caps the objective evaluations of every start after the warm start, and
-    of all of them together in a frame (or the warm start's own count, if
-    more): a frame costs at most about twice its warm start.
+    caps the objective evaluations of every start after the warm start;
+    with ``shared_restart_budget=True`` also all of them together in a frame
+    (or the warm start's own count, if more), so a frame costs at most about
+    twice its warm start: a tighter tail for interactive hosts, at some cost
+    in poses (bc on the unseen shot: 10.60 -> 12.19 degrees).
     ``weights`` (one per effector, default 0): 0 makes a goal a hard
     equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
     that may be out of reach); ``orientation_weights`` do the same for
@@ -183,8 +185,9 @@ class IKSolver:
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
                  weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
-                 restarts: int = 2, restart_evaluations: int = 15, formulation: str = "reduced",
-                 orientation_weights=None, home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0):
+                 restarts: int = 2, restart_evaluations: int = 15, shared_restart_budget: bool = False,
+                 formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
+                 dynamics_weight: float = 1.0):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -198,6 +201,7 @@ class IKSolver:
         opts.max_seconds = float("inf") if max_ms is None else float(max_ms) / 1e3
         opts.restarts = int(restarts)
         opts.restart_evaluations = int(restart_evaluations)
+        opts.shared_restart_budget = bool(shared_restart_budget)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)

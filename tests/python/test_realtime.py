@@ -124,7 +124,8 @@ def test_the_starts_after_the_warm_one_share_one_budget_per_frame(catches, cap):
     frame costs at most about twice its warm start (the frame-time tail)."""
     model = gplvm_ik.ScaledGPLVM(2).fit(catches.poses.trial(0).Y, max_iters=60, seed=0)
     targets = catches.skeleton.effector_positions(catches.poses.trial(4).Y)  # a path the model never saw
-    solver = gplvm_ik.IKSolver(model, catches.skeleton, restarts=4, restart_evaluations=cap)
+    solver = gplvm_ik.IKSolver(model, catches.skeleton, restarts=4, restart_evaluations=cap,
+                               shared_restart_budget=True)
     warm = gplvm_ik.IKSolver(model, catches.skeleton, restarts=0)
     path = solver.solve_trajectory(targets)
     x, y = solver.start()
@@ -136,3 +137,8 @@ def test_the_starts_after_the_warm_one_share_one_budget_per_frame(catches, cap):
         x, y = path.X[t], path.Y[t]
     assert max(extra) > 0  # restarts ran
     assert path.converged_fraction == 1.0
+    # Without the shared budget (the default) the restarts together may take more.
+    free = gplvm_ik.IKSolver(model, catches.skeleton, restarts=4, restart_evaluations=cap).solve_trajectory(targets)
+    assert np.sum(free.iterations) >= np.sum(path.iterations)
+    if cap == 15:  # four restarts of up to 15 each, against max(15, the warm start's) together
+        assert np.max(free.iterations) > np.max(path.iterations)

@@ -54,12 +54,16 @@ struct IkOptions {
   // the answer so far are skipped. 0 gives the paper's method exactly.
   int restarts = 2;
   // Objective evaluations each start after the warm start may take (the
-  // restarts, the dynamics' mean, the back projection), and all of them
-  // together in one frame (or as many as the warm start took, if more). A
-  // start that has not settled by then is searching a flat region far from
-  // what the model knows; its best point so far still competes. Bounds the
-  // frame's tail: about twice its warm start.
+  // restarts, the dynamics' mean, the back projection). A start that has
+  // not settled by then is searching a flat region far from what the model
+  // knows; its best point so far still competes. Bounds the frame's tail.
   int restart_evaluations = 15;
+  // All those starts of a frame together take at most restart_evaluations
+  // (or as many as the warm start took, if more): a frame then costs about
+  // twice its warm start, a tighter tail for interactive hosts (the posing
+  // page), at some cost in poses (the shot with back constraints: 10.60 ->
+  // 12.19 degrees), so off by default.
+  bool shared_restart_budget = false;
   // Scales the dynamics prior of a model with dynamics in solve_trajectory
   // (1: the model's own predictive density; 0: dynamics ignored).
   double dynamics_weight = 1.0;
