@@ -41,6 +41,7 @@ set(GPLVM_IK_BLA_VENDOR "${BLA_VENDOR}")
 include(GNUInstallDirs)
 
 add_library(gplvm_ik
+  cpp/src/blas.cpp
   cpp/src/kernel.cpp
   cpp/src/scaled_gplvm.cpp
   cpp/src/training.cpp

@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "bindings.hpp"
+#include "gplvm_ik/blas.hpp"
 #include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/io.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
@@ -35,6 +36,9 @@ py::dict gradient_dict(const SgplvmGradient& g) {
 }  // namespace
 
 void bind_gplvm(py::module_& m) {
+  m.def("blas_threads", &blas_threads, "OpenBLAS's thread count (0 with another BLAS).");
+  m.def("set_blas_threads", &set_blas_threads, py::arg("n"),
+        "Sets OpenBLAS's thread count for the process; False (nothing done) with another BLAS.");
   m.def(
       "sgplvm_objective",
       [](const MatrixRef& Y, const MatrixRef& X, double alpha, double beta, double gamma, const VectorRef& w) {

@@ -10,13 +10,15 @@ from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_obj
 from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
 from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
                             topology_objective, topology_prior_weights)
+from gplvm_ik.selection import Selection, select
 from gplvm_ik.skeleton import Skeleton
-from gplvm_ik import baselines, datasets, evaluation  # submodules reachable as gplvm_ik.NAME
+from gplvm_ik import baselines, datasets, evaluation, selection  # submodules reachable as gplvm_ik.NAME
 
 __all__ = [
     "baselines",
     "datasets",
     "evaluation",
+    "selection",
     "BvhError",
     "FileFormatError",
     "IKResult",
@@ -26,6 +28,7 @@ __all__ = [
     "NumericalError",
     "PoseData",
     "ScaledGPLVM",
+    "Selection",
     "Skeleton",
     "TrajectoryResult",
     "load_bvh",
@@ -34,6 +37,7 @@ __all__ = [
     "lle_weights",
     "topology_objective",
     "topology_prior_weights",
+    "select",
     "sgplvm_objective",
     "initial_inducing",
     "write_bvh",

@@ -9,10 +9,11 @@ import os
 import pathlib
 import re
 import sys
+from typing import Optional
 
 import numpy as np
 
-from gplvm_ik import datasets, evaluation, report
+from gplvm_ik import datasets, evaluation, report, selection
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.experiment import (METHODS, MODEL_KINDS, TRAIN_KINDS, CommandError, Goals, check_same_layout,
                                  fit_model, infer_mm_per_unit, load_spec, parse_joints, parse_spec, solve_test,
@@ -22,11 +23,19 @@ from gplvm_ik.mocap import PoseData
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
+EVALUATE_METHODS = METHODS + ("auto",)  # auto: the model chosen by cross-validation on the training files
+
 # -- subcommands ----------------------------------------------------------------
 
 def cmd_evaluate(args) -> int:
-    if args.method not in METHODS:
-        raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(METHODS)}")
+    if args.method not in EVALUATE_METHODS:
+        raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(EVALUATE_METHODS)}")
+    auto = args.method == "auto"
+    given = [_SELECTION_OPTIONS[n] for n in _SELECTION_OPTIONS if getattr(args, n) is not None]
+    if given and not auto:
+        raise CommandError(f"{', '.join(given)} choose among models for --method auto only")
+    if auto and args.inducing is not None:
+        raise CommandError("--method auto selects among dense models: --inducing does not apply")
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
@@ -45,19 +54,29 @@ def cmd_evaluate(args) -> int:
         how = f"inferred: {unit}"
         print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({unit}); pass --mm-per-unit to set it",
               file=sys.stderr)
-    model, seconds = None, 0.0
-    kind = MODEL_KINDS[args.method]
-    if kind is not None:
-        kind = dict(kind, **_sparse_kind(args, kind))
+    model, seconds, chosen, restarts = None, 0.0, None, None
+    method, latent_dim = args.method, args.latent_dim
+    if auto:
+        # Only the training poses go in: the choice cannot see the test files.
+        chosen = _run_selection(args, train, goals)
+        model, seconds = chosen.model, chosen.seconds["selection_wall"] + chosen.seconds["refit"]
+        method, latent_dim, restarts = "sgplvm", chosen.chosen.latent_dim, chosen.chosen.restarts
+        print(f"gplvm-ik evaluate: auto chose {chosen.chosen.label} (mean pose error "
+              f"{chosen.score(chosen.chosen).mean:.3g} deg over {len(chosen.folds)} folds)", file=sys.stderr)
+    elif MODEL_KINDS[args.method] is not None:
+        kind = dict(MODEL_KINDS[args.method] or {})
+        kind.update(_sparse_kind(args, kind))
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
-    out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
+    out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
            "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
            "joints": train.modelled_joints,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
-           "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
+           "train_seconds": float(seconds), "mm_per_unit": float(mm),
+           "selection": None if chosen is None else chosen.to_dict(), "tests": []}
     for k, (spec, data) in enumerate(tests):
-        result, targets = solve_test(args.method, model, train, data, progress=not args.quiet, goals=goals)
-        out["tests"].append(test_metrics(args.method, result, data, spec.label, mm, model, train, goals))
+        result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
+                                     restarts=restarts)
+        out["tests"].append(test_metrics(method, result, data, spec.label, mm, model, train, goals))
         if args.plot:
             path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
                                None if len(tests) == 1 else k, goals)
@@ -82,6 +101,82 @@ def _sparse_kind(args, kind: dict) -> dict:
         raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with back "
                            "constraints or dynamics")
     return {"inducing": args.inducing, "approximation": args.approximation}
+
+
+# The selection's options (argparse dest -> flag), which only --method auto takes in evaluate.
+_SELECTION_OPTIONS = {"kinds": "--kinds", "latent_dims": "--latent-dims", "restarts_grid": "--restarts",
+                      "folds": "--folds", "workers": "--workers", "scheduler": "--scheduler",
+                      "select_iters": "--select-iters"}
+
+
+def _int_list(text: Optional[str], option: str):
+    if text is None:
+        return None
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise CommandError(f"{option} needs comma-separated whole numbers; got '{text}'") from None
+    return values
+
+
+def _selection_grid(args) -> selection.Grid:
+    default = selection.Grid()
+    kinds = tuple(k.strip() for k in args.kinds.split(",")) if args.kinds else default.kinds
+    try:
+        return selection.Grid(kinds, _int_list(args.latent_dims, "--latent-dims") or default.latent_dims,
+                              _int_list(args.restarts_grid, "--restarts") or default.restarts)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+
+
+def _run_selection(args, train: PoseData, goals: Goals) -> selection.Selection:
+    """The cross-validated choice on ``train`` alone (select and evaluate --method auto)."""
+    grid = _selection_grid(args)
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f"--workers must be >= 1; got {args.workers}")
+    client = None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
+        client = Client(args.scheduler)
+    try:
+        return selection.select(train, grid, goals.effectors, goals.oriented, folds=args.folds,
+                                max_iters=args.select_iters or args.max_iters, refit_iters=args.max_iters,
+                                seed=args.seed, workers=args.workers, client=client, progress=not args.quiet)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def cmd_select(args) -> int:
+    goals = Goals.parse(args.effectors, args.orientation)
+    joints = parse_joints(args.joints)
+    train = PoseData.concatenate([load_spec(parse_spec(s), joints=joints, effectors=goals.effectors)
+                                  for s in args.train])
+    train = subsample(train, args.max_train_frames)
+    sel = _run_selection(args, train, goals)
+    json_path = sel.save(args.out)
+    print(sel.format_table())
+    sec = sel.seconds
+    print(f"chose {sel.chosen.label} ({len(sel.folds)} folds: {', '.join(f.label for f in sel.folds)}; "
+          f"selection {sec['selection_wall']:.1f} s, refit {sec['refit']:.1f} s)")
+    print(f"model: {args.out}  skeleton: {pathlib.Path(args.out).with_suffix('.skel')}  selection: {json_path}")
+    return 0
+
+
+def _ik_restarts(args) -> int:
+    """--restarts, else the restarts a selection chose for the model (its .selection.json), else 2."""
+    if args.restarts is not None:
+        if args.restarts < 0:
+            raise CommandError(f"--restarts must be >= 0; got {args.restarts}")
+        return args.restarts
+    try:
+        saved = selection.saved_restarts(args.model)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    return 2 if saved is None else saved
 
 
 def _plot_poses(folder, method, result, train, test, targets, label, index=None, goals=Goals()) -> pathlib.Path:
@@ -162,8 +257,8 @@ def cmd_solve(args) -> int:
     if skeleton.feature_dim != model.Y.shape[1]:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
-    result = IKSolver(model, skeleton, goals.effectors).solve_trajectory(targets, progress=not args.quiet,
-                                                                        orientations=orientations)
+    result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args)).solve_trajectory(
+        targets, progress=not args.quiet, orientations=orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
@@ -199,7 +294,8 @@ def cmd_batch(args) -> int:
     orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
     try:
         results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
-                              orientations=orientations, effectors=list(goals.effectors))
+                              orientations=orientations, effectors=list(goals.effectors),
+                              restarts=_ik_restarts(args))
     finally:
         if client is not None:
             client.close()
@@ -361,6 +457,33 @@ def _goal_arguments(p, orientation: bool = True) -> None:
                        help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
 
 
+def _restarts_argument(p) -> None:
+    p.add_argument("--restarts", type=int, default=None, metavar="N",
+                   help="IK restarts per frame (default: what gplvm-ik select chose for the model, in its "
+                        ".selection.json, else 2; 0 is the paper's method)")
+
+
+def _selection_arguments(p) -> None:
+    p.add_argument("--kinds", metavar="A,B,...", default=None,
+                   help="the model kinds to choose among (default " + ",".join(selection.KINDS) + ")")
+    p.add_argument("--latent-dims", metavar="Q,...", default=None,
+                   help="latent dimensions to choose among (default "
+                        + ",".join(map(str, selection.LATENT_DIMS)) + ")")
+    p.add_argument("--restarts", dest="restarts_grid", metavar="R,...", default=None,
+                   help="IK restarts to choose among (default " + ",".join(map(str, selection.RESTARTS)) + ")")
+    p.add_argument("--folds", type=int, default=None, metavar="K",
+                   help="folds: by default one per training trial left out (at most "
+                        f"{selection.MAX_TRIAL_FOLDS}), or {selection.BLOCK_FOLDS} contiguous blocks of frames "
+                        "with fewer than three trials")
+    p.add_argument("--select-iters", type=int, default=None, metavar="N",
+                   help="SCG iterations of the selection's fits (default --max-iters; the winner's refit always "
+                        "takes --max-iters)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local threads for the folds (default: the machine's cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the folds on a dask.distributed scheduler (tcp://host:8786) instead")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gplvm-ik", description="Scaled GPLVM inverse kinematics: the paper's experiment.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -392,6 +515,19 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(func=cmd_train)
 
+    sel = sub.add_parser("select", help="choose a model by cross-validation on the training files (leave one "
+                                        "trial out), refit the winner on all of them and save it")
+    sel.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
+    sel.add_argument("--out", default="model.gplvm",
+                     help="model file (the skeleton goes beside it, .skel, and the choice and table, .selection.json)")
+    sel.add_argument("--max-iters", type=int, default=300, help="SCG iterations (default 300)")
+    sel.add_argument("--max-train-frames", type=int, default=None, metavar="M")
+    sel.add_argument("--seed", type=int, default=0)
+    _goal_arguments(sel)
+    _selection_arguments(sel)
+    sel.add_argument("--quiet", action="store_true")
+    sel.set_defaults(func=cmd_select)
+
     solve = sub.add_parser("solve", help="solve IK for hand targets (CSV) or a BVH's hand path")
     solve.add_argument("--model", required=True)
     solve.add_argument("--skeleton", help="skeleton file (default: the model's .skel)")
@@ -399,6 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
                                          "orientation goal")
     solve.add_argument("--bvh", help="take the goals' path (and skeleton) of this BVH file")
     _goal_arguments(solve)
+    _restarts_argument(solve)
     solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
     solve.add_argument("--quiet", action="store_true")
     solve.set_defaults(func=cmd_solve)
@@ -413,6 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="a dask.distributed scheduler (tcp://host:8786); default: this machine's cores")
     batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(batch)
+    _restarts_argument(batch)
     batch.add_argument("--quiet", action="store_true")
     batch.set_defaults(func=cmd_batch)
 
@@ -423,8 +561,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--method", required=True,
                     help="sgplvm (the default IK), paper (restarts=0), dls (classical IK), nn (nearest training "
                          "pose then DLS), bc (back constraints), gpdm, bgpdm (balanced GPDM), bc+gpdm, lle (the "
-                         "LLE topology prior), bc+lle, or oracle (diagnostic: the model's best pose, found knowing "
-                         "the truth)")
+                         "LLE topology prior), bc+lle, oracle (diagnostic: the model's best pose, found knowing "
+                         "the truth), or auto (the model gplvm-ik select would choose, by cross-validation on the "
+                         "training files only)")
     ev.add_argument("--latent-dim", type=int, default=2)
     ev.add_argument("--max-train-frames", type=int, default=None, metavar="M")
     ev.add_argument("--max-iters", type=int, default=300)
@@ -432,6 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(ev)
     _sparse_arguments(ev)
+    _selection_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT")
     ev.add_argument("--plot", metavar="DIR", help="also write fig4_poses.png there: the truth, this method and DLS "
                                                  "as stick figures at evenly spaced frames of each test path")

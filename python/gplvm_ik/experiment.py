@@ -220,10 +220,11 @@ def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progre
 
 
 def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False,
-               goals: Goals = Goals()) -> Tuple[TrajectoryResult, np.ndarray]:
+               goals: Goals = Goals(), restarts: Optional[int] = None) -> Tuple[TrajectoryResult, np.ndarray]:
     """Solves the goals' path along ``test`` (its effectors' true positions,
     and orientations where asked) with ``test``'s own skeleton; returns
-    (result, targets [T, E, 3])."""
+    (result, targets [T, E, 3]). ``restarts``: the IK's, for a learned
+    method (default: 0 for paper, else 2)."""
     targets = goals.targets(test)
     orient = goals.orientations(test)
     effectors = list(goals.effectors)
@@ -233,7 +234,9 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
         return NearestPoseSolver(train, test.skeleton, effectors).solve_trajectory(targets, orient), targets
     if method == "oracle":
         return OracleSolver(model, test.skeleton, effectors).solve_trajectory(targets, test.Y, orient), targets
-    solver = IKSolver(model, test.skeleton, effectors, restarts=0 if method == "paper" else 2)
+    if restarts is None:
+        restarts = 0 if method == "paper" else 2
+    solver = IKSolver(model, test.skeleton, effectors, restarts=restarts)
     return solver.solve_trajectory(targets, progress=progress, orientations=orient), targets
 
 

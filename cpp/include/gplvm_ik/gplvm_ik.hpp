@@ -1,5 +1,6 @@
 #pragma once
 // Everything a C++ host needs: #include <gplvm_ik/gplvm_ik.hpp>.
+#include "gplvm_ik/blas.hpp"
 #include "gplvm_ik/errors.hpp"
 #include "gplvm_ik/ik.hpp"
 #include "gplvm_ik/io.hpp"
