@@ -35,6 +35,7 @@ bench: install
 	$(PY) bench/bench_ik.py
 	$(PY) bench/bench_fit.py
 	$(PY) bench/bench_sparse.py
+	$(PY) bench/bench_select.py
 
 # The C++ library, its tests and the C++ host under ASan + UBSan, the host's
 # threads under TSan, and a 60 s fuzz run per file reader (tools/sanitize.sh).

@@ -36,6 +36,7 @@ def cmd_evaluate(args) -> int:
         raise CommandError(f"{', '.join(given)} choose among models for --method auto only")
     if auto and args.inducing is not None:
         raise CommandError("--method auto selects among dense models: --inducing does not apply")
+    grid = _selection_grid(args) if auto else None  # bad grids fail before any work
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
@@ -58,7 +59,7 @@ def cmd_evaluate(args) -> int:
     method, latent_dim = args.method, args.latent_dim
     if auto:
         # Only the training poses go in: the choice cannot see the test files.
-        chosen = _run_selection(args, train, goals)
+        chosen = _run_selection(args, train, goals, grid)
         model, seconds = chosen.model, chosen.seconds["selection_wall"] + chosen.seconds["refit"]
         method, latent_dim, restarts = "sgplvm", chosen.chosen.latent_dim, chosen.chosen.restarts
         print(f"gplvm-ik evaluate: auto chose {chosen.chosen.label} (mean pose error "
@@ -120,6 +121,8 @@ def _int_list(text: Optional[str], option: str):
 
 
 def _selection_grid(args) -> selection.Grid:
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f"--workers must be >= 1; got {args.workers}")
     default = selection.Grid()
     kinds = tuple(k.strip() for k in args.kinds.split(",")) if args.kinds else default.kinds
     try:
@@ -129,11 +132,8 @@ def _selection_grid(args) -> selection.Grid:
         raise CommandError(str(exc)) from None
 
 
-def _run_selection(args, train: PoseData, goals: Goals) -> selection.Selection:
+def _run_selection(args, train: PoseData, goals: Goals, grid: selection.Grid) -> selection.Selection:
     """The cross-validated choice on ``train`` alone (select and evaluate --method auto)."""
-    grid = _selection_grid(args)
-    if args.workers is not None and args.workers < 1:
-        raise CommandError(f"--workers must be >= 1; got {args.workers}")
     client = None
     if args.scheduler:
         try:
@@ -151,12 +151,13 @@ def _run_selection(args, train: PoseData, goals: Goals) -> selection.Selection:
 
 
 def cmd_select(args) -> int:
+    grid = _selection_grid(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
     train = PoseData.concatenate([load_spec(parse_spec(s), joints=joints, effectors=goals.effectors)
                                   for s in args.train])
     train = subsample(train, args.max_train_frames)
-    sel = _run_selection(args, train, goals)
+    sel = _run_selection(args, train, goals, grid)
     json_path = sel.save(args.out)
     print(sel.format_table())
     sec = sel.seconds

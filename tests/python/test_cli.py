@@ -8,12 +8,12 @@ import sys
 import numpy as np
 import pytest
 
-from gplvm_ik import datasets, experiment
+from gplvm_ik import cli, datasets, experiment
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests",
-        "effectors", "orientation_goals", "joints"}
+        "effectors", "orientation_goals", "joints", "selection"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
              "ms_per_frame", "converged_fraction", "goals", "effectors"}
 
@@ -44,7 +44,7 @@ def check_schema(out):
         assert set(t["ms_per_frame"]) == {"median", "p95", "p99", "max"}
 
 
-@pytest.mark.parametrize("method", experiment.METHODS)
+@pytest.mark.parametrize("method", cli.EVALUATE_METHODS)
 def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, method):
     args = ["evaluate", "--train", *catch_files[:3], "--test", catch_files[3], f"{catch_files[0]}:5-25",
             "--method", method, "--max-iters", "60", "--json", tmp_path / "out.json", "--quiet"]
@@ -54,6 +54,7 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
     out = json.loads((tmp_path / "out.json").read_text())
     check_schema(out)
     assert out["method"] == method and out["mm_per_unit"] == 1000.0 and len(out["tests"]) == 2
+    assert (out["selection"] is None) == (method != "auto")
     assert out["tests"][1]["file"] == "catch0.bvh:5-25" and out["tests"][1]["frames"] == 20
     for t in out["tests"]:
         assert t["hand_err_mm"]["max"] < 1.0
@@ -65,6 +66,8 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
     # A rerun with the same seed gives the same numbers (timings aside).
     r2 = run(*args[:-3], "--json", tmp_path / "again.json", "--quiet")
     again = json.loads((tmp_path / "again.json").read_text())
+    if method == "auto":
+        assert again["selection"]["table"] == out["selection"]["table"]
     for a, b in zip(out["tests"], again["tests"]):
         assert a["pose_err_deg"] == b["pose_err_deg"] and a["hand_err_mm"] == b["hand_err_mm"]
         assert a["latent_jump_ratio"] == b["latent_jump_ratio"]
@@ -112,6 +115,15 @@ def test_mm_per_unit_inference_on_real_rigs():
     (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--joints", "full", "--json", "o.json"],
      "cannot recognise this rig for joints='full' (no joint for: right_thigh"),
     (["solve", "--model", "{f}", "--effectors", "right_hand,,head", "--targets", "t.csv"], "empty effector name"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--folds", "3", "--json", "o.json"],
+     "--folds choose among models for --method auto only"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "auto", "--kinds", "bc,magic", "--json", "o.json"],
+     "unknown model kind(s) magic for selection"),
+    (["select", "--train", "{f}", "--kinds", "paper"], "paper is sgplvm with restarts 0"),
+    (["select", "--train", "{f}", "--latent-dims", "2,x"], "--latent-dims needs comma-separated whole numbers"),
+    (["select", "--train", "{f}", "--workers", "0"], "--workers must be >= 1"),
+    (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "auto", "--inducing", "20", "--json", "o.json"],
+     "--method auto selects among dense models"),
 ])
 def test_bad_command_lines_give_one_line_errors(catch_files, tmp_path, args, message):
     args = [a.replace("{f}", str(catch_files[0])) for a in args]

@@ -1,0 +1,108 @@
+"""The cross-validated choice (``evaluate --method auto``) on the README's
+three unseen CMU paths, with one goal (the right hand) and two (right hand
+and head): which candidate the selection chose on the training files
+alone, its pose error on each unseen path, the best single method of
+``gplvm-ik evaluate`` on that path at the README's settings (q = 2, known
+only afterwards; the oracle, which needs the truth, is left out) and the
+nearest-pose lookup (nn).
+
+Settings as the README's tables: 300 SCG iterations, seed 0, at most 400
+training frames, the default joints. Every number is the one ``gplvm-ik
+evaluate`` prints for the same arguments (the fits and solves are its own
+functions). Prints a table per goal set and writes OUT/auto_selection.json.
+
+Usage: python examples/auto_selection.py [OUT] [--goals hand,hand+head]   (needs ../shared/data/cmu; about
+15 minutes on two cores)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+from gplvm_ik import PoseData, evaluation, experiment, select
+from gplvm_ik.experiment import Goals, fit_model, load_spec, parse_spec, solve_test, subsample
+
+CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
+GOAL_SETS = {"hand": Goals(("right_hand",)), "hand+head": Goals(("right_hand", "head"))}
+SINGLE = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "dls", "nn"]
+SPLITS = [
+    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
+    ("catch", ["143_20_30fps.bvh:0-180"], ["143_20_30fps.bvh:180-270"]),
+]
+
+
+def pose_error(method, model, train, test, goals, restarts=None) -> float:
+    result, _ = solve_test(method, model, train, test, goals=goals, restarts=restarts)
+    return evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y).mean()
+
+
+def run(goal_names, out: pathlib.Path) -> dict:
+    results: dict = {}
+    for goal_name in goal_names:
+        goals = GOAL_SETS[goal_name]
+        for split, train_files, test_files in SPLITS:
+            load = lambda text: load_spec(parse_spec(str(CMU / text)), effectors=goals.effectors)  # noqa: E731
+            train = subsample(PoseData.concatenate([load(f) for f in train_files]), 400)
+            tests = [load(f) for f in test_files]
+            t0 = time.perf_counter()
+            sel = select(train, effectors=goals.effectors, max_iters=300, seed=0, workers=2)
+            print(f"[{goal_name} {split}] chose {sel.chosen.label} in {time.perf_counter() - t0:.0f} s "
+                  f"(selection {sel.seconds['selection_wall']:.0f} s)", file=sys.stderr)
+            models = {}
+            for method in SINGLE:
+                options = experiment.MODEL_KINDS[method]
+                key = None if options is None else tuple(sorted(options.items()))
+                if key is not None and key not in models:
+                    models[key] = fit_model(train, 2, 300, 0, progress=False, **options)[0]
+            for spec_text, test in zip(test_files, tests):
+                row = {"chosen": sel.chosen.label, "cv_score": sel.score(sel.chosen).mean,
+                       "auto": pose_error("sgplvm", sel.model, train, test, goals, sel.chosen.restarts),
+                       "single": {}}
+                for method in SINGLE:
+                    options = experiment.MODEL_KINDS[method]
+                    model = None if options is None else models[tuple(sorted(options.items()))]
+                    row["single"][method] = pose_error(method, model, train, test, goals)
+                results.setdefault(goal_name, {})[spec_text] = row
+                print(f"[{goal_name} {spec_text}] auto {row['auto']:.2f}, "
+                      + ", ".join(f"{m} {e:.2f}" for m, e in row["single"].items()), file=sys.stderr)
+            results.setdefault("tables", {}).setdefault(goal_name, {})[split] = sel.to_dict()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "auto_selection.json").write_text(json.dumps(results, indent=1) + "\n")
+    return results
+
+
+def print_tables(results: dict, goal_names) -> None:
+    for goal_name in goal_names:
+        print(f"\n### goals: {GOAL_SETS[goal_name].label} (mean pose error, degrees)\n")
+        print("| unseen path | auto chose (CV score) | auto | best single method | auto / best | nn | auto vs nn |")
+        print("|---|---|---|---|---|---|---|")
+        for path, row in results[goal_name].items():
+            best = min(row["single"], key=row["single"].get)
+            b, nn, auto = row["single"][best], row["single"]["nn"], row["auto"]
+            print(f"| {path} | {row['chosen']} ({row['cv_score']:.2f}) | {auto:.2f} | {best} {b:.2f} | "
+                  f"{auto / b:.3f} | {nn:.2f} | {100 * (auto / nn - 1):+.1f}% |")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("out", nargs="?", default="out/auto_selection")
+    p.add_argument("--goals", default=",".join(GOAL_SETS), help="goal sets: " + ", ".join(GOAL_SETS))
+    args = p.parse_args(argv)
+    if not CMU.is_dir():
+        print(f"needs the CMU trials in {CMU}", file=sys.stderr)
+        return 2
+    names = [g for g in args.goals.split(",") if g]
+    unknown = [g for g in names if g not in GOAL_SETS]
+    if unknown:
+        print(f"unknown goal sets: {', '.join(unknown)}", file=sys.stderr)
+        return 2
+    print_tables(run(names, pathlib.Path(args.out)), names)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
