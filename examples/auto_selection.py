@@ -40,6 +40,10 @@ def pose_error(method, model, train, test, goals, restarts=None) -> float:
     return evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y).mean()
 
 
+def _key(options: dict) -> tuple:
+    return tuple(sorted(options.items()))
+
+
 def run(goal_names, out: pathlib.Path) -> dict:
     results: dict = {}
     for goal_name in goal_names:
@@ -52,23 +56,23 @@ def run(goal_names, out: pathlib.Path) -> dict:
             sel = select(train, effectors=goals.effectors, max_iters=300, seed=0, workers=2)
             print(f"[{goal_name} {split}] chose {sel.chosen.label} in {time.perf_counter() - t0:.0f} s "
                   f"(selection {sel.seconds['selection_wall']:.0f} s)", file=sys.stderr)
-            models = {}
+            models: dict = {}  # paper uses the plain model: one fit per distinct kind
             for method in SINGLE:
                 options = experiment.MODEL_KINDS[method]
-                key = None if options is None else tuple(sorted(options.items()))
-                if key is not None and key not in models:
-                    models[key] = fit_model(train, 2, 300, 0, progress=False, **options)[0]
+                if options is not None and _key(options) not in models:
+                    models[_key(options)] = fit_model(train, 2, 300, 0, progress=False, **options)[0]
             for spec_text, test in zip(test_files, tests):
-                row = {"chosen": sel.chosen.label, "cv_score": sel.score(sel.chosen).mean,
-                       "auto": pose_error("sgplvm", sel.model, train, test, goals, sel.chosen.restarts),
-                       "single": {}}
+                single: dict = {}
                 for method in SINGLE:
                     options = experiment.MODEL_KINDS[method]
-                    model = None if options is None else models[tuple(sorted(options.items()))]
-                    row["single"][method] = pose_error(method, model, train, test, goals)
+                    model = None if options is None else models[_key(options)]
+                    single[method] = pose_error(method, model, train, test, goals)
+                row = {"chosen": sel.chosen.label, "cv_score": sel.score(sel.chosen).mean,
+                       "auto": pose_error("sgplvm", sel.model, train, test, goals, sel.chosen.restarts),
+                       "single": single}
                 results.setdefault(goal_name, {})[spec_text] = row
                 print(f"[{goal_name} {spec_text}] auto {row['auto']:.2f}, "
-                      + ", ".join(f"{m} {e:.2f}" for m, e in row["single"].items()), file=sys.stderr)
+                      + ", ".join(f"{m} {e:.2f}" for m, e in single.items()), file=sys.stderr)
             results.setdefault("tables", {}).setdefault(goal_name, {})[split] = sel.to_dict()
     out.mkdir(parents=True, exist_ok=True)
     (out / "auto_selection.json").write_text(json.dumps(results, indent=1) + "\n")

@@ -57,7 +57,7 @@ def cmd_evaluate(args) -> int:
               file=sys.stderr)
     model, seconds, chosen, restarts = None, 0.0, None, None
     method, latent_dim = args.method, args.latent_dim
-    if auto:
+    if grid is not None:  # auto
         # Only the training poses go in: the choice cannot see the test files.
         chosen = _run_selection(args, train, goals, grid)
         model, seconds = chosen.model, chosen.seconds["selection_wall"] + chosen.seconds["refit"]
