@@ -2,29 +2,32 @@
 # Reproduces the results tables of README.md: every IK method of
 # `gplvm-ik evaluate --method` (the scaled GPLVM IK, the paper's method, the
 # learned structures bc / gpdm / bgpdm / bc+gpdm / lle / bc+lle, the baselines dls and nn,
-# and the oracle diagnostic) on training and held-out hand paths, on the
-# synthetic catches (make demo) and on real CMU trials from ../shared.
-# Usage: bash examples/paper_results.sh [OUTDIR]   (about 4 minutes on 2 cores)
+# the oracle diagnostic, and auto: the model chosen by cross-validation on the
+# training files) on training and held-out hand paths, on the synthetic
+# catches (make demo) and on real CMU trials from ../shared.
+# Usage: bash examples/paper_results.sh [OUTDIR]   (about 6 minutes on 2 cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/results}
 cmu=../shared/data/cmu
 py=.venv/bin/python
-methods="sgplvm paper dls nn bc gpdm bgpdm bc+gpdm lle bc+lle oracle"
+methods="auto sgplvm paper dls nn bc gpdm bgpdm bc+gpdm lle bc+lle oracle"
 mkdir -p "$out"
 $py -m gplvm_ik demo --out "$out/synthetic" > "$out/demo.log" 2>&1
 if [ -d "$cmu" ]; then
   for m in $methods; do
+    # Two runs at a time: auto's folds on one thread each.
+    extra=$([ "$m" = auto ] && echo "--workers 1" || true)
     # Character Creator rig: train on three dribbling trials (400 frames at
     # most), test on part of one of them (a training path) and on two trials
     # the model never saw: the basketball shot and a punch.
     echo "$py -m gplvm_ik evaluate --train $cmu/006_02.bvh $cmu/006_10.bvh $cmu/006_12.bvh \
       --test $cmu/006_02.bvh:0-100 $cmu/006_14.bvh $cmu/002_05.bvh:0-150 --max-train-frames 400 \
-      --method $m --json $out/cc_$m.json --quiet"
+      --method $m $extra --json $out/cc_$m.json --quiet"
     # The CMU catch-and-throw trial: the first 180 frames (25 Hz) train, the rest is held out.
     echo "$py -m gplvm_ik evaluate --train $cmu/143_20_30fps.bvh:0-180 \
       --test $cmu/143_20_30fps.bvh:0-90 $cmu/143_20_30fps.bvh:180-270 --max-train-frames 400 \
-      --method $m --json $out/catch_$m.json --quiet"
+      --method $m $extra --json $out/catch_$m.json --quiet"
   done | xargs -P 2 -I{} bash -c "{} 2> /dev/null"
 fi
 $py examples/results_table.py "$out"

@@ -8,15 +8,18 @@ import pathlib
 import sys
 
 out = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "out/results")
-METHODS = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "dls", "nn", "oracle"]
-LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle"]
+METHODS = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "auto", "dls", "nn", "oracle"]
+LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "auto"]
 runs: dict = {}
 for stem, data in (("cc", "CMU CC rig"), ("catch", "CMU 143_20 catch")):
     for m in METHODS:
         p = out / f"{stem}_{m}.json"
         if p.exists():
-            for t in json.loads(p.read_text())["tests"]:
+            result = json.loads(p.read_text())
+            for t in result["tests"]:
                 runs.setdefault((data, t["file"]), {})[m] = t
+                if result.get("selection"):  # auto: name what it chose
+                    t["chosen"] = result["selection"]["chosen"]["label"]
 
 print("| data | test path | method | hand error mm (max) | pose error deg (mean / max) | pose step error deg (mean) "
       "| latent jump ratio | ms/frame (median / p99 / max) |")
@@ -27,7 +30,8 @@ for (data, f), by in runs.items():
             t = by[m]
             j = "-" if t["latent_jump_ratio"] is None else f"{t['latent_jump_ratio']:.3g}"
             ms = t["ms_per_frame"]
-            print(f"| {data} | {f} | {m} | {t['hand_err_mm']['max']:.2g} | {t['pose_err_deg']['mean']:.3g} / "
+            name = f"{m} ({t['chosen']})" if "chosen" in t else m
+            print(f"| {data} | {f} | {name} | {t['hand_err_mm']['max']:.2g} | {t['pose_err_deg']['mean']:.3g} / "
                   f"{t['pose_err_deg']['max']:.3g} | {t['pose_step_err_deg']['mean']:.3g} | {j} | "
                   f"{ms['median']:.3g} / {ms['p99']:.3g} / {ms['max']:.3g} |")
 print()
