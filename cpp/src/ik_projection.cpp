@@ -77,6 +77,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
   const bool near = w.have_offset && s.model().kernel().gamma * (w.x - w.offset_x).squaredNorm() < 0.04;
   if (near) w.ya = (w.likelihood.f + w.offset).cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
   else w.ya = w.likelihood.f.cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
+  couple_velocities(s, w, w.ya);  // a path's velocity entries follow the pose (ik_velocity.cpp)
   double best_hard = std::numeric_limits<double>::infinity(), best_phi = 0;
   w.best_ya = w.ya;
   // Which iterate to keep: while the hard goals are unmet, the one nearest
@@ -109,9 +110,10 @@ double project(const IkSolver& s, Impl& w, double s2) {
     // g = M (y - f) / s2 + 2 Js^T Omega rs.
     w.g = w2.cwiseProduct(w.ya - w.likelihood.f) / s2;
     if (ns > 0) w.g.noalias() += 2.0 * w.Js.topRows(ns).transpose() * w.omega.head(ns).cwiseProduct(w.rs.head(ns));
+    fold_gradient(s, w, w.g);
     // Entries at a bound whose step points outward are held this iteration
     // (P_k = 0 removes them from H^-1); the step is then solved again.
-    w.P = s2 * w2.cwiseInverse();
+    coupled_inverse_metric(s, w, s2, w.P);
     for (int pass = 0; pass < 2; ++pass) {
       // The factorisations reuse the workspace's storage (no allocation once
       // the goal count is fixed).
@@ -152,6 +154,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
       }
       if (!held) break;
     }
+    couple_step(s, w, w.step);
     // Full Gauss-Newton steps (the box keeps them in range). Converged
     // when the step is small next to the correction y - f (both in
     // whitened units, where L_IK's curvature is about 1) or down to the
@@ -168,8 +171,10 @@ double project(const IkSolver& s, Impl& w, double s2) {
     w.col = w.ya;  // this iterate
     w.ya += w.step;
     for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], s.pose_lower()[k], s.pose_upper()[k]);
+    couple_velocities(s, w, w.ya);
     if (done) break;
     anderson(w, w2, s2, it, s.pose_lower(), s.pose_upper());
+    couple_velocities(s, w, w.ya);
   }
   // The final iterate's goals were not measured yet: measure once more.
   for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];

@@ -42,6 +42,7 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     const auto& active = s.likelihood().active();
     const Vector& wk = s.model().w();
     scatter(s, z, w->y_full);
+    detail::couple_full(s, *w, w->y_full);  // a path's velocity entries follow the pose: not free
     for (Index k = 0; k < da; ++k) w->ya[k] = w->y_full[active[static_cast<size_t>(k)]];
     // z starts with xi = sqrt(gamma) x: latent steps in units of the kernel's length scale.
     const double rx = s.latent_scale();
@@ -57,6 +58,7 @@ double objective(unsigned n, const double* z, double* grad, void* data) {
     w->model_seconds += since(t0);
     value *= c;
     if (grad) {
+      detail::fold_gradient(s, *w, w->gy);
       Eigen::Map<Vector>(grad, q) = (c / rx) * w->gx;
       for (Index k = 0; k < da; ++k) grad[q + k] = c * w->gy[k] / wk[active[static_cast<size_t>(k)]];
     }
@@ -252,6 +254,19 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     detail::fail("dynamics_weight must be finite and >= 0");
   if (model.dynamics().enabled())
     dynamics_ = std::make_shared<const DynamicsPredictor>(model.X(), model.sequences(), model.dynamics());
+  if (skeleton.has_velocities()) {
+    const Index P = skeleton.pose_dim();
+    std::vector<Index> active_of(static_cast<size_t>(skeleton.feature_dim()), -1);
+    for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(likelihood_.active()[static_cast<size_t>(k)])] = k;
+    velocity_.fps = skeleton.velocity_fps();
+    for (Index k = 0; k < da; ++k) {
+      const Index col = likelihood_.active()[static_cast<size_t>(k)];
+      if (col < P) continue;
+      velocity_.velocity.push_back(k);
+      velocity_.pose_column.push_back(col - P);
+      velocity_.pose.push_back(active_of[static_cast<size_t>(col - P)]);
+    }
+  }
   const Index E = static_cast<Index>(effectors_.size());
   if (model.is_sparse()) {
     candidate_X_ = model.inducing();
@@ -265,14 +280,37 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     train_effectors_.middleCols<3>(3 * e) = skeleton.effector_positions(candidate_Y_, effectors_[static_cast<size_t>(e)]);
 }
 
-IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& workspace) const {
+IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& workspace,
+                           const Vector* previous) const {
   check_goals(goals);
   Impl& w = *workspace.impl_;
   w.model_seconds = w.kinematics_seconds = 0;
   w.projection_iterations = 0;
   w.has_deadline = false;
   w.prior.weight = 0;  // a lone latent point: no path, no dynamics
+  set_previous(w, previous);
   return project_impl(goals, x, w);
+}
+
+void IkSolver::set_previous(IkWorkspace::Impl& w, const Vector* previous) const {
+  w.has_previous = previous != nullptr;
+  if (!previous) return;
+  if (previous->size() != skeleton_->feature_dim())
+    detail::fail("the previous pose must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " +
+                 std::to_string(previous->size()));
+  detail::require_finite("the previous pose", *previous);
+  w.previous = *previous;
+}
+
+Vector IkSolver::with_velocities(const VectorRef& y, const VectorRef& previous) const {
+  if (y.size() != skeleton_->feature_dim() || previous.size() != skeleton_->feature_dim())
+    detail::fail("y and previous must have D = " + std::to_string(skeleton_->feature_dim()) + " entries");
+  IkWorkspace::Impl w(*this);
+  const Vector prev = previous;
+  set_previous(w, &prev);
+  Vector out = y;
+  detail::couple_full(*this, w, out);
+  return out;
 }
 
 IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const {
@@ -364,10 +402,11 @@ void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
 }
 
 IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
-                         IkWorkspace& workspace, const LatentPrior& prior) const {
+                         IkWorkspace& workspace, const LatentPrior& prior, const Vector* previous) const {
   const auto start = std::chrono::steady_clock::now();
   check_goals(goals);
   Impl& w = *workspace.impl_;
+  set_previous(w, previous);
   const Index q = likelihood_.latent_dim();
   if (prior.active()) {
     if (prior.mean.size() != q || !prior.mean.allFinite() || !(std::isfinite(prior.variance) && prior.variance > 0) ||
@@ -555,6 +594,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   IkResult r;
   if (hard_at(w.z) > options_.feasible_tol && hard_at(w.best_z) < hard_at(w.z)) w.z = w.best_z;
   scatter(*this, w.z.data(), w.y_full);
+  detail::couple_full(*this, w, w.y_full);
   const GoalEval ev = evaluate_goals(*this, w, false);
   if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
   else if (code == NLOPT_MAXTIME_REACHED || (code == NLOPT_FORCED_STOP && w.cut)) r.status = IkStatus::Deadline;
@@ -648,7 +688,8 @@ IkResult IkStream::step(const std::vector<IkGoal>& goals) {
   const int p = solver_->dynamics_order();
   prior_.weight = 0;
   if (p > 0 && frames_ >= p) solver_->dynamics_prior(recent_, prior_, scratch_);
-  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior_);
+  // After the first frame the previous answer also fixes a model's velocity columns.
+  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior_, frames_ > 0 ? &y_ : nullptr);
   for (Index i = recent_.rows() - 1; i > 0; --i) recent_.row(i) = recent_.row(i - 1);
   recent_.row(0) = r.x.transpose();
   x_ = r.x;  // temporal coherence: the next frame starts here

@@ -34,15 +34,18 @@ SkeletonWorkspace::SkeletonWorkspace(const Skeleton& skeleton)
 
 Skeleton::Skeleton(std::vector<std::string> names, std::vector<Index> parents, const MatrixRef& offsets,
                    const MatrixRef& fixed_rotations, std::vector<Index> translated_joints,
-                   std::vector<Index> rotated_joints, std::vector<Effector> effectors)
+                   std::vector<Index> rotated_joints, std::vector<Effector> effectors, double velocity_fps)
     : names_(std::move(names)),
       parents_(std::move(parents)),
       offsets_(offsets),
       fixed_rotations_(fixed_rotations),
       translated_(std::move(translated_joints)),
       rotated_(std::move(rotated_joints)),
-      effectors_(std::move(effectors)) {
+      effectors_(std::move(effectors)),
+      velocity_fps_(velocity_fps) {
   const Index J = static_cast<Index>(names_.size());
+  if (!(std::isfinite(velocity_fps_) && velocity_fps_ >= 0))
+    detail::fail("velocity_fps must be finite and >= 0 (0: no velocity columns); got " + std::to_string(velocity_fps_));
   if (J < 1) detail::fail("a skeleton needs at least one joint");
   if (static_cast<Index>(parents_.size()) != J)
     detail::fail("parents must have one entry per joint (" + std::to_string(J) + "); got " +
@@ -89,7 +92,7 @@ Skeleton::Skeleton(std::vector<std::string> names, std::vector<Index> parents, c
     rot_slot_[static_cast<size_t>(j)] = slot;
     slot += 4;
   }
-  feature_dim_ = slot;
+  pose_dim_ = slot;
   for (size_t e = 0; e < effectors_.size(); ++e) {
     const Effector& eff = effectors_[e];
     if (eff.joint < 0 || eff.joint >= J) detail::fail("effector '" + eff.name + "' is on a joint out of range");
@@ -118,9 +121,9 @@ Index Skeleton::effector_index(const std::string& name) const {
 }
 
 void Skeleton::check_pose(const VectorRef& y) const {
-  if (y.size() != feature_dim_) {
+  if (y.size() != feature_dim()) {
     std::ostringstream s;
-    s << "pose y must have D = " << feature_dim_ << " entries for this skeleton; got " << y.size();
+    s << "pose y must have D = " << feature_dim() << " entries for this skeleton; got " << y.size();
     detail::fail(s.str());
   }
   for (Index i = 0; i < y.size(); ++i)
@@ -167,8 +170,8 @@ Eigen::Vector3d Skeleton::effector_position(const VectorRef& y, Index e, Skeleto
 
 Eigen::Vector3d Skeleton::effector_jacobian(const VectorRef& y, Index e, SkeletonWorkspace& ws,
                                             Eigen::Ref<Matrix> J) const {
-  if (J.rows() != 3 || J.cols() != feature_dim_)
-    detail::fail("the Jacobian must be [3, D] = [3, " + std::to_string(feature_dim_) + "]; got " +
+  if (J.rows() != 3 || J.cols() != feature_dim())
+    detail::fail("the Jacobian must be [3, D] = [3, " + std::to_string(feature_dim()) + "]; got " +
                  detail::shape_of(J));
   const Eigen::Vector3d tip = effector_position(y, e, ws);
   J.setZero();
@@ -202,8 +205,8 @@ Eigen::Vector3d Skeleton::effector_jacobian(const VectorRef& y, Index e, Skeleto
 
 void Skeleton::effector_angular_jacobian(const VectorRef& y, Index e, const SkeletonWorkspace& ws,
                                          Eigen::Ref<Matrix> Jw) const {
-  if (Jw.rows() != 3 || Jw.cols() != feature_dim_)
-    detail::fail("the angular Jacobian must be [3, D] = [3, " + std::to_string(feature_dim_) + "]; got " +
+  if (Jw.rows() != 3 || Jw.cols() != feature_dim())
+    detail::fail("the angular Jacobian must be [3, D] = [3, " + std::to_string(feature_dim()) + "]; got " +
                  detail::shape_of(Jw));
   Jw.setZero();
   for (Index j : chains_[static_cast<size_t>(e)]) {
@@ -233,11 +236,11 @@ Matrix Skeleton::joint_positions(const VectorRef& y) const {
 }
 
 Matrix Skeleton::joint_positions_batch(const MatrixRef& Y) const {
-  if (Y.cols() != feature_dim_)
-    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim_) + "; got " + detail::shape_of(Y));
+  if (Y.cols() != feature_dim())
+    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim()) + "; got " + detail::shape_of(Y));
   SkeletonWorkspace ws(*this);
   Matrix out(Y.rows(), 3 * num_joints());
-  Vector y(feature_dim_);
+  Vector y(feature_dim());
   for (Index t = 0; t < Y.rows(); ++t) {
     y = Y.row(t).transpose();
     forward(y, ws);
@@ -247,11 +250,11 @@ Matrix Skeleton::joint_positions_batch(const MatrixRef& Y) const {
 }
 
 Matrix Skeleton::effector_positions(const MatrixRef& Y, Index e) const {
-  if (Y.cols() != feature_dim_)
-    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim_) + "; got " + detail::shape_of(Y));
+  if (Y.cols() != feature_dim())
+    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim()) + "; got " + detail::shape_of(Y));
   SkeletonWorkspace ws(*this);
   Matrix out(Y.rows(), 3);
-  Vector y(feature_dim_);
+  Vector y(feature_dim());
   for (Index t = 0; t < Y.rows(); ++t) {
     y = Y.row(t).transpose();
     out.row(t) = effector_position(y, e, ws).transpose();
@@ -260,11 +263,11 @@ Matrix Skeleton::effector_positions(const MatrixRef& Y, Index e) const {
 }
 
 Matrix Skeleton::effector_orientations(const MatrixRef& Y, Index e) const {
-  if (Y.cols() != feature_dim_)
-    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim_) + "; got " + detail::shape_of(Y));
+  if (Y.cols() != feature_dim())
+    detail::fail("Y must be [T, D] with D = " + std::to_string(feature_dim()) + "; got " + detail::shape_of(Y));
   SkeletonWorkspace ws(*this);
   Matrix out(Y.rows(), 4);
-  Vector y(feature_dim_);
+  Vector y(feature_dim());
   for (Index t = 0; t < Y.rows(); ++t) {
     y = Y.row(t).transpose();
     effector_position(y, e, ws);
@@ -277,7 +280,7 @@ Matrix Skeleton::effector_orientations(const MatrixRef& Y, Index e) const {
 
 Matrix Skeleton::effector_jacobian(const VectorRef& y, Index e) const {
   SkeletonWorkspace ws(*this);
-  Matrix J(3, feature_dim_);
+  Matrix J(3, feature_dim());
   effector_jacobian(y, e, ws, J);
   return J;
 }
@@ -301,6 +304,8 @@ std::string Skeleton::payload() const {
     w.u64(static_cast<std::uint64_t>(e.joint));
     for (int k = 0; k < 3; ++k) w.f64(e.offset[k]);
   }
+  // Optional, last: files without velocity columns stay as they were.
+  if (velocity_fps_ > 0) w.f64(velocity_fps_);
   return w.bytes();
 }
 
@@ -344,9 +349,10 @@ Skeleton Skeleton::parse(const std::string& payload, const std::string& what) {
     e.joint = static_cast<Index>(r.u64());
     for (int k = 0; k < 3; ++k) e.offset[k] = r.f64();
   }
+  const double velocity_fps = r.remaining() > 0 ? r.f64() : 0.0;
   if (r.remaining() != 0) r.truncated("the end of the skeleton record");
   try {
-    return Skeleton(names, parents, offsets, fixed, translated, rotated, effectors);
+    return Skeleton(names, parents, offsets, fixed, translated, rotated, effectors, velocity_fps);
   } catch (const std::invalid_argument& e) {
     throw FileFormatError(what + " holds an invalid skeleton: " + e.what());
   }

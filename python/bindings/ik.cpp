@@ -2,6 +2,8 @@
 #include <pybind11/eigen.h>
 #include <pybind11/stl.h>
 
+#include <optional>
+
 #include "bindings.hpp"
 #include "gplvm_ik/ik.hpp"
 
@@ -105,19 +107,21 @@ void bind_ik(py::module_& m) {
       .def(
           "solve",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,
-             const VectorRef& y0, const MatrixRef& orientations, const VectorRef& orientation_weights) {
+             const VectorRef& y0, const MatrixRef& orientations, const VectorRef& orientation_weights,
+             std::optional<Vector> previous) {
             IkResult r;
             {
               py::gil_scoped_release release;
               const std::vector<IkGoal> goals = goals_from(targets, weights, orientations, orientation_weights);
               IkWorkspace ws(s);
-              r = s.solve(goals, x0, y0, ws);
+              r = s.solve(goals, x0, y0, ws, LatentPrior(), previous ? &*previous : nullptr);
             }
             return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
                                   r.orientation_error);
           },
           py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"), py::arg("orientations"),
-          py::arg("orientation_weights"))
+          py::arg("orientation_weights"), py::arg("previous") = py::none())
+      .def("with_velocities", &IkSolver::with_velocities, py::arg("y"), py::arg("previous"))
       .def(
           "project",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& X,

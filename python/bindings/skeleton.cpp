@@ -18,14 +18,16 @@ void bind_skeleton(py::module_& m) {
   skeleton
       .def(py::init([](std::vector<std::string> names, std::vector<Index> parents, const MatrixRef& offsets,
                        const MatrixRef& fixed_rotations, std::vector<Index> translated, std::vector<Index> rotated,
-                       const std::vector<std::tuple<std::string, Index, Eigen::Vector3d>>& effectors) {
+                       const std::vector<std::tuple<std::string, Index, Eigen::Vector3d>>& effectors,
+                       double velocity_fps) {
              std::vector<Effector> eff;
              for (const auto& [name, joint, offset] : effectors) eff.push_back({name, joint, offset});
              return Skeleton(std::move(names), std::move(parents), offsets, fixed_rotations, std::move(translated),
-                             std::move(rotated), std::move(eff));
+                             std::move(rotated), std::move(eff), velocity_fps);
            }),
            py::arg("names"), py::arg("parents"), py::arg("offsets"), py::arg("fixed_rotations"),
-           py::arg("translated_joints"), py::arg("rotated_joints"), py::arg("effectors"))
+           py::arg("translated_joints"), py::arg("rotated_joints"), py::arg("effectors"),
+           py::arg("velocity_fps") = 0.0)
       .def_property_readonly("names", &Skeleton::names)
       .def_property_readonly("parents", &Skeleton::parents)
       .def_property_readonly("offsets", &Skeleton::offsets, py::return_value_policy::copy)
@@ -34,6 +36,8 @@ void bind_skeleton(py::module_& m) {
       .def_property_readonly("rotated_joints", &Skeleton::rotated_joints)
       .def_property_readonly("num_joints", &Skeleton::num_joints)
       .def_property_readonly("feature_dim", &Skeleton::feature_dim)
+      .def_property_readonly("pose_dim", &Skeleton::pose_dim)
+      .def_property_readonly("velocity_fps", &Skeleton::velocity_fps)
       .def_property_readonly("effectors",
                              [](const Skeleton& s) {
                                std::vector<std::tuple<std::string, Index, Eigen::Vector3d>> out;

@@ -95,6 +95,21 @@ struct LatentPrior {
 // (0 for an inactive prior).
 double latent_prior_value(const LatentPrior& prior, const VectorRef& x, Vector* grad = nullptr);
 
+// How IK fills a model's velocity columns (a skeleton with velocity_fps >
+// 0): at a path's frame after the first, each velocity entry is fps (y - y_prev)
+// of its pose entry, y_prev the previous frame's solved pose, so it is a
+// function of the pose and not a free variable (an equality constraint,
+// eliminated: the pose entry's terms in L_IK gain its velocity's, and its
+// gradient fps times the velocity's). At a path's first frame, with no
+// previous pose, the velocity entries are free like the others.
+struct VelocityCoupling {
+  double fps = 0;                   // 0: no velocity columns
+  std::vector<Index> velocity;      // the varying velocity entries (indices into the varying entries)
+  std::vector<Index> pose;          // each one's pose entry among the varying entries, or -1 if it is constant
+  std::vector<Index> pose_column;   // each one's pose entry's column in y
+  bool empty() const { return velocity.empty(); }
+};
+
 class IkSolver;
 class IkStream;
 
@@ -124,12 +139,22 @@ class IkSolver {
   // answer) and, besides the restarts, from the prior's mean when it is
   // active and from the back projection g(y0) when the model has back
   // constraints. The prior (see dynamics_prior) joins the objective.
+  // previous[D]: the previous frame's solved pose, which fixes the velocity
+  // columns of a model with velocities (see VelocityCoupling); null: free.
   IkResult solve(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0, IkWorkspace& ws,
-                 const LatentPrior& prior = {}) const;
+                 const LatentPrior& prior = {}, const Vector* previous = nullptr) const;
 
   // The pose the model gives at a fixed latent point x[q] that meets the
-  // goals: the reduced formulation's projection of f(x) (no search over x).
-  IkResult project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& ws) const;
+  // goals: the reduced formulation's projection of f(x) (no search over x);
+  // previous as for solve.
+  IkResult project(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace& ws,
+                   const Vector* previous = nullptr) const;
+
+  // The velocity columns' rule (empty without them).
+  const VelocityCoupling& velocity_coupling() const { return velocity_; }
+  // Sets y's velocity columns from its pose entries and previous[D] by the
+  // rule (the varying ones; constant ones keep their value). Returns y.
+  Vector with_velocities(const VectorRef& y, const VectorRef& previous) const;
 
   // The dynamics prior of the next frame given recent[p, q], the latest
   // solved latent points (row 0 the latest); inactive when the model has no
@@ -184,6 +209,7 @@ class IkSolver {
   friend class IkWorkspace;
   friend class IkStream;
   void check_goals(const std::vector<IkGoal>& goals) const;
+  void set_previous(IkWorkspace::Impl& w, const Vector* previous) const;
   IkResult solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                       IkWorkspace& ws) const;
   IkResult solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& ws) const;
@@ -210,6 +236,7 @@ class IkSolver {
   double objective_scale_ = 1.0;
   double latent_scale_ = 1.0;
   Vector pose_lower_, pose_upper_;
+  VelocityCoupling velocity_;
 };
 
 // Frame-by-frame IK for hosts that get one target per frame: it keeps the

@@ -9,6 +9,13 @@
 // through that normalisation. Joints without a quaternion keep their fixed
 // local rotation.
 //
+// With velocity columns (velocity_fps > 0, style-based IK's velocity
+// features) y carries, after those pose_dim() entries, as many more: entry
+// pose_dim() + i is the finite-difference rate fps (y_t[i] - y_{t-1}[i]) of
+// pose entry i (the root's linear velocity, and each quaternion's rate
+// q' = q omega / 2, which gives the joint's angular velocity omega; kept in
+// this form so that it is linear in the pose). FK ignores them.
+//
 //   R_j = R_parent(j) R(q_j)      P_j = P_parent(j) + R_parent(j) (o_j + t_j)
 #include <Eigen/Geometry>
 #include <string>
@@ -41,13 +48,19 @@ class Skeleton {
   // offsets[J, 3] bone vectors in the parent's frame, fixed_rotations[J, 4]
   // (w, x, y, z) local rotations of joints without a quaternion in y,
   // translated_joints and rotated_joints: the feature layout (each joint at
-  // most once in each list), effectors: named points on joints.
+  // most once in each list), effectors: named points on joints,
+  // velocity_fps: the rate of velocity columns (0: none; see above).
   Skeleton(std::vector<std::string> names, std::vector<Index> parents, const MatrixRef& offsets,
            const MatrixRef& fixed_rotations, std::vector<Index> translated_joints,
-           std::vector<Index> rotated_joints, std::vector<Effector> effectors = {});
+           std::vector<Index> rotated_joints, std::vector<Effector> effectors = {}, double velocity_fps = 0.0);
 
   Index num_joints() const { return static_cast<Index>(names_.size()); }
-  Index feature_dim() const { return feature_dim_; }
+  // D: the pose entries, and with velocity columns as many again.
+  Index feature_dim() const { return velocity_fps_ > 0 ? 2 * pose_dim_ : pose_dim_; }
+  // The entries FK reads: 3 per translated joint, 4 per rotated joint.
+  Index pose_dim() const { return pose_dim_; }
+  bool has_velocities() const { return velocity_fps_ > 0; }
+  double velocity_fps() const { return velocity_fps_; }
   const std::vector<std::string>& names() const { return names_; }
   const std::vector<Index>& parents() const { return parents_; }
   const Matrix& offsets() const { return offsets_; }                 // [J, 3]
@@ -112,7 +125,8 @@ class Skeleton {
   std::vector<Effector> effectors_;
   std::vector<std::vector<Index>> chains_;  // per effector: root ... joint
   std::vector<Index> trans_slot_, rot_slot_;
-  Index feature_dim_ = 0;
+  Index pose_dim_ = 0;
+  double velocity_fps_ = 0;
 };
 
 }  // namespace gplvm_ik

@@ -103,6 +103,10 @@ struct IkWorkspace::Impl {
   int projection_iterations = 0;
   // The frame's latent prior (inactive: none).
   LatentPrior prior;
+  // The previous frame's solved pose [D], which fixes the velocity columns
+  // (has_previous false, or a model without them: none).
+  Vector previous;
+  bool has_previous = false;
   IkOptions start_options;
   // The frame's budget: its deadline, and whether it cut anything short.
   bool has_deadline = false, cut = false;
@@ -144,6 +148,24 @@ GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians);
 // w.likelihood.f, predicted at w.x with variance s2): leaves it in w.ya and
 // w.y_full, returns the largest hard goal residual (see ik_projection.cpp).
 double project(const IkSolver& s, Impl& w, double s2);
+
+// Velocity columns (see VelocityCoupling), all no-ops unless the solve has a
+// previous pose and the model has velocity columns.
+bool coupled(const IkSolver& s, const Impl& w);
+// Sets the velocity entries of ya [Da] (the varying entries) from its pose entries.
+void couple_velocities(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> ya);
+// The same on y_full [D].
+void couple_full(const IkSolver& s, const Impl& w, Vector& y_full);
+// A step over the varying entries that keeps them coupled: each velocity
+// entry's step is fps times its pose entry's (0 for a constant one).
+void couple_step(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> step);
+// The gradient over the free entries from one over all varying entries:
+// each pose entry gains fps times its velocity entry's, which becomes 0.
+void fold_gradient(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> g);
+// The diagonal of L_IK's curvature in the projection's metric, s2 times its
+// inverse: s2 / w2 for the free entries, s2 / (w2_p + fps^2 w2_v) for a
+// coupled pose entry, 0 for the velocity entries (not free).
+void coupled_inverse_metric(const IkSolver& s, const Impl& w, double s2, Eigen::Ref<Vector> P);
 
 // Past the frame's deadline? Then the search stops (a forced stop of the
 // running SLSQP, remembered as a cut).

@@ -1,0 +1,62 @@
+// Velocity columns in IK (a skeleton with velocity_fps > 0): at a path's
+// frame after the first each varying velocity entry is fps (y_p - y_prev_p)
+// of its pose entry p, an equality eliminated by substitution. L_IK's terms
+// w2_p (y_p - f_p)^2 + w2_v (fps (y_p - y_prev_p) - f_v)^2 are then one
+// quadratic in y_p of curvature w2_p + fps^2 w2_v, so the projection's
+// metric stays diagonal and its Gauss-Newton step exact.
+#include "detail/ik_workspace.hpp"
+
+namespace gplvm_ik::detail {
+
+bool coupled(const IkSolver& s, const Impl& w) { return w.has_previous && !s.velocity_coupling().empty(); }
+
+void couple_velocities(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> ya) {
+  if (!coupled(s, w)) return;
+  const VelocityCoupling& c = s.velocity_coupling();
+  const Vector& fixed = s.model().mean();  // a constant column's value
+  for (size_t i = 0; i < c.velocity.size(); ++i) {
+    const Index p = c.pose[i], col = c.pose_column[i];
+    const double y = p >= 0 ? ya[p] : fixed[col];
+    ya[c.velocity[i]] = c.fps * (y - w.previous[col]);
+  }
+}
+
+void couple_full(const IkSolver& s, const Impl& w, Vector& y_full) {
+  if (!coupled(s, w)) return;
+  const VelocityCoupling& c = s.velocity_coupling();
+  const auto& active = s.likelihood().active();
+  for (size_t i = 0; i < c.velocity.size(); ++i) {
+    const Index col = c.pose_column[i];
+    y_full[active[static_cast<size_t>(c.velocity[i])]] = c.fps * (y_full[col] - w.previous[col]);
+  }
+}
+
+void couple_step(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> step) {
+  if (!coupled(s, w)) return;
+  const VelocityCoupling& c = s.velocity_coupling();
+  for (size_t i = 0; i < c.velocity.size(); ++i)
+    step[c.velocity[i]] = c.pose[i] >= 0 ? c.fps * step[c.pose[i]] : 0.0;
+}
+
+void fold_gradient(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> g) {
+  if (!coupled(s, w)) return;
+  const VelocityCoupling& c = s.velocity_coupling();
+  for (size_t i = 0; i < c.velocity.size(); ++i) {
+    if (c.pose[i] >= 0) g[c.pose[i]] += c.fps * g[c.velocity[i]];
+    g[c.velocity[i]] = 0.0;
+  }
+}
+
+void coupled_inverse_metric(const IkSolver& s, const Impl& w, double s2, Eigen::Ref<Vector> P) {
+  const Vector& w2 = s.likelihood().weights_squared();
+  P = s2 * w2.cwiseInverse();
+  if (!coupled(s, w)) return;
+  const VelocityCoupling& c = s.velocity_coupling();
+  for (size_t i = 0; i < c.velocity.size(); ++i) {
+    const Index v = c.velocity[i], p = c.pose[i];
+    if (p >= 0) P[p] = s2 / (w2[p] + c.fps * c.fps * w2[v]);
+    P[v] = 0.0;
+  }
+}
+
+}  // namespace gplvm_ik::detail
