@@ -58,8 +58,8 @@ def main() -> int:
     timings: dict = {}
     real = selection._fold_scores
 
-    def timed(data, fold, kind, latent_dim, restarts, max_iters, seed, goals):
-        out = real(data, fold, kind, latent_dim, restarts, max_iters, seed, goals)
+    def timed(data, fold, kind, latent_dim, restarts, max_iters, seed, goals, rule=False):
+        out = real(data, fold, kind, latent_dim, restarts, max_iters, seed, goals, rule)
         timings.setdefault(kind, []).append((out["fit_seconds"], out["solve_seconds"]))
         return out
 

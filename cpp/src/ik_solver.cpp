@@ -689,7 +689,8 @@ IkResult IkStream::step(const std::vector<IkGoal>& goals) {
   prior_.weight = 0;
   if (p > 0 && frames_ >= p) solver_->dynamics_prior(recent_, prior_, scratch_);
   // After the first frame the previous answer also fixes a model's velocity columns.
-  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior_, frames_ > 0 ? &y_ : nullptr);
+  const bool couple = frames_ > 0 && solver_->options().velocity_from_previous;
+  IkResult r = solver_->solve(goals, x_, y_, *ws_, prior_, couple ? &y_ : nullptr);
   for (Index i = recent_.rows() - 1; i > 0; --i) recent_.row(i) = recent_.row(i - 1);
   recent_.row(0) = r.x.transpose();
   x_ = r.x;  // temporal coherence: the next frame starts here

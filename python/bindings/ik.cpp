@@ -76,6 +76,7 @@ void bind_ik(py::module_& m) {
       .def_readwrite("restarts", &IkOptions::restarts)
       .def_readwrite("restart_evaluations", &IkOptions::restart_evaluations)
       .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
+      .def_readwrite("velocity_from_previous", &IkOptions::velocity_from_previous)
       .def_property(
           "formulation", [](const IkOptions& o) { return o.formulation == IkFormulation::Reduced ? "reduced" : "joint"; },
           [](IkOptions& o, const std::string& f) {

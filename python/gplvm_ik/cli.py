@@ -41,9 +41,11 @@ def cmd_evaluate(args) -> int:
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
     test_specs = [parse_spec(s) for s in args.test]
-    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors) for s in train_specs])
+    vel = args.velocities is not None
+    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)
+                                  for s in train_specs])
     train = subsample(train, args.max_train_frames)
-    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors)) for s in test_specs]
+    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
     for s, data in tests:
         check_same_layout(train, data, s.label)
     if args.mm_per_unit is not None:
@@ -70,13 +72,13 @@ def cmd_evaluate(args) -> int:
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
            "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
-           "joints": train.modelled_joints,
+           "joints": train.modelled_joints, "velocities": args.velocities,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm),
            "selection": None if chosen is None else chosen.to_dict(), "tests": []}
     for k, (spec, data) in enumerate(tests):
         result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
-                                     restarts=restarts)
+                                     restarts=restarts, velocity_from_previous=args.velocities == "fixed")
         out["tests"].append(test_metrics(method, result, data, spec.label, mm, model, train, goals))
         if args.plot:
             path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
@@ -144,7 +146,8 @@ def _run_selection(args, train: PoseData, goals: Goals, grid: selection.Grid) ->
     try:
         return selection.select(train, grid, goals.effectors, goals.oriented, folds=args.folds,
                                 max_iters=args.select_iters or args.max_iters, refit_iters=args.max_iters,
-                                seed=args.seed, workers=args.workers, client=client, progress=not args.quiet)
+                                seed=args.seed, workers=args.workers, client=client, progress=not args.quiet,
+                                velocity_from_previous=args.velocities == "fixed")
     finally:
         if client is not None:
             client.close()
@@ -154,8 +157,8 @@ def cmd_select(args) -> int:
     grid = _selection_grid(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
-    train = PoseData.concatenate([load_spec(parse_spec(s), joints=joints, effectors=goals.effectors)
-                                  for s in args.train])
+    train = PoseData.concatenate([load_spec(parse_spec(s), joints=joints, effectors=goals.effectors,
+                                            velocities=args.velocities is not None) for s in args.train])
     train = subsample(train, args.max_train_frames)
     sel = _run_selection(args, train, goals, grid)
     json_path = sel.save(args.out)
@@ -203,11 +206,11 @@ def cmd_train(args) -> int:
     kind.update(_sparse_kind(args, kind))
     if args.bvh:
         effectors = Goals.parse(args.effectors).effectors if args.effectors else None
-        data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors)
-                                     for s in args.bvh])
+        data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors,
+                                               velocities=args.velocities is not None) for s in args.bvh])
     else:
-        if args.joints or args.effectors:
-            raise CommandError("--joints and --effectors choose among a BVH rig's joints: give --bvh FILE ...")
+        if args.joints or args.effectors or args.velocities:
+            raise CommandError("--joints, --effectors and --velocities apply to BVH files: give --bvh FILE ...")
         data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
     data = subsample(data, args.max_train_frames)
     model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
@@ -249,7 +252,8 @@ def cmd_solve(args) -> int:
             q = table[:, 3 * n_pos:].reshape(len(table), n_rot, 4)
             orientations = {name: q[:, k] for k, name in enumerate(goals.oriented)}
     elif args.bvh:
-        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors)
+        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
+                          velocities=skeleton.has_velocities)
         skeleton = truth.skeleton
         targets = goals.targets(truth)
         orientations = goals.orientations(truth)
@@ -258,7 +262,8 @@ def cmd_solve(args) -> int:
     if skeleton.feature_dim != model.Y.shape[1]:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
-    result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args)).solve_trajectory(
+    result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
+                      velocity_from_previous=args.velocity_rule == "fixed").solve_trajectory(
         targets, progress=not args.quiet, orientations=orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -280,6 +285,8 @@ def cmd_batch(args) -> int:
     specs = [parse_spec(s) for s in args.bvh]
     clips = [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs]
     D = model.Y.shape[1]
+    if clips and D == 2 * clips[0].skeleton.feature_dim:  # a model of poses with velocity columns
+        clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs]
     for spec, clip in zip(specs, clips):
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
@@ -296,7 +303,7 @@ def cmd_batch(args) -> int:
     try:
         results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
                               orientations=orientations, effectors=list(goals.effectors),
-                              restarts=_ik_restarts(args))
+                              restarts=_ik_restarts(args), velocity_from_previous=args.velocity_rule == "fixed")
     finally:
         if client is not None:
             client.close()
@@ -458,6 +465,22 @@ def _goal_arguments(p, orientation: bool = True) -> None:
                        help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
 
 
+def _velocity_argument(p, rule: bool = True) -> None:
+    if rule:
+        p.add_argument("--velocities", nargs="?", const="free", default=None, choices=["free", "fixed"],
+                       help="append each pose entry's velocity (its rate at 25 Hz) to the features; IK leaves them to "
+                            "the model (free, the default) or fixes them from the previous frame along a path (fixed)")
+    else:
+        p.add_argument("--velocities", action="store_true",
+                       help="append each pose entry's velocity (its rate at 25 Hz) to the features")
+
+
+def _velocity_rule_argument(p) -> None:
+    p.add_argument("--velocity-rule", default="free", choices=["free", "fixed"],
+                   help="for a model with velocity columns: leave them to the model (default) or fix them from the "
+                        "previous frame along a path")
+
+
 def _restarts_argument(p) -> None:
     p.add_argument("--restarts", type=int, default=None, metavar="N",
                    help="IK restarts per frame (default: what gplvm-ik select chose for the model, in its "
@@ -512,6 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--max-train-frames", type=int, default=None)
     train.add_argument("--seed", type=int, default=0)
     _goal_arguments(train, orientation=False)
+    _velocity_argument(train, rule=False)
     _sparse_arguments(train)
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(func=cmd_train)
@@ -525,6 +549,7 @@ def build_parser() -> argparse.ArgumentParser:
     sel.add_argument("--max-train-frames", type=int, default=None, metavar="M")
     sel.add_argument("--seed", type=int, default=0)
     _goal_arguments(sel)
+    _velocity_argument(sel)
     _selection_arguments(sel)
     sel.add_argument("--quiet", action="store_true")
     sel.set_defaults(func=cmd_select)
@@ -537,6 +562,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--bvh", help="take the goals' path (and skeleton) of this BVH file")
     _goal_arguments(solve)
     _restarts_argument(solve)
+    _velocity_rule_argument(solve)
     solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
     solve.add_argument("--quiet", action="store_true")
     solve.set_defaults(func=cmd_solve)
@@ -552,6 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(batch)
     _restarts_argument(batch)
+    _velocity_rule_argument(batch)
     batch.add_argument("--quiet", action="store_true")
     batch.set_defaults(func=cmd_batch)
 
@@ -571,6 +598,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(ev)
+    _velocity_argument(ev)
     _sparse_arguments(ev)
     _selection_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT")

@@ -78,10 +78,11 @@ def parse_spec(text: str) -> FileSpec:
     return spec
 
 
-def load_spec(spec: FileSpec, fps: float = 25.0, joints=None, effectors=None) -> PoseData:
+def load_spec(spec: FileSpec, fps: float = 25.0, joints=None, effectors=None, velocities: bool = False) -> PoseData:
     """A file spec's poses (``Motion.to_features``: ``joints`` a preset or
-    names, ``effectors`` the skeleton's effectors, default the common ones)."""
-    data = load_bvh(spec.path).to_features(fps=fps, joints=joints, effectors=effectors)
+    names, ``effectors`` the skeleton's effectors, default the common ones,
+    ``velocities`` the velocity columns)."""
+    data = load_bvh(spec.path).to_features(fps=fps, joints=joints, effectors=effectors, velocities=velocities)
     if spec.start is not None and spec.stop is not None:
         n = len(data.Y)
         if spec.start >= n or spec.stop > n:
@@ -147,9 +148,9 @@ def subsample(data: PoseData, max_frames: Optional[int]) -> PoseData:
 def home_pose(data: PoseData) -> np.ndarray:
     """The mean of the trials' first poses, quaternions renormalised."""
     y = np.mean([data.Y[a] for a, _ in data.trials], axis=0)
-    s = 3 * len(data.skeleton.translated_joints)
-    q = y[s:].reshape(-1, 4)
-    y[s:] = (q / np.linalg.norm(q, axis=1, keepdims=True)).ravel()
+    s, P = 3 * len(data.skeleton.translated_joints), data.skeleton.pose_dim  # velocity columns (if any) after P
+    q = y[s:P].reshape(-1, 4)
+    y[s:P] = (q / np.linalg.norm(q, axis=1, keepdims=True)).ravel()
     return y
 
 
@@ -220,11 +221,13 @@ def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progre
 
 
 def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False,
-               goals: Goals = Goals(), restarts: Optional[int] = None) -> Tuple[TrajectoryResult, np.ndarray]:
+               goals: Goals = Goals(), restarts: Optional[int] = None,
+               velocity_from_previous: bool = False) -> Tuple[TrajectoryResult, np.ndarray]:
     """Solves the goals' path along ``test`` (its effectors' true positions,
     and orientations where asked) with ``test``'s own skeleton; returns
     (result, targets [T, E, 3]). ``restarts``: the IK's, for a learned
-    method (default: 0 for paper, else 2)."""
+    method (default: 0 for paper, else 2); ``velocity_from_previous``: the
+    IK's rule for velocity columns (see IKSolver)."""
     targets = goals.targets(test)
     orient = goals.orientations(test)
     effectors = list(goals.effectors)
@@ -236,7 +239,8 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
         return OracleSolver(model, test.skeleton, effectors).solve_trajectory(targets, test.Y, orient), targets
     if restarts is None:
         restarts = 0 if method == "paper" else 2
-    solver = IKSolver(model, test.skeleton, effectors, restarts=restarts)
+    solver = IKSolver(model, test.skeleton, effectors, restarts=restarts,
+                      velocity_from_previous=velocity_from_previous)
     return solver.solve_trajectory(targets, progress=progress, orientations=orient), targets
 
 

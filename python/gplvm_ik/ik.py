@@ -169,6 +169,14 @@ class IKSolver:
     equality constraints (method.md section 4 as written). Both seek the same
     optimum; the reduced problem is far smaller.
 
+    With velocity columns in the poses (``to_features(velocities=True)``)
+    IK solves for them with the pose, free (the GP's estimate; default), or
+    with ``velocity_from_previous=True`` fixed at each frame of a path
+    after the first to fps (y_t - y_{t-1}) from the previous answer
+    (equality constraints, eliminated in the C++ IK), so that a stream's
+    velocities are its poses' own. The free rule gave the lower pose errors
+    on unseen paths (README): fixed, a frame's error carries into the next.
+
     With a model that has dynamics (``ScaledGPLVM(dynamics="gpdm")``),
     ``solve_trajectory`` adds to each frame's L_IK the dynamics' negative log
     predictive density of x_t given the solved x_{t-1} (and x_{t-2} for
@@ -179,7 +187,8 @@ class IKSolver:
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
                  weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
                  restarts: int = 2, restart_evaluations: int = 15, formulation: str = "reduced",
-                 orientation_weights=None, home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0):
+                 orientation_weights=None, home: Optional[np.ndarray] = None, dynamics_weight: float = 1.0,
+                 velocity_from_previous: bool = False):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -195,6 +204,8 @@ class IKSolver:
         opts.restart_evaluations = int(restart_evaluations)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
+        opts.velocity_from_previous = bool(velocity_from_previous)
+        self.velocity_from_previous = bool(velocity_from_previous)
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
@@ -225,16 +236,25 @@ class IKSolver:
             raise ValueError(f"target must be [3] or [{len(self.effectors)}, 3]; got shape {np.shape(target)}")
         return t, _orientations(orientation, None, self.effectors)
 
-    def solve(self, target, x0=None, y0=None, orientation=None) -> IKResult:
+    def solve(self, target, x0=None, y0=None, orientation=None, previous=None) -> IKResult:
         """One pose for target [3] (one effector) or [E, 3]; ``orientation`` an
         optional world orientation [4] or [E, 4] (w, x, y, z) of each
         effector's frame (a row of NaN: none for that effector), or a mapping
         effector name -> [4] for some of them, met exactly unless
         ``orientation_weights`` soften it. A single frame knows no path: no
-        dynamics prior (see ``stream``)."""
+        dynamics prior (see ``stream``). ``previous`` [D]: the previous
+        frame's pose, which fixes the velocity columns of a model with them
+        (``Skeleton.velocity_fps``) to fps (y - previous); without it they
+        are free."""
         t, o = self._goal_arrays(target, orientation)
         x0, y0 = self.start(x0, y0)
-        return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights))
+        prev = None if previous is None else as_vector("previous", previous)
+        return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights, prev))
+
+    def with_velocities(self, y, previous) -> np.ndarray:
+        """The pose y [D] with its (varying) velocity columns set to fps (y - previous):
+        what IK gives a path's frame after the first."""
+        return self._core.with_velocities(as_vector("y", y), as_vector("previous", previous))
 
     def stream(self, x0=None, y0=None) -> "IKStream":
         """A frame-by-frame solver for hosts that get one target per frame:

@@ -342,7 +342,7 @@ class Motion:
     # -- training features ----------------------------------------------------
     def to_features(self, fps: float = 25.0, joints: Union[str, Sequence[str], None] = None,
                     hand: Optional[str] = None, tip: Optional[str] = None, up: str = "y",
-                    skip_reference: Optional[bool] = None, effectors=None) -> "PoseData":
+                    skip_reference: Optional[bool] = None, effectors=None, velocities: bool = False) -> "PoseData":
         """Pose features (method.md section 1) at ``fps`` Hz.
 
         Modelled joints, found by the rig's naming conventions: ``joints=
@@ -366,7 +366,13 @@ class Motion:
         quaternions by slerp; signs are continuous in time (w >= 0 at the
         first frame). Other joints keep their mean rotation over the motion.
         ``skip_reference`` drops a reference T-pose frame 0 (default: when
-        detected). Returns ``PoseData`` with one trial.
+        detected). ``velocities`` appends each pose entry's finite-difference
+        rate at ``fps``, fps (y_t - y_{t-1}) (the root's linear velocity,
+        each modelled joint's quaternion rate, from which its angular
+        velocity follows; frame 0 takes frame 1's): the skeleton's velocity
+        columns (``Skeleton.velocity_fps``), which IK fixes from the
+        previous solved frame along a path. Returns ``PoseData`` with one
+        trial.
         """
         if not fps > 0:
             raise ValueError(f"fps must be > 0; got {fps}")
@@ -401,6 +407,8 @@ class Motion:
         times = np.arange(len(q)) * self.frame_time
         qm, root_t = _resample(times, qm, root_t, fps)
         Y = np.hstack([root_t, qm.reshape(len(qm), -1)])
+        if velocities:
+            Y = np.hstack([Y, finite_difference_rates(Y, fps)])
 
         label = f"joints={joints!r}" if isinstance(joints, str) or joints is None else "the joints given"
         if effectors is None:
@@ -409,7 +417,8 @@ class Motion:
             sites = self._sites(found.tip, found.roles, effectors, fixed)
             rigs.require_modelled([rigs.Site(*s) for s in sites], self.joint_names, self.parents, modelled,
                                   "joints='upper'" if joints is None else label)
-        skeleton = Skeleton(self.joint_names, self.parents, self.offsets, fixed, [root], modelled, sites)
+        skeleton = Skeleton(self.joint_names, self.parents, self.offsets, fixed, [root], modelled, sites,
+                            float(fps) if velocities else 0.0)
         return PoseData(Y=Y, skeleton=skeleton, fps=float(fps), trials=[(0, len(Y))],
                         rig=found.rig, sources=[self.source])
 
@@ -492,7 +501,7 @@ class PoseData:
                 raise ValueError(f"poses have different rates: {p.fps} vs {first.fps} Hz")
             Y = p.Y.copy()
             for a, b in p.trials:
-                _align_hemispheres(Y[a:b], ref, len(p.skeleton.translated_joints) * 3)
+                _align_hemispheres(Y[a:b], ref, p.skeleton)
                 trials.append((a + offset, b + offset))
             Ys.append(Y)
             sources += p.sources
@@ -505,10 +514,27 @@ class PoseData:
         write_bvh(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps)
 
 
-def _align_hemispheres(Y, reference, first_quat):
-    for s in range(first_quat, Y.shape[1], 4):
+def _align_hemispheres(Y, reference, skeleton: Skeleton):
+    """Flips each quaternion track (and its rate, with velocity columns) of
+    one trial into the hemisphere of ``reference``'s."""
+    rates = skeleton.pose_dim if skeleton.has_velocities else None
+    for j in skeleton.rotated_joints:
+        s = skeleton.core.rotation_slot(j)
         if np.dot(Y[0, s:s + 4], reference[s:s + 4]) < 0:
             Y[:, s:s + 4] *= -1
+            if rates is not None:
+                Y[:, rates + s:rates + s + 4] *= -1
+
+
+def finite_difference_rates(Y, fps: float) -> np.ndarray:
+    """fps (y_t - y_{t-1}) for one trial's poses Y [T, P] (frame 0 takes
+    frame 1's rate; a single frame: zero): the velocity columns."""
+    Y = np.asarray(Y, float)
+    V = np.zeros_like(Y)
+    if len(Y) > 1:
+        V[1:] = fps * np.diff(Y, axis=0)
+        V[0] = V[1]
+    return V
 
 
 def load_bvh(path) -> Motion:

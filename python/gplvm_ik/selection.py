@@ -325,7 +325,7 @@ class _Task:
 
 
 def _fold_scores(data: PoseData, fold: Fold, kind: str, latent_dim: int, restarts: Tuple[int, ...],
-                 max_iters: int, seed: int, goals: Goals) -> dict:
+                 max_iters: int, seed: int, goals: Goals, velocity_from_previous: bool = False) -> dict:
     """Fits one (kind, q) on a fold's training frames and solves its
     left-out paths with every restarts value: {"scores": {restarts: mean
     pose error over the left-out frames}, "fit_seconds", "solve_seconds"}.
@@ -339,7 +339,8 @@ def _fold_scores(data: PoseData, fold: Fold, kind: str, latent_dim: int, restart
             errors = []
             for a, b in fold.held_out:
                 path = _subset(data, [(a, b)])
-                result, _ = solve_test("sgplvm", model, train, path, goals=goals, restarts=r)
+                result, _ = solve_test("sgplvm", model, train, path, goals=goals, restarts=r,
+                                       velocity_from_previous=velocity_from_previous)
                 errors.append(evaluation.pose_errors_deg(path.skeleton, result.Y, path.Y))
             scores[r] = float(np.mean(np.concatenate(errors)))
         return {"scores": scores, "fit_seconds": fit_seconds, "solve_seconds": time.perf_counter() - t0}
@@ -368,7 +369,7 @@ def _run_local(tasks, run, workers: int, bar) -> Dict[_Task, dict]:
     return out
 
 
-def _run_distributed(client, tasks, data, folds, restarts, max_iters, seed, goals, bar) -> Dict[_Task, dict]:
+def _run_distributed(client, tasks, data, folds, restarts, max_iters, seed, goals, rule, bar) -> Dict[_Task, dict]:
     try:
         from distributed import as_completed
     except ImportError:  # pragma: no cover - a client implies distributed
@@ -376,7 +377,7 @@ def _run_distributed(client, tasks, data, folds, restarts, max_iters, seed, goal
     # The poses once to every worker (hash=False: fresh keys per call, as batch.py).
     data_future = client.scatter(data, broadcast=True, hash=False)
     futures = {client.submit(_fold_scores, data_future, folds[t.fold], t.kind, t.latent_dim, restarts, max_iters,
-                             seed, goals, pure=False): t for t in tasks}
+                             seed, goals, rule, pure=False): t for t in tasks}
     out: Dict[_Task, dict] = {}
     for f in as_completed(list(futures)):
         t = futures[f]
@@ -389,7 +390,7 @@ def _run_distributed(client, tasks, data, folds, restarts, max_iters, seed, goal
 def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str] = ("right_hand",),
            orientation: Sequence[str] = (), *, folds: Optional[int] = None, max_iters: int = 300,
            refit_iters: Optional[int] = None, seed: int = 0, workers: Optional[int] = None, client=None,
-           progress: bool = False, refit: bool = True) -> Selection:
+           progress: bool = False, refit: bool = True, velocity_from_previous: bool = False) -> Selection:
     """Cross-validated choice of a model for ``data`` (a PoseData: poses,
     skeleton, trials) and goal paths of ``effectors`` (and orientation goals
     of ``orientation``, a subset of them), as method.md section 8 describes.
@@ -410,6 +411,8 @@ def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str]
     ``dask.distributed.Client`` ``client``. The scores are the same to the
     last bit either way (one BLAS thread per fit). ``progress`` draws a
     bar on stderr, one step per fitted (kind, q, fold).
+    ``velocity_from_previous``: the IK's rule for poses with velocity
+    columns (see IKSolver).
     """
     grid = Grid() if grid is None else grid
     goals = Goals(tuple(effectors), tuple(orientation))
@@ -432,9 +435,11 @@ def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str]
             n = min(len(tasks), workers or os.cpu_count() or 1)
             with serial_blas():
                 results = _run_local(tasks, lambda t: _fold_scores(data, fold_list[t.fold], t.kind, t.latent_dim,
-                                                                   restarts, max_iters, seed, goals), n, bar)
+                                                                   restarts, max_iters, seed, goals,
+                                                                   velocity_from_previous), n, bar)
         else:
-            results = _run_distributed(client, tasks, data, fold_list, restarts, max_iters, seed, goals, bar)
+            results = _run_distributed(client, tasks, data, fold_list, restarts, max_iters, seed, goals,
+                                       velocity_from_previous, bar)
     finally:
         if bar is not None:
             bar.close()
@@ -451,7 +456,9 @@ def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str]
     settings = {"max_iters": int(max_iters), "refit_iters": int(max_iters if refit_iters is None else refit_iters),
                 "seed": int(seed), "grid": {"kinds": list(grid.kinds), "latent_dims": list(grid.latent_dims),
                                             "restarts": list(grid.restarts)},
-                "frames": int(len(data.Y)), "trials": len(data.trials)}
+                "frames": int(len(data.Y)), "trials": len(data.trials),
+                "velocities": None if not data.skeleton.has_velocities else
+                "fixed" if velocity_from_previous else "free"}
     return Selection(chosen, table, fold_list, goals, data.skeleton, model, settings, seconds)
 
 

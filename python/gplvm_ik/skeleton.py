@@ -18,7 +18,12 @@ class Skeleton:
     A pose y (length ``feature_dim``) holds 3 numbers per translated joint
     (added to its bone offset; the first is the root position), then one
     quaternion (w, x, y, z) per rotated joint. Other joints keep their fixed
-    local rotation. Effectors are named points fixed in a joint's frame
+    local rotation. With ``velocity_fps`` > 0 the pose vector carries, after
+    those ``pose_dim`` entries, as many more: the finite-difference rate
+    fps (y_t - y_{t-1}) of each (the root's linear velocity and each
+    quaternion's rate, from which the joint's angular velocity follows;
+    style-based IK's velocity features), which forward kinematics ignores.
+    Effectors are named points fixed in a joint's frame
     (``with_effectors`` adds more); the common ones detected on a rig are
     ``"right_hand"``, ``"left_hand"``, ``"head"``, ``"right_foot"``,
     ``"left_foot"`` and ``"pelvis"``.
@@ -26,7 +31,7 @@ class Skeleton:
 
     def __init__(self, names: Sequence[str], parents: Union[Sequence[int], np.ndarray], offsets, fixed_rotations=None,
                  translated_joints: Sequence[int] = (0,), rotated_joints: Optional[Sequence[int]] = None,
-                 effectors=()):
+                 effectors=(), velocity_fps: float = 0.0):
         names = [str(n) for n in names]
         offsets = as_matrix("offsets", offsets, shape_hint="[J, 3]")
         if fixed_rotations is None:
@@ -37,7 +42,7 @@ class Skeleton:
         self._core = _core.Skeleton(names, [int(p) for p in parents], offsets,
                                     as_matrix("fixed_rotations", fixed_rotations, shape_hint="[J, 4]"),
                                     [int(j) for j in translated_joints],
-                                    [int(j) for j in rotated_joints], eff)
+                                    [int(j) for j in rotated_joints], eff, float(velocity_fps))
 
     @classmethod
     def _wrap(cls, core: _core.Skeleton) -> "Skeleton":
@@ -58,6 +63,11 @@ class Skeleton:
     translated_joints = property(lambda self: list(self._core.translated_joints))
     rotated_joints = property(lambda self: list(self._core.rotated_joints))
     feature_dim = property(lambda self: self._core.feature_dim, doc="Length D of a pose vector.")
+    pose_dim = property(lambda self: self._core.pose_dim,
+                        doc="The entries forward kinematics reads (D without the velocity columns).")
+    velocity_fps = property(lambda self: self._core.velocity_fps,
+                            doc="The rate of the velocity columns (0: none).")
+    has_velocities = property(lambda self: self._core.velocity_fps > 0)
     num_joints = property(lambda self: self._core.num_joints)
 
     @property
@@ -78,7 +88,7 @@ class Skeleton:
         names = self.joint_names
         out = [f"{names[j]}.t{a}" for j in self.translated_joints for a in "xyz"]
         out += [f"{names[j]}.q{a}" for j in self.rotated_joints for a in "wxyz"]
-        return out
+        return out + [f"{n}.rate" for n in out] if self.has_velocities else out
 
     def rest_pose(self):
         """A pose vector with zero translations and the fixed rotations."""
@@ -125,7 +135,7 @@ class Skeleton:
         """The same skeleton with other bone offsets (another person's bone lengths)."""
         c = self._core
         return Skeleton(c.names, c.parents, offsets, c.fixed_rotations, c.translated_joints,
-                        c.rotated_joints, c.effectors)
+                        c.rotated_joints, c.effectors, c.velocity_fps)
 
     def with_effectors(self, effectors) -> "Skeleton":
         """The same skeleton with more effectors (or others in place of those
@@ -150,7 +160,7 @@ class Skeleton:
         new = {site.name: (site.name, site.joint, site.offset) for site in sites}
         kept = [new.pop(name, (name, j, o)) for name, j, o in c.effectors]
         return Skeleton(c.names, c.parents, c.offsets, c.fixed_rotations, c.translated_joints, c.rotated_joints,
-                        kept + list(new.values()))
+                        kept + list(new.values()), c.velocity_fps)
 
     def save(self, path) -> None:
         """Write the versioned binary skeleton file (atomically)."""
@@ -161,5 +171,6 @@ class Skeleton:
         return cls._wrap(_core.Skeleton.load(os.fspath(path)))
 
     def __repr__(self) -> str:
-        return (f"Skeleton({self.num_joints} joints, D = {self.feature_dim}, "
+        return (f"Skeleton({self.num_joints} joints, D = {self.feature_dim}"
+                + (f" with velocity columns at {self.velocity_fps:g} Hz" if self.has_velocities else "") + ", "
                 f"effectors {self.effectors})")

@@ -103,6 +103,7 @@ TEST(VelocityIk, TheProjectionMinimisesOverTheCoupledPoseExactly) {
   const Fixture f = make_fixture();
   IkOptions o;
   o.restarts = 0;
+  o.velocity_from_previous = true;
   const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
   ASSERT_FALSE(solver.velocity_coupling().empty());
   IkWorkspace ws(solver);
@@ -140,6 +141,7 @@ TEST(VelocityIk, PathsKeepTheirVelocitiesConsistentInBothFormulations) {
   for (IkFormulation form : {IkFormulation::Reduced, IkFormulation::Joint}) {
     IkOptions o;
     o.formulation = form;
+    o.velocity_from_previous = true;
     const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
     IkWorkspace ws(solver);
     const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
@@ -169,7 +171,7 @@ TEST(VelocityIk, PathsKeepTheirVelocitiesConsistentInBothFormulations) {
 
 TEST(VelocityIk, WithVelocitiesAppliesTheRuleAndChecksShapes) {
   const Fixture f = make_fixture();
-  const IkSolver solver(f.model, f.skeleton, {"tip"});
+  const IkSolver solver(f.model, f.skeleton, {"tip"});  // the rule applies whatever the path option
   const Vector y = f.model.Y().row(10).transpose(), prev = f.model.Y().row(4).transpose();
   const Vector out = solver.with_velocities(y, prev);
   EXPECT_LT(velocity_residual(solver, out, prev), 1e-12);
@@ -179,4 +181,20 @@ TEST(VelocityIk, WithVelocitiesAppliesTheRuleAndChecksShapes) {
   const Vector bad = Vector::Zero(4);
   EXPECT_THROW(solver.project({{Eigen::Vector3d(0, 0.5, 0), 0.0}}, solver.home_latent(), ws, &bad),
                std::invalid_argument);
+}
+
+TEST(VelocityIk, TheFreeRuleOfTheDefaultLeavesThemToTheModelAlongAPath) {
+  const Fixture f = make_fixture();
+  const IkSolver solver(f.model, f.skeleton, {"tip"});
+  EXPECT_FALSE(solver.options().velocity_from_previous);
+  IkWorkspace ws(solver);
+  const Matrix targets = f.skeleton.effector_positions(f.model.Y().middleRows(3, 12), 0);
+  Vector x = solver.home_latent(), y = solver.predicted_pose(x);
+  const TrajectoryResult path = solver.solve_trajectory(targets, Vector::Zero(1), x, y, ws);
+  for (Index t = 0; t < targets.rows(); ++t) {  // each frame as one solve from the previous answer, no rule
+    const IkResult r = solver.solve({{targets.row(t).transpose(), 0.0}}, x, y, ws);
+    EXPECT_EQ(r.y, path.Y.row(t).transpose()) << t;
+    x = r.x;
+    y = r.y;
+  }
 }

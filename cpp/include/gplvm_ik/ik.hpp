@@ -61,6 +61,14 @@ struct IkOptions {
   // Scales the dynamics prior of a model with dynamics in solve_trajectory
   // (1: the model's own predictive density; 0: dynamics ignored).
   double dynamics_weight = 1.0;
+  // For poses with velocity columns: along a path (solve_trajectory,
+  // IkStream) each frame after the first fixes them from the previous
+  // answer (true; see VelocityCoupling), or leaves them free, the GP's own
+  // estimate (false, the default). Fixed, a frame's error carries into the
+  // next through the velocity's pull (fps w_v)^2, which dwarfs the pose's
+  // own w_p^2: on the README's unseen paths the fixed rule raised the pose
+  // error by 3.3 degrees on average and the free one lowered it by 0.4.
+  bool velocity_from_previous = false;
 };
 
 // An effector goal: hard (weight 0: an equality constraint) or soft (a

@@ -1,0 +1,102 @@
+"""Velocity features (style-based IK): do they help on unseen motion?
+
+Every learned kind of ``gplvm-ik evaluate`` is trained twice on the
+README's splits, on the poses alone and on the poses with their velocity
+columns (``to_features(velocities=True)``: each pose entry's rate fps (y_t
+- y_{t-1})), and solves the right hand's path of each unseen trial (and of
+the catch's training frames 0-90); with velocities, twice: the velocity
+columns left free (the default rule) and fixed from the previous solved
+frame (``velocity_from_previous=True``). Settings as the README's table:
+q = 2, 300 SCG iterations, seed 0, at most 400 training frames. Prints the
+mean pose error (degrees) of each kind on every path: poses alone / with
+velocities, fixed / free, and the lookup (nn) for reference (its poses are
+the same either way), and writes OUT/velocity_features.json.
+
+Usage: python examples/velocity_features.py [OUT] [--kinds sgplvm,bc,...]   (needs ../shared/data/cmu)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+from gplvm_ik import PoseData, evaluation, experiment
+from gplvm_ik.experiment import fit_model, load_spec, parse_spec, solve_test, subsample
+
+CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
+LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bc+gpdm", "lle", "bc+lle"]
+SPLITS = [
+    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
+    ("catch", ["143_20_30fps.bvh:0-180"], ["143_20_30fps.bvh:180-270", "143_20_30fps.bvh:0-90"]),
+]
+
+
+def run(kinds, out: pathlib.Path) -> dict:
+    results: dict = {}
+    for split, train_files, test_files in SPLITS:
+        for velocities in (False, True):
+            load = lambda text: load_spec(parse_spec(str(CMU / text)), velocities=velocities)  # noqa: E731
+            train = subsample(PoseData.concatenate([load(f) for f in train_files]), 400)
+            tests = [load(f) for f in test_files]
+            models: dict = {}
+            for method in kinds:
+                options = experiment.MODEL_KINDS[method] or {}
+                key = tuple(sorted(options.items()))
+                if key not in models:
+                    t0 = time.perf_counter()
+                    models[key] = fit_model(train, 2, 300, 0, progress=False, **options)[0]
+                    print(f"[{split}{' +velocities' if velocities else ''}] fitted {method} in "
+                          f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+                for spec_text, test in zip(test_files, tests):
+                    row = results.setdefault(spec_text, {}).setdefault(method, {})
+                    for rule in ([True, False] if velocities else [True]):
+                        result, _ = solve_test(method, models[key], train, test, velocity_from_previous=rule)
+                        err = float(evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y).mean())
+                        row["poses" if not velocities else "fixed" if rule else "free"] = err
+            if not velocities:
+                for spec_text, test in zip(test_files, tests):
+                    result, _ = solve_test("nn", None, train, test)
+                    results[spec_text]["nn"] = float(evaluation.pose_errors_deg(test.skeleton, result.Y,
+                                                                                test.Y).mean())
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "velocity_features.json").write_text(json.dumps(results, indent=1) + "\n")
+    return results
+
+
+def print_table(results: dict, kinds) -> None:
+    paths = list(results)
+    print("| method | " + " | ".join(f"{p}: poses / fixed / free" for p in paths) + " |")
+    print("|---" * (len(paths) + 1) + "|")
+    for method in kinds:
+        cells = [" / ".join(f"{results[p][method][k]:.2f}" for k in ("poses", "fixed", "free")) for p in paths]
+        print(f"| {method} | " + " | ".join(cells) + " |")
+    print("| nn | " + " | ".join(f"{results[p]['nn']:.2f}" for p in paths) + " |")
+    for rule in ("fixed", "free"):
+        pairs = [(results[p][m]["poses"], results[p][m][rule]) for p in paths if "0-90" not in p for m in kinds]
+        better = sum(v < base for base, v in pairs)
+        print(f"\nwith velocities, {rule}: lower pose error than the poses alone in {better} of {len(pairs)} "
+              f"(kind, unseen path) pairs; mean change {sum(v - b for b, v in pairs) / len(pairs):+.2f} deg")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("out", nargs="?", default="out/velocity_features")
+    p.add_argument("--kinds", default=",".join(LEARNED), help="learned kinds (experiment.MODEL_KINDS)")
+    args = p.parse_args(argv)
+    if not CMU.is_dir():
+        print(f"needs the CMU trials in {CMU}", file=sys.stderr)
+        return 2
+    kinds = [k for k in args.kinds.split(",") if k]
+    unknown = [k for k in kinds if k not in experiment.TRAIN_KINDS]
+    if unknown:
+        print(f"unknown learned kinds: {', '.join(unknown)}", file=sys.stderr)
+        return 2
+    print_table(run(kinds, pathlib.Path(args.out)), kinds)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
