@@ -136,13 +136,7 @@ def _selection_grid(args) -> selection.Grid:
 
 def _run_selection(args, train: PoseData, goals: Goals, grid: selection.Grid) -> selection.Selection:
     """The cross-validated choice on ``train`` alone (select and evaluate --method auto)."""
-    client = None
-    if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
-        client = Client(args.scheduler)
+    client = _dask_client(args.scheduler)
     try:
         return selection.select(train, grid, goals.effectors, goals.oriented, folds=args.folds,
                                 max_iters=args.select_iters or args.max_iters, refit_iters=args.max_iters,
@@ -151,6 +145,17 @@ def _run_selection(args, train: PoseData, goals: Goals, grid: selection.Grid) ->
     finally:
         if client is not None:
             client.close()
+
+
+def _dask_client(address: Optional[str]):
+    """A dask.distributed Client of --scheduler ADDRESS (None without one)."""
+    if not address:
+        return None
+    try:
+        from distributed import Client
+    except ImportError:
+        raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
+    return Client(address)
 
 
 def cmd_select(args) -> int:
@@ -207,7 +212,7 @@ def cmd_train(args) -> int:
     if args.bvh:
         effectors = Goals.parse(args.effectors).effectors if args.effectors else None
         data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors,
-                                               velocities=args.velocities is not None) for s in args.bvh])
+                                               velocities=args.velocities) for s in args.bvh])
     else:
         if args.joints or args.effectors or args.velocities:
             raise CommandError("--joints, --effectors and --velocities apply to BVH files: give --bvh FILE ...")
@@ -291,13 +296,7 @@ def cmd_batch(args) -> int:
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
                                "it was trained on another rig or joint set (see --joints)")
-    client = None
-    if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise CommandError("--scheduler needs dask.distributed: pip install gplvm_ik[distributed]") from None
-        client = Client(args.scheduler)
+    client = _dask_client(args.scheduler)
     targets = [goals.targets(c) for c in clips]
     orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
     try:

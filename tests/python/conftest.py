@@ -27,6 +27,21 @@ def consumer_binary():
 
 
 @pytest.fixture(scope="session")
+def catch_files(tmp_path_factory):
+    """Four synthetic catch trials (datasets.synthetic_catches(4, seed=5))
+    written as BVH files (metres), made once per test run."""
+    from gplvm_ik import datasets
+    d = tmp_path_factory.mktemp("catches")
+    data = datasets.synthetic_catches(n_trials=4, seed=5)
+    paths = []
+    for i in range(4):
+        p = d / f"catch{i}.bvh"
+        data.poses.trial(i).to_bvh(p)
+        paths.append(p)
+    return paths
+
+
+@pytest.fixture(scope="session")
 def demo_dir(tmp_path_factory):
     """The output folder of `gplvm-ik demo` with its default settings (what
     `make demo` writes), made once per test run."""

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from gplvm_ik import cli, datasets, experiment
+from gplvm_ik import cli, experiment
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
@@ -20,19 +20,6 @@ TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "gplvm_ik", *map(str, args)], capture_output=True, text=True)
-
-
-@pytest.fixture(scope="module")
-def catch_files(tmp_path_factory):
-    """Four synthetic catch trials written as BVH files (metres)."""
-    d = tmp_path_factory.mktemp("catches")
-    data = datasets.synthetic_catches(n_trials=4, seed=5)
-    paths = []
-    for i in range(4):
-        p = d / f"catch{i}.bvh"
-        data.poses.trial(i).to_bvh(p)
-        paths.append(p)
-    return paths
 
 
 def check_schema(out):

@@ -27,7 +27,7 @@ ITERS = 40
 
 @pytest.fixture(scope="module")
 def data():
-    """Four synthetic catch trials (about 40 frames each)."""
+    """Four synthetic catch trials (about 40 frames each; the trials of conftest's catch_files)."""
     return datasets.synthetic_catches(n_trials=4, seed=5).poses
 
 
@@ -191,16 +191,6 @@ def test_save_writes_the_model_skeleton_and_choice(small, tmp_path):
     (tmp_path / "bad.selection.json").write_text("{}")
     with pytest.raises(ValueError, match="is not a selection file"):
         selection.saved_restarts(tmp_path / "bad.gplvm")
-
-
-@pytest.fixture(scope="module")
-def catch_files(tmp_path_factory, data):
-    d = tmp_path_factory.mktemp("selection")
-    paths = []
-    for i in range(4):
-        paths.append(d / f"catch{i}.bvh")
-        data.trial(i).to_bvh(paths[-1])
-    return paths
 
 
 def corrupt(src, dst, rng):

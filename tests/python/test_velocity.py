@@ -7,19 +7,13 @@ import numpy as np
 import pytest
 
 import gplvm_ik
-from gplvm_ik import datasets, experiment
+from gplvm_ik import experiment
 from gplvm_ik.mocap import finite_difference_rates
 
 
 @pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("velocity")
-    data = datasets.synthetic_catches(n_trials=4, seed=3)
-    paths = []
-    for i in range(4):
-        paths.append(d / f"catch{i}.bvh")
-        data.poses.trial(i).to_bvh(paths[-1])
-    return paths
+def files(catch_files):
+    return catch_files
 
 
 def features(path, velocities):
