@@ -26,6 +26,9 @@ def main(out: str) -> int:
     d.skeleton.save(out / "skeleton" / "catch.skel")
     raw = (out / "skeleton" / "catch.skel").read_bytes()
     (out / "skeleton" / "payload").write_bytes(raw[24:-8])
+    s = d.skeleton  # with velocity columns: the optional last record
+    gplvm_ik.Skeleton(s.joint_names, s.parents, s.offsets, s.fixed_rotations, s.translated_joints, s.rotated_joints,
+                      s.core.effectors, velocity_fps=25.0).save(out / "skeleton" / "velocity.skel")
     return 0
 
 

@@ -25,6 +25,9 @@ def files(tmp_path_factory):
     gplvm_ik.ScaledGPLVM(2, back_constraints="rbf", dynamics="gpdm", topology="lle", topology_neighbors=4).fit(
         Y, sequences=[(0, 10), (10, len(Y))], max_iters=5, progress=False).save(d / "m.gplvm")
     data.skeleton.save(d / "s.skel")
+    s = data.skeleton  # with velocity columns: the skeleton file's optional last record
+    gplvm_ik.Skeleton(s.joint_names, s.parents, s.offsets, s.fixed_rotations, s.translated_joints, s.rotated_joints,
+                      s.core.effectors, velocity_fps=25.0).save(d / "v.skel")
     return d
 
 
@@ -56,7 +59,8 @@ def test_mutated_bvh_files(files, tmp_path):
     assert 0 < loaded < CASES  # the mutations both break and keep files
 
 
-@pytest.mark.parametrize("name, reader", [("m.gplvm", gplvm_ik.ScaledGPLVM.load), ("s.skel", gplvm_ik.Skeleton.load)])
+@pytest.mark.parametrize("name, reader", [("m.gplvm", gplvm_ik.ScaledGPLVM.load), ("s.skel", gplvm_ik.Skeleton.load),
+                                          ("v.skel", gplvm_ik.Skeleton.load)])
 def test_mutated_model_and_skeleton_files(files, tmp_path, name, reader):
     rng = np.random.default_rng(202)
     data = (files / name).read_bytes()
