@@ -41,6 +41,7 @@ set(GPLVM_IK_BLA_VENDOR "${BLA_VENDOR}")
 include(GNUInstallDirs)
 
 add_library(gplvm_ik
+  cpp/src/blas.cpp
   cpp/src/kernel.cpp
   cpp/src/scaled_gplvm.cpp
   cpp/src/training.cpp
@@ -50,6 +51,7 @@ add_library(gplvm_ik
   cpp/src/ik_goals.cpp
   cpp/src/ik_projection.cpp
   cpp/src/ik_solver.cpp
+  cpp/src/ik_velocity.cpp
   cpp/src/dls.cpp
   cpp/src/dynamics.cpp
   cpp/src/topology.cpp

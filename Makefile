@@ -58,6 +58,7 @@ bench: install
 	$(PY) bench/bench_goals.py
 	bash tools/system_deps.sh --browser
 	$(PY) bench/bench_pose.py
+	$(PY) bench/bench_select.py
 
 # The C++ library, its tests and the C++ host under ASan + UBSan, the host's
 # threads under TSan, and a 60 s fuzz run per file reader (tools/sanitize.sh).

@@ -9,10 +9,11 @@ import os
 import pathlib
 import re
 import sys
+from typing import Optional
 
 import numpy as np
 
-from gplvm_ik import datasets, evaluation, report
+from gplvm_ik import datasets, evaluation, report, selection
 from gplvm_ik._extras import MissingExtraError, require
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.experiment import (METHODS, MODEL_KINDS, TRAIN_KINDS, CommandError, Goals, check_same_layout,
@@ -24,21 +25,32 @@ from gplvm_ik.mocap import PoseData, write_bvh
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
+EVALUATE_METHODS = METHODS + ("auto",)  # auto: the model chosen by cross-validation on the training files
+
 # -- subcommands ----------------------------------------------------------------
 
 def cmd_evaluate(args) -> int:
     """``gplvm-ik evaluate``: train on some files, solve the hand paths of others, write JSON metrics."""
-    if args.method not in METHODS:
-        raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(METHODS)}")
+    if args.method not in EVALUATE_METHODS:
+        raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(EVALUATE_METHODS)}")
+    auto = args.method == "auto"
+    given = [_SELECTION_OPTIONS[n] for n in _SELECTION_OPTIONS if getattr(args, n) is not None]
+    if given and not auto:
+        raise CommandError(f"{', '.join(given)} choose among models for --method auto only")
+    if auto and args.inducing is not None:
+        raise CommandError("--method auto selects among dense models: --inducing does not apply")
+    grid = _selection_grid(args) if auto else None  # bad grids fail before any work
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
     test_specs = [parse_spec(s) for s in args.test]
     if args.plot:
         require("matplotlib", "plots", "--plot")  # before training, not after
-    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors) for s in train_specs])
+    vel = args.velocities is not None
+    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)
+                                  for s in train_specs])
     train = subsample(train, args.max_train_frames)
-    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors)) for s in test_specs]
+    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
     for s, data in tests:
         check_same_layout(train, data, s.label)
     if args.mm_per_unit is not None:
@@ -50,19 +62,29 @@ def cmd_evaluate(args) -> int:
         how = f"inferred: {unit}"
         print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({unit}); pass --mm-per-unit to set it",
               file=sys.stderr)
-    model, seconds = None, 0.0
-    kind = MODEL_KINDS[args.method]
-    if kind is not None:
-        kind = dict(kind, **_sparse_kind(args, kind))
+    model, seconds, chosen, restarts = None, 0.0, None, None
+    method, latent_dim = args.method, args.latent_dim
+    if grid is not None:  # auto
+        # Only the training poses go in: the choice cannot see the test files.
+        chosen = _run_selection(args, train, goals, grid)
+        model, seconds = chosen.model, chosen.seconds["selection_wall"] + chosen.seconds["refit"]
+        method, latent_dim, restarts = "sgplvm", chosen.chosen.latent_dim, chosen.chosen.restarts
+        print(f"gplvm-ik evaluate: auto chose {chosen.chosen.label} (mean pose error "
+              f"{chosen.score(chosen.chosen).mean:.3g} deg over {len(chosen.folds)} folds)", file=sys.stderr)
+    elif MODEL_KINDS[args.method] is not None:
+        kind = dict(MODEL_KINDS[args.method] or {})
+        kind.update(_sparse_kind(args, kind))
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
-    out = {"method": args.method, "latent_dim": args.latent_dim, "train_frames": int(len(train.Y)),
+    out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
            "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
-           "joints": train.modelled_joints,
+           "joints": train.modelled_joints, "velocities": args.velocities,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
-           "train_seconds": float(seconds), "mm_per_unit": float(mm), "tests": []}
+           "train_seconds": float(seconds), "mm_per_unit": float(mm),
+           "selection": None if chosen is None else chosen.to_dict(), "tests": []}
     for k, (spec, data) in enumerate(tests):
-        result, targets = solve_test(args.method, model, train, data, progress=not args.quiet, goals=goals)
-        out["tests"].append(test_metrics(args.method, result, data, spec.label, mm, model, train, goals))
+        result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
+                                     restarts=restarts, velocity_from_previous=args.velocities == "fixed")
+        out["tests"].append(test_metrics(method, result, data, spec.label, mm, model, train, goals))
         if args.plot:
             path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
                                None if len(tests) == 1 else k, goals)
@@ -89,6 +111,84 @@ def _sparse_kind(args, kind: dict) -> dict:
     return {"inducing": args.inducing, "approximation": args.approximation}
 
 
+# The selection's options (argparse dest -> flag), which only --method auto takes in evaluate.
+_SELECTION_OPTIONS = {"kinds": "--kinds", "latent_dims": "--latent-dims", "restarts_grid": "--restarts",
+                      "folds": "--folds", "workers": "--workers", "scheduler": "--scheduler",
+                      "select_iters": "--select-iters"}
+
+
+def _int_list(text: Optional[str], option: str):
+    if text is None:
+        return None
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise CommandError(f"{option} needs comma-separated whole numbers; got '{text}'") from None
+    return values
+
+
+def _selection_grid(args) -> selection.Grid:
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f"--workers must be >= 1; got {args.workers}")
+    default = selection.Grid()
+    kinds = tuple(k.strip() for k in args.kinds.split(",")) if args.kinds else default.kinds
+    try:
+        return selection.Grid(kinds, _int_list(args.latent_dims, "--latent-dims") or default.latent_dims,
+                              _int_list(args.restarts_grid, "--restarts") or default.restarts)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+
+
+def _run_selection(args, train: PoseData, goals: Goals, grid: selection.Grid) -> selection.Selection:
+    """The cross-validated choice on ``train`` alone (select and evaluate --method auto)."""
+    client = _dask_client(args.scheduler)
+    try:
+        return selection.select(train, grid, goals.effectors, goals.oriented, folds=args.folds,
+                                max_iters=args.select_iters or args.max_iters, refit_iters=args.max_iters,
+                                seed=args.seed, workers=args.workers, client=client, progress=not args.quiet,
+                                velocity_from_previous=args.velocities == "fixed")
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _dask_client(address: Optional[str]):
+    """A dask.distributed Client of --scheduler ADDRESS (None without one)."""
+    if not address:
+        return None
+    return require("distributed", "distributed", "--scheduler").Client(address)
+
+
+def cmd_select(args) -> int:
+    grid = _selection_grid(args)
+    goals = Goals.parse(args.effectors, args.orientation)
+    joints = parse_joints(args.joints)
+    train = PoseData.concatenate([load_spec(parse_spec(s), joints=joints, effectors=goals.effectors,
+                                            velocities=args.velocities is not None) for s in args.train])
+    train = subsample(train, args.max_train_frames)
+    sel = _run_selection(args, train, goals, grid)
+    json_path = sel.save(args.out)
+    print(sel.format_table())
+    sec = sel.seconds
+    print(f"chose {sel.chosen.label} ({len(sel.folds)} folds: {', '.join(f.label for f in sel.folds)}; "
+          f"selection {sec['selection_wall']:.1f} s, refit {sec['refit']:.1f} s)")
+    print(f"model: {args.out}  skeleton: {pathlib.Path(args.out).with_suffix('.skel')}  selection: {json_path}")
+    return 0
+
+
+def _ik_restarts(args) -> int:
+    """--restarts, else the restarts a selection chose for the model (its .selection.json), else 2."""
+    if args.restarts is not None:
+        if args.restarts < 0:
+            raise CommandError(f"--restarts must be >= 0; got {args.restarts}")
+        return args.restarts
+    try:
+        saved = selection.saved_restarts(args.model)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    return 2 if saved is None else saved
+
+
 def _plot_poses(folder, method, result, train, test, targets, label, index=None, goals=Goals()) -> pathlib.Path:
     """fig4_poses.png in ``folder`` (fig4_poses_K_LABEL.png for the K-th of several
     test files): the truth, ``method``'s poses and DLS's at evenly spaced frames."""
@@ -113,11 +213,11 @@ def cmd_train(args) -> int:
     kind.update(_sparse_kind(args, kind))
     if args.bvh:
         effectors = Goals.parse(args.effectors).effectors if args.effectors else None
-        data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors)
-                                     for s in args.bvh])
+        data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors,
+                                               velocities=args.velocities) for s in args.bvh])
     else:
-        if args.joints or args.effectors:
-            raise CommandError("--joints and --effectors choose among a BVH rig's joints: give --bvh FILE ...")
+        if args.joints or args.effectors or args.velocities:
+            raise CommandError("--joints, --effectors and --velocities apply to BVH files: give --bvh FILE ...")
         data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
     data = subsample(data, args.max_train_frames)
     model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
@@ -168,7 +268,8 @@ def cmd_solve(args) -> int:
             q = table[:, 3 * n_pos:].reshape(len(table), n_rot, 4)
             orientations = {name: q[:, k] for k, name in enumerate(goals.oriented)}
     elif args.bvh:
-        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors)
+        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
+                          velocities=skeleton.has_velocities)
         skeleton = truth.skeleton
         targets = goals.targets(truth)
         orientations = goals.orientations(truth)
@@ -177,8 +278,9 @@ def cmd_solve(args) -> int:
     if skeleton.feature_dim != model.Y.shape[1]:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
-    result = IKSolver(model, skeleton, goals.effectors).solve_trajectory(targets, progress=not args.quiet,
-                                                                        orientations=orientations)
+    result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
+                      velocity_from_previous=args.velocity_rule == "fixed").solve_trajectory(
+        targets, progress=not args.quiet, orientations=orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
@@ -203,18 +305,19 @@ def cmd_batch(args) -> int:
     specs = [parse_spec(s) for s in args.bvh]
     clips = [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs]
     D = model.Y.shape[1]
+    if clips and D == 2 * clips[0].skeleton.feature_dim:  # a model of poses with velocity columns
+        clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs]
     for spec, clip in zip(specs, clips):
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
                                "it was trained on another rig or joint set (see --joints)")
-    client = None
-    if args.scheduler:
-        client = require("distributed", "distributed", "--scheduler").Client(args.scheduler)
+    client = _dask_client(args.scheduler)
     targets = [goals.targets(c) for c in clips]
     orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
     try:
         results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
-                              orientations=orientations, effectors=list(goals.effectors))
+                              orientations=orientations, effectors=list(goals.effectors),
+                              restarts=_ik_restarts(args), velocity_from_previous=args.velocity_rule == "fixed")
     finally:
         if client is not None:
             client.close()
@@ -422,6 +525,47 @@ def _goal_arguments(p, orientation: bool = True) -> None:
 def _gltf_argument(p, what: str) -> None:
     p.add_argument("--gltf", action="store_true",
                    help=f"{what}, in metres (needs the gltf extra: pip install 'gplvm_ik[gltf]')")
+def _velocity_argument(p, rule: bool = True) -> None:
+    if rule:
+        p.add_argument("--velocities", nargs="?", const="free", default=None, choices=["free", "fixed"],
+                       help="append each pose entry's velocity (its rate at 25 Hz) to the features; IK leaves them to "
+                            "the model (free, the default) or fixes them from the previous frame along a path (fixed)")
+    else:
+        p.add_argument("--velocities", action="store_true",
+                       help="append each pose entry's velocity (its rate at 25 Hz) to the features")
+
+
+def _velocity_rule_argument(p) -> None:
+    p.add_argument("--velocity-rule", default="free", choices=["free", "fixed"],
+                   help="for a model with velocity columns: leave them to the model (default) or fix them from the "
+                        "previous frame along a path")
+
+
+def _restarts_argument(p) -> None:
+    p.add_argument("--restarts", type=int, default=None, metavar="N",
+                   help="IK restarts per frame (default: what gplvm-ik select chose for the model, in its "
+                        ".selection.json, else 2; 0 is the paper's method)")
+
+
+def _selection_arguments(p) -> None:
+    p.add_argument("--kinds", metavar="A,B,...", default=None,
+                   help="the model kinds to choose among (default " + ",".join(selection.KINDS) + ")")
+    p.add_argument("--latent-dims", metavar="Q,...", default=None,
+                   help="latent dimensions to choose among (default "
+                        + ",".join(map(str, selection.LATENT_DIMS)) + ")")
+    p.add_argument("--restarts", dest="restarts_grid", metavar="R,...", default=None,
+                   help="IK restarts to choose among (default " + ",".join(map(str, selection.RESTARTS)) + ")")
+    p.add_argument("--folds", type=int, default=None, metavar="K",
+                   help="folds: by default one per training trial left out (at most "
+                        f"{selection.MAX_TRIAL_FOLDS}), or {selection.BLOCK_FOLDS} contiguous blocks of frames "
+                        "with fewer than three trials")
+    p.add_argument("--select-iters", type=int, default=None, metavar="N",
+                   help="SCG iterations of the selection's fits (default --max-iters; the winner's refit always "
+                        "takes --max-iters)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local threads for the folds (default: the machine's cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the folds on a dask.distributed scheduler (tcp://host:8786) instead")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -453,9 +597,24 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--max-train-frames", type=int, default=None)
     train.add_argument("--seed", type=int, default=0)
     _goal_arguments(train, orientation=False)
+    _velocity_argument(train, rule=False)
     _sparse_arguments(train)
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(func=cmd_train)
+
+    sel = sub.add_parser("select", help="choose a model by cross-validation on the training files (leave one "
+                                        "trial out), refit the winner on all of them and save it")
+    sel.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
+    sel.add_argument("--out", default="model.gplvm",
+                     help="model file (the skeleton goes beside it, .skel, and the choice and table, .selection.json)")
+    sel.add_argument("--max-iters", type=int, default=300, help="SCG iterations (default 300)")
+    sel.add_argument("--max-train-frames", type=int, default=None, metavar="M")
+    sel.add_argument("--seed", type=int, default=0)
+    _goal_arguments(sel)
+    _velocity_argument(sel)
+    _selection_arguments(sel)
+    sel.add_argument("--quiet", action="store_true")
+    sel.set_defaults(func=cmd_select)
 
     solve = sub.add_parser("solve", help="solve IK for hand targets (CSV) or a BVH's hand path")
     solve.add_argument("--model", required=True)
@@ -464,6 +623,8 @@ def build_parser() -> argparse.ArgumentParser:
                                          "orientation goal")
     solve.add_argument("--bvh", help="take the goals' path (and skeleton) of this BVH file")
     _goal_arguments(solve)
+    _restarts_argument(solve)
+    _velocity_rule_argument(solve)
     solve.add_argument("--out", default="solved", help="output stem: writes STEM.csv and STEM.bvh")
     _gltf_argument(solve, "also write STEM.glb (glTF 2.0)")
     solve.add_argument("--quiet", action="store_true")
@@ -480,6 +641,8 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(batch)
     _gltf_argument(batch, "also write DIR/STEM_ik.glb (glTF 2.0) per clip")
+    _restarts_argument(batch)
+    _velocity_rule_argument(batch)
     batch.add_argument("--quiet", action="store_true")
     batch.set_defaults(func=cmd_batch)
 
@@ -509,15 +672,18 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--method", required=True,
                     help="sgplvm (the default IK), paper (restarts=0), dls (classical IK), nn (nearest training "
                          "pose then DLS), bc (back constraints), gpdm, bgpdm (balanced GPDM), bc+gpdm, lle (the "
-                         "LLE topology prior), bc+lle, or oracle (diagnostic: the model's best pose, found knowing "
-                         "the truth)")
+                         "LLE topology prior), bc+lle, oracle (diagnostic: the model's best pose, found knowing "
+                         "the truth), or auto (the model gplvm-ik select would choose, by cross-validation on the "
+                         "training files only)")
     ev.add_argument("--latent-dim", type=int, default=2)
     ev.add_argument("--max-train-frames", type=int, default=None, metavar="M")
     ev.add_argument("--max-iters", type=int, default=300)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--mm-per-unit", type=float, default=None, metavar="F")
     _goal_arguments(ev)
+    _velocity_argument(ev)
     _sparse_arguments(ev)
+    _selection_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT")
     ev.add_argument("--plot", metavar="DIR", help="also write fig4_poses.png there: the truth, this method and DLS "
                                                  "as stick figures at evenly spaced frames of each test path")
