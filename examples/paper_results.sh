@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the results tables of README.md: every IK method of
+# Reproduces the results tables of docs/guides/evaluation.md: every IK method of
 # `gplvm-ik evaluate --method` (the scaled GPLVM IK, the paper's method, the
 # learned structures bc / gpdm / bgpdm / bc+gpdm / lle / bc+lle, the baselines dls and nn,
 # the oracle diagnostic, and auto: the model chosen by cross-validation on the
@@ -11,6 +11,11 @@ cd "$(dirname "$0")/.."
 out=${1:-out/results}
 cmu=../shared/data/cmu
 py=.venv/bin/python
+# One BLAS thread per run (two runs at a time use both cores): a fit's
+# rounding, and with it the trained model, changes with the BLAS thread
+# count (bc on the shot: 10.60 degrees on one thread, 12.6 on two), so the
+# tables do not depend on how many cores the machine has.
+export OPENBLAS_NUM_THREADS=1
 methods="auto sgplvm paper dls nn bc gpdm bgpdm bc+gpdm lle bc+lle oracle"
 mkdir -p "$out"
 $py -m gplvm_ik demo --out "$out/synthetic" > "$out/demo.log" 2>&1

@@ -70,7 +70,8 @@ class Skeleton:
                         doc="The entries forward kinematics reads (D without the velocity columns).")
     velocity_fps = property(lambda self: self._core.velocity_fps,
                             doc="The rate of the velocity columns (0: none).")
-    has_velocities = property(lambda self: self._core.velocity_fps > 0, doc="Whether the pose vector carries velocity columns.")
+    has_velocities = property(lambda self: self._core.velocity_fps > 0,
+                              doc="Whether the pose vector carries velocity columns.")
     num_joints = property(lambda self: self._core.num_joints, doc="Number of joints J.")
 
     @property

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gltf_reference import joint_positions
-from gplvm_ik import cli, datasets, experiment, load_bvh
+from gplvm_ik import cli, experiment, load_bvh
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
