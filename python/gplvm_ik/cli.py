@@ -160,6 +160,7 @@ def _dask_client(address: Optional[str]):
 
 
 def cmd_select(args) -> int:
+    """``gplvm-ik select``: choose a model by cross-validation on the training files, refit and save it."""
     grid = _selection_grid(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)

@@ -66,6 +66,7 @@ class Candidate:
 
     @property
     def label(self) -> str:
+        """The table's name of the candidate, e.g. ``bc q=2 restarts=2``."""
         return f"{self.kind} q={self.latent_dim} restarts={self.restarts}"
 
     @property
@@ -104,6 +105,7 @@ class Grid:
         object.__setattr__(self, "restarts", tuple(int(v) for v in self.restarts))
 
     def candidates(self) -> List[Candidate]:
+        """Every (kind, latent_dim, restarts) combination, in grid order."""
         return [Candidate(k, q, r) for k, q, r in itertools.product(self.kinds, self.latent_dims, self.restarts)]
 
 
@@ -125,21 +127,26 @@ class CandidateScore:
 
     @property
     def mean(self) -> float:
+        """The mean over the folds (the score the choice minimises)."""
         return float(np.mean(self.fold_scores))
 
     @property
     def std(self) -> float:
+        """The sample standard deviation over the folds (0 with one fold)."""
         return float(np.std(self.fold_scores, ddof=1)) if len(self.fold_scores) > 1 else 0.0
 
     @property
     def min(self) -> float:
+        """The best fold's score."""
         return float(np.min(self.fold_scores))
 
     @property
     def max(self) -> float:
+        """The worst fold's score."""
         return float(np.max(self.fold_scores))
 
     def to_dict(self) -> dict:
+        """The candidate, its fold scores and their summary, as JSON takes them."""
         return {**asdict(self.candidate), "label": self.candidate.label, "fold_scores": list(self.fold_scores),
                 "mean": self.mean, "std": self.std, "min": self.min, "max": self.max}
 
@@ -161,6 +168,7 @@ class Selection:
     seconds: dict = field(default_factory=dict)
 
     def score(self, candidate: Candidate) -> CandidateScore:
+        """The table's row of ``candidate`` (StopIteration if it was not in the grid)."""
         return next(row for row in self.table if row.candidate == candidate)
 
     def solver(self, skeleton: Optional[Skeleton] = None, **ik_options) -> IKSolver:

@@ -69,7 +69,7 @@ class Skeleton:
     pose_dim = property(lambda self: self._core.pose_dim,
                         doc="The entries forward kinematics reads (D without the velocity columns).")
     velocity_fps = property(lambda self: self._core.velocity_fps,
-                            doc="The rate of the velocity columns (0: none).")
+                            doc="The rate of the velocity columns in Hz, 0 without them.")
     has_velocities = property(lambda self: self._core.velocity_fps > 0,
                               doc="Whether the pose vector carries velocity columns.")
     num_joints = property(lambda self: self._core.num_joints, doc="Number of joints J.")

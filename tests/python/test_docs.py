@@ -134,7 +134,8 @@ def test_the_api_and_guide_pages_exist(site):
     for name in ("gplvm_ik.ScaledGPLVM", "gplvm_ik.IKSolver", "gplvm_ik.write_gltf", "gplvm_ik.load_bvh"):
         assert f'id="{name}"' in api, f"{name} is not on the API page"
     for page in ("getting-started", "math", "guides/training", "guides/ik", "guides/realtime", "guides/batches",
-                 "guides/posing", "guides/cpp", "guides/formats", "guides/cli", "guides/evaluation", "api/rotations",
+                 "guides/posing", "guides/cpp", "guides/formats", "guides/cli", "guides/evaluation", "guides/selection",
+                 "guides/goals", "api/rotations", "api/selection",
                  "api/pose"):
         assert (site / f"{page}.html").is_file(), page
     cli = (site / "guides" / "cli.html").read_text(encoding="utf-8")
