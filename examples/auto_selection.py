@@ -17,16 +17,15 @@ Usage: python examples/auto_selection.py [OUT] [--goals hand,hand+head]   (needs
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 import time
 
+from cmu_examples import CMU, parse_args
 from gplvm_ik import PoseData, evaluation, experiment, select
 from gplvm_ik.experiment import Goals, fit_model, load_spec, parse_spec, solve_test, subsample
 
-CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 GOAL_SETS = {"hand": Goals(("right_hand",)), "hand+head": Goals(("right_hand", "head"))}
 SINGLE = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "dls", "nn"]
 SPLITS = [
@@ -92,19 +91,11 @@ def print_tables(results: dict, goal_names) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("out", nargs="?", default="out/auto_selection")
-    p.add_argument("--goals", default=",".join(GOAL_SETS), help="goal sets: " + ", ".join(GOAL_SETS))
-    args = p.parse_args(argv)
-    if not CMU.is_dir():
-        print(f"needs the CMU trials in {CMU}", file=sys.stderr)
+    parsed = parse_args(argv, __doc__, "out/auto_selection", "--goals", GOAL_SETS, GOAL_SETS, "goal sets")
+    if parsed is None:
         return 2
-    names = [g for g in args.goals.split(",") if g]
-    unknown = [g for g in names if g not in GOAL_SETS]
-    if unknown:
-        print(f"unknown goal sets: {', '.join(unknown)}", file=sys.stderr)
-        return 2
-    print_tables(run(names, pathlib.Path(args.out)), names)
+    out, names = parsed
+    print_tables(run(names, out), names)
     return 0
 
 

@@ -16,16 +16,15 @@ Usage: python examples/trackers.py [OUT] [--kinds sgplvm,bc,...]   (needs ../sha
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 import time
 
+from cmu_examples import CMU, parse_args
 from gplvm_ik import PoseData, experiment
 from gplvm_ik.experiment import Goals, fit_model, infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample
 
-CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 GOAL_SETS = {
     "hand": Goals(("right_hand",)),
     "hand+head": Goals(("right_hand", "head")),
@@ -124,20 +123,11 @@ def print_tables(results: dict, kinds) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("out", nargs="?", default="out/trackers")
-    p.add_argument("--kinds", default=",".join(LEARNED), help="learned kinds (experiment.MODEL_KINDS)")
-    args = p.parse_args(argv)
-    if not CMU.is_dir():
-        print(f"needs the CMU trials in {CMU}", file=sys.stderr)
+    parsed = parse_args(argv, __doc__, "out/trackers", "--kinds", LEARNED, experiment.TRAIN_KINDS, "learned kinds")
+    if parsed is None:
         return 2
-    kinds = [k for k in args.kinds.split(",") if k]
-    unknown = [k for k in kinds if k not in experiment.MODEL_KINDS or experiment.MODEL_KINDS[k] is None
-               or k == "oracle"]
-    if unknown:
-        print(f"unknown learned kinds: {', '.join(unknown)}", file=sys.stderr)
-        return 2
-    print_tables(run(kinds, pathlib.Path(args.out)), kinds)
+    out, kinds = parsed
+    print_tables(run(kinds, out), kinds)
     return 0
 
 

@@ -17,16 +17,15 @@ Usage: python examples/velocity_features.py [OUT] [--kinds sgplvm,bc,...]   (nee
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 import time
 
+from cmu_examples import CMU, parse_args
 from gplvm_ik import PoseData, evaluation, experiment
 from gplvm_ik.experiment import fit_model, load_spec, parse_spec, solve_test, subsample
 
-CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bc+gpdm", "lle", "bc+lle"]
 SPLITS = [
     ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
@@ -82,19 +81,12 @@ def print_table(results: dict, kinds) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("out", nargs="?", default="out/velocity_features")
-    p.add_argument("--kinds", default=",".join(LEARNED), help="learned kinds (experiment.MODEL_KINDS)")
-    args = p.parse_args(argv)
-    if not CMU.is_dir():
-        print(f"needs the CMU trials in {CMU}", file=sys.stderr)
+    parsed = parse_args(argv, __doc__, "out/velocity_features", "--kinds", LEARNED, experiment.TRAIN_KINDS,
+                        "learned kinds")
+    if parsed is None:
         return 2
-    kinds = [k for k in args.kinds.split(",") if k]
-    unknown = [k for k in kinds if k not in experiment.TRAIN_KINDS]
-    if unknown:
-        print(f"unknown learned kinds: {', '.join(unknown)}", file=sys.stderr)
-        return 2
-    print_table(run(kinds, pathlib.Path(args.out)), kinds)
+    out, kinds = parsed
+    print_table(run(kinds, out), kinds)
     return 0
 
 
