@@ -76,8 +76,12 @@ TEST(PoseLikelihood, GradientMatchesCentralDifferences) {
     like.value_and_gradient(z.head(q), z.tail(da), ws, gx, gy);
     Vector analytic(q + da);
     analytic << gx, gy;
+    // A step of 1e-5 (about the cube root of the machine epsilon): at 1e-6 the
+    // value's rounding outweighs the truncation where L_IK is steep (trial 5,
+    // |gradient| 554: relative errors 1e-7 at h = 1e-5, 1.7e-6 at 1e-6 and
+    // 8e-6 at 1e-7 on one CPU: rounding, not a wrong gradient).
     const Vector numeric = test::central_gradient(
-        [&](const Vector& v) { return like.value(v.head(q), v.tail(da), ws); }, z, 1e-6);
+        [&](const Vector& v) { return like.value(v.head(q), v.tail(da), ws); }, z, 1e-5);
     EXPECT_LT(test::relative_error(analytic, numeric), 1e-6) << "trial " << trial;
   }
 }
