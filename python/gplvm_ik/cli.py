@@ -144,7 +144,8 @@ def _run_selection(args, train: PoseData, goals: Goals, grid: selection.Grid) ->
     client = _dask_client(args.scheduler)
     try:
         return selection.select(train, grid, goals.effectors, goals.oriented, folds=args.folds,
-                                max_iters=args.select_iters or args.max_iters, refit_iters=args.max_iters,
+                                max_iters=args.max_iters if args.select_iters is None else args.select_iters,
+                                refit_iters=args.max_iters,
                                 seed=args.seed, workers=args.workers, client=client, progress=not args.quiet,
                                 velocity_from_previous=args.velocities == "fixed")
     finally:
@@ -188,6 +189,18 @@ def _ik_restarts(args) -> int:
     except ValueError as exc:
         raise CommandError(str(exc)) from None
     return 2 if saved is None else saved
+
+
+def _velocity_rule(args) -> bool:
+    """--velocity-rule, else the rule a selection scored the model with (its
+    .selection.json), else free; True: fixed from the previous frame."""
+    rule = args.velocity_rule
+    if rule is None:
+        try:
+            rule = selection.saved_velocity_rule(args.model)
+        except ValueError as exc:
+            raise CommandError(str(exc)) from None
+    return rule == "fixed"
 
 
 def _plot_poses(folder, method, result, train, test, targets, label, index=None, goals=Goals()) -> pathlib.Path:
@@ -280,7 +293,7 @@ def cmd_solve(args) -> int:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
     result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
-                      velocity_from_previous=args.velocity_rule == "fixed").solve_trajectory(
+                      velocity_from_previous=_velocity_rule(args)).solve_trajectory(
         targets, progress=not args.quiet, orientations=orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -304,10 +317,13 @@ def cmd_batch(args) -> int:
     joints = parse_joints(args.joints)
     model = ScaledGPLVM.load(args.model)
     specs = [parse_spec(s) for s in args.bvh]
-    clips = [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs]
     D = model.Y.shape[1]
-    if clips and D == 2 * clips[0].skeleton.feature_dim:  # a model of poses with velocity columns
-        clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs]
+    # A model of poses with velocity columns has twice the poses' entries
+    # (the first clip tells; every clip is read once).
+    first = load_spec(specs[0], joints=joints, effectors=goals.effectors)
+    velocities = D == 2 * first.skeleton.feature_dim
+    clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs] if velocities \
+        else [first] + [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs[1:]]
     for spec, clip in zip(specs, clips):
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
@@ -318,7 +334,7 @@ def cmd_batch(args) -> int:
     try:
         results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
                               orientations=orientations, effectors=list(goals.effectors),
-                              restarts=_ik_restarts(args), velocity_from_previous=args.velocity_rule == "fixed")
+                              restarts=_ik_restarts(args), velocity_from_previous=_velocity_rule(args))
     finally:
         if client is not None:
             client.close()
@@ -526,6 +542,8 @@ def _goal_arguments(p, orientation: bool = True) -> None:
 def _gltf_argument(p, what: str) -> None:
     p.add_argument("--gltf", action="store_true",
                    help=f"{what}, in metres (needs the gltf extra: pip install 'gplvm_ik[gltf]')")
+
+
 def _velocity_argument(p, rule: bool = True) -> None:
     if rule:
         p.add_argument("--velocities", nargs="?", const="free", default=None, choices=["free", "fixed"],
@@ -537,9 +555,10 @@ def _velocity_argument(p, rule: bool = True) -> None:
 
 
 def _velocity_rule_argument(p) -> None:
-    p.add_argument("--velocity-rule", default="free", choices=["free", "fixed"],
-                   help="for a model with velocity columns: leave them to the model (default) or fix them from the "
-                        "previous frame along a path")
+    p.add_argument("--velocity-rule", default=None, choices=["free", "fixed"],
+                   help="for a model with velocity columns: leave them to the model or fix them from the previous "
+                        "frame along a path (default: the rule gplvm-ik select scored the model with, in its "
+                        ".selection.json, else free)")
 
 
 def _restarts_argument(p) -> None:

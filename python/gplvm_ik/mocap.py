@@ -375,7 +375,8 @@ class Motion:
         rate at ``fps``, fps (y_t - y_{t-1}) (the root's linear velocity,
         each modelled joint's quaternion rate, from which its angular
         velocity follows; frame 0 takes frame 1's): the skeleton's velocity
-        columns (``Skeleton.velocity_fps``), which IK fixes from the
+        columns (``Skeleton.velocity_fps``), which IK leaves to the model
+        (the default) or, with ``velocity_from_previous``, fixes from the
         previous solved frame along a path. Returns ``PoseData`` with one
         trial.
         """

@@ -38,6 +38,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 
 from gplvm_ik import _core, evaluation
+from gplvm_ik._files import write_atomically
 from gplvm_ik._progress import ProgressBar
 from gplvm_ik.experiment import MODEL_KINDS, TRAIN_KINDS, Goals, fit_model, solve_test
 from gplvm_ik.ik import IKSolver
@@ -172,10 +173,13 @@ class Selection:
         return next(row for row in self.table if row.candidate == candidate)
 
     def solver(self, skeleton: Optional[Skeleton] = None, **ik_options) -> IKSolver:
-        """An IKSolver of the refitted model with the chosen restarts and the scored effectors."""
+        """An IKSolver of the refitted model with the chosen restarts, the
+        scored effectors and the velocity rule the candidates were scored
+        with (``ik_options`` override them)."""
         if self.model is None:
             raise ValueError("this selection was made with refit=False: it has no model")
-        options = {"restarts": self.chosen.restarts, **ik_options}
+        options = {"restarts": self.chosen.restarts,
+                   "velocity_from_previous": self.settings.get("velocities") == "fixed", **ik_options}
         return IKSolver(self.model, skeleton or self.skeleton, list(self.goals.effectors), **options)
 
     def to_dict(self) -> dict:
@@ -213,9 +217,7 @@ class Selection:
         self.model.save(path)
         self.skeleton.save(path.with_suffix(".skel"))
         out = selection_path(path)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        os.replace(tmp, out)
+        write_atomically(out, (json.dumps(self.to_dict(), indent=2) + "\n").encode())
         return out
 
 
@@ -224,15 +226,33 @@ def selection_path(model_path) -> pathlib.Path:
     return pathlib.Path(model_path).with_suffix(SELECTION_SUFFIX)
 
 
-def saved_restarts(model_path) -> Optional[int]:
-    """The restarts chosen for a model saved by ``Selection.save`` (None: no selection beside it)."""
+def _saved(model_path, read):
+    """``read(choice)`` of the selection saved beside a model (None: no
+    selection there); ValueError naming the file if it is not one."""
     path = selection_path(model_path)
     if not path.is_file():
         return None
     try:
-        return int(json.loads(path.read_text())["chosen"]["restarts"])
+        return read(json.loads(path.read_text()))
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"{path} is not a selection file of gplvm-ik select: {exc}") from None
+
+
+def saved_restarts(model_path) -> Optional[int]:
+    """The restarts chosen for a model saved by ``Selection.save`` (None: no selection beside it)."""
+    return _saved(model_path, lambda d: int(d["chosen"]["restarts"]))
+
+
+def saved_velocity_rule(model_path) -> Optional[str]:
+    """The velocity rule (``free`` or ``fixed``) a saved selection scored
+    its candidates with (None: no selection, or a model without velocity
+    columns)."""
+    def read(d):
+        rule = d["settings"].get("velocities")
+        if rule not in (None, "free", "fixed"):
+            raise ValueError(f"unknown velocity rule {rule!r}")
+        return rule
+    return _saved(model_path, read)
 
 
 def _method_name(c: Candidate) -> Optional[str]:
@@ -387,11 +407,14 @@ def _run_distributed(client, tasks, data, folds, restarts, max_iters, seed, goal
     futures = {client.submit(_fold_scores, data_future, folds[t.fold], t.kind, t.latent_dim, restarts, max_iters,
                              seed, goals, rule, pure=False): t for t in tasks}
     out: Dict[_Task, dict] = {}
-    for f in as_completed(list(futures)):
-        t = futures[f]
-        out[t] = f.result()
-        if bar is not None:
-            bar.update(len(out), f"{t.kind} q={t.latent_dim} fold {t.fold + 1}")
+    try:
+        for f in as_completed(list(futures)):
+            t = futures[f]
+            out[t] = f.result()
+            if bar is not None:
+                bar.update(len(out), f"{t.kind} q={t.latent_dim} fold {t.fold + 1}")
+    finally:  # a failed fold (or Ctrl-C) leaves no task running on the cluster
+        client.cancel(list(futures))
     return out
 
 
@@ -423,6 +446,11 @@ def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str]
     columns (see IKSolver).
     """
     grid = Grid() if grid is None else grid
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1 (or None: the machine's cores); got {workers}")
+    for name, value in (("max_iters", max_iters), ("refit_iters", refit_iters)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name} must be >= 1; got {value}")
     goals = Goals(tuple(effectors), tuple(orientation))
     missing = [e for e in goals.effectors if e not in data.skeleton.effectors]
     if missing:
@@ -471,4 +499,4 @@ def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str]
 
 
 __all__ = ["Candidate", "CandidateScore", "Fold", "Grid", "Selection", "make_folds", "saved_restarts", "select",
-           "selection_path", "serial_blas"]
+           "saved_velocity_rule", "selection_path", "serial_blas"]

@@ -4,6 +4,7 @@ computation, shared fits, determinism across workers and Dask, the refit,
 the saved choice, and that the choice never depends on the test files."""
 
 import argparse
+import dataclasses
 import json
 import subprocess
 import sys
@@ -191,6 +192,39 @@ def test_save_writes_the_model_skeleton_and_choice(small, tmp_path):
     (tmp_path / "bad.selection.json").write_text("{}")
     with pytest.raises(ValueError, match="is not a selection file"):
         selection.saved_restarts(tmp_path / "bad.gplvm")
+
+
+def test_the_saved_velocity_rule_goes_to_the_solver_and_the_commands(small, tmp_path):
+    # A selection scored with the fixed rule solves with it: Selection.solver,
+    # and solve / batch unless --velocity-rule says otherwise.
+    assert small.settings["velocities"] is None and small.solver().velocity_from_previous is False
+    fixed = dataclasses.replace(small, settings={**small.settings, "velocities": "fixed"})
+    assert fixed.solver().velocity_from_previous is True
+    assert fixed.solver(velocity_from_previous=False).velocity_from_previous is False
+    fixed.save(tmp_path / "f.gplvm")
+    small.save(tmp_path / "s.gplvm")
+    assert selection.saved_velocity_rule(tmp_path / "f.gplvm") == "fixed"
+    assert selection.saved_velocity_rule(tmp_path / "s.gplvm") is None
+    assert selection.saved_velocity_rule(tmp_path / "none.gplvm") is None
+    args = argparse.Namespace(velocity_rule=None, model=str(tmp_path / "f.gplvm"))
+    assert cli._velocity_rule(args) is True
+    args.velocity_rule = "free"
+    assert cli._velocity_rule(args) is False
+    args.velocity_rule, args.model = None, str(tmp_path / "s.gplvm")
+    assert cli._velocity_rule(args) is False
+    saved = json.loads((tmp_path / "f.selection.json").read_text())
+    saved["settings"]["velocities"] = "sideways"
+    (tmp_path / "f.selection.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError, match="unknown velocity rule 'sideways'"):
+        selection.saved_velocity_rule(tmp_path / "f.gplvm")
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"workers": 0}, "workers must be >= 1"), ({"workers": -2}, "workers must be >= 1"),
+    ({"max_iters": 0}, "max_iters must be >= 1"), ({"refit_iters": 0}, "refit_iters must be >= 1")])
+def test_bad_counts_are_refused_before_any_work(data, options, message):
+    with pytest.raises(ValueError, match=message):
+        gplvm_ik.select(data, SMALL, **options)
 
 
 def corrupt(src, dst, rng):

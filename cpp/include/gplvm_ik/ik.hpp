@@ -110,7 +110,9 @@ struct LatentPrior {
 double latent_prior_value(const LatentPrior& prior, const VectorRef& x, Vector* grad = nullptr);
 
 // How IK fills a model's velocity columns (a skeleton with velocity_fps >
-// 0): at a path's frame after the first, each velocity entry is fps (y - y_prev)
+// 0) under IkOptions::velocity_from_previous (off by default: then they are
+// free entries like the others): at a path's frame after the first, each
+// velocity entry is fps (y - y_prev)
 // of its pose entry, y_prev the previous frame's solved pose, so it is a
 // function of the pose and not a free variable (an equality constraint,
 // eliminated: the pose entry's terms in L_IK gain its velocity's, and its
