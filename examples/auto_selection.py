@@ -22,7 +22,8 @@ import pathlib
 import sys
 import time
 
-from cmu_examples import CMU, parse_args
+import cmu_examples
+from cmu_examples import CMU
 from gplvm_ik import PoseData, evaluation, experiment, select
 from gplvm_ik.experiment import Goals, fit_model, load_spec, parse_spec, solve_test, subsample
 
@@ -91,12 +92,8 @@ def print_tables(results: dict, goal_names) -> None:
 
 
 def main(argv=None) -> int:
-    parsed = parse_args(argv, __doc__, "out/auto_selection", "--goals", GOAL_SETS, GOAL_SETS, "goal sets")
-    if parsed is None:
-        return 2
-    out, names = parsed
-    print_tables(run(names, out), names)
-    return 0
+    return cmu_examples.main(argv, __doc__, "out/auto_selection", "--goals", GOAL_SETS, GOAL_SETS,
+                             "goal sets", run, print_tables)
 
 
 if __name__ == "__main__":

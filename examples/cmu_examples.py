@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 import sys
-from typing import Iterable, List, Optional, Sequence, Tuple
+from typing import Callable, Iterable, List, Optional, Sequence, Tuple
 
 CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 
@@ -29,3 +29,16 @@ def parse_args(argv: Optional[Sequence[str]], doc: str, default_out: str, option
         print(f"unknown {what}: {', '.join(unknown)}", file=sys.stderr)
         return None
     return pathlib.Path(args.out), names
+
+
+def main(argv: Optional[Sequence[str]], doc: str, default_out: str, option: str, default: Iterable[str],
+         known: Iterable[str], what: str, run: Callable[[List[str], pathlib.Path], dict],
+         show: Callable[[dict, List[str]], None]) -> int:
+    """An example's command: ``show(run(names, OUT), names)``; exit status 2
+    when ``parse_args`` refuses the command line."""
+    parsed = parse_args(argv, doc, default_out, option, default, known, what)
+    if parsed is None:
+        return 2
+    out, names = parsed
+    show(run(names, out), names)
+    return 0

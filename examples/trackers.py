@@ -21,7 +21,8 @@ import pathlib
 import sys
 import time
 
-from cmu_examples import CMU, parse_args
+import cmu_examples
+from cmu_examples import CMU
 from gplvm_ik import PoseData, experiment
 from gplvm_ik.experiment import Goals, fit_model, infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample
 
@@ -123,12 +124,8 @@ def print_tables(results: dict, kinds) -> None:
 
 
 def main(argv=None) -> int:
-    parsed = parse_args(argv, __doc__, "out/trackers", "--kinds", LEARNED, experiment.TRAIN_KINDS, "learned kinds")
-    if parsed is None:
-        return 2
-    out, kinds = parsed
-    print_tables(run(kinds, out), kinds)
-    return 0
+    return cmu_examples.main(argv, __doc__, "out/trackers", "--kinds", LEARNED, experiment.TRAIN_KINDS,
+                             "learned kinds", run, print_tables)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,8 @@ import pathlib
 import sys
 import time
 
-from cmu_examples import CMU, parse_args
+import cmu_examples
+from cmu_examples import CMU
 from gplvm_ik import PoseData, evaluation, experiment
 from gplvm_ik.experiment import fit_model, load_spec, parse_spec, solve_test, subsample
 
@@ -81,13 +82,8 @@ def print_table(results: dict, kinds) -> None:
 
 
 def main(argv=None) -> int:
-    parsed = parse_args(argv, __doc__, "out/velocity_features", "--kinds", LEARNED, experiment.TRAIN_KINDS,
-                        "learned kinds")
-    if parsed is None:
-        return 2
-    out, kinds = parsed
-    print_table(run(kinds, out), kinds)
-    return 0
+    return cmu_examples.main(argv, __doc__, "out/velocity_features", "--kinds", LEARNED, experiment.TRAIN_KINDS,
+                             "learned kinds", run, print_table)
 
 
 if __name__ == "__main__":
