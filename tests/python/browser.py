@@ -1,9 +1,14 @@
 """Headless Chromium for the page tests and the posing benchmark: where the
-browser is, the flags that keep it off the network, a recording proxy that
-sees any request leaving the machine, and a small client of the DevTools
-protocol (CDP, over a WebSocket with aiohttp) that loads pages, evaluates
-script, dispatches real mouse events and collects console errors and every
-request a page makes."""
+browser is, the flags that turn its background services off, a sink proxy
+that keeps whatever the browser still sends off the network, and a small
+client of the DevTools protocol (CDP, over a WebSocket with aiohttp) that
+loads pages, evaluates script, dispatches real mouse events and collects
+console errors and every request a page (or any frame or worker in it) makes.
+
+A page is judged by its own requests, as CDP reports them for its target,
+never by what reaches the proxy: the browser itself may call home (Chromium
+150 sends CONNECT www.google.com:443 whatever it shows), and that traffic
+says nothing about the page."""
 
 from __future__ import annotations
 
@@ -15,30 +20,42 @@ import re
 import shutil
 import socket
 import subprocess
+import tempfile
 import threading
+import urllib.parse
+from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
 CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")) if p), None)
 SKIP_REASON = "no chromium on PATH (make test installs Debian's chromium; apt-get install chromium)"
 
-# Flags of every run: no background services, a fresh profile, stderr logs.
+# Flags of every run: a fresh profile, stderr logs, and every background
+# service off (network time, updates, sync, field trials, optimisation hints,
+# safe browsing, translation, media router, crash and metrics uploads).
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-extensions",
-         "--disable-features=NetworkTimeServiceQuerying,OptimizationHints,Translate,AutofillServerCommunication",
+         "--no-default-browser-check", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", "--disable-extensions", "--disable-default-apps", "--disable-field-trial-config",
+         "--disable-domain-reliability", "--disable-client-side-phishing-detection", "--disable-breakpad",
+         "--disable-crash-reporter", "--metrics-recording-only", "--no-pings", "--safebrowsing-disable-auto-update",
+         "--disable-search-engine-choice-screen", "--disable-component-extensions-with-background-pages",
+         "--disable-features=NetworkTimeServiceQuerying,OptimizationHints,OptimizationHintsFetching,"
+         "OptimizationGuideModelDownloading,OptimizationTargetPrediction,Translate,AutofillServerCommunication,"
+         "MediaRouter,DialMediaRouteProvider,CertificateTransparencyComponentUpdater,SafeBrowsing,"
+         "InterestFeedContentSuggestions,PrivacySandboxSettings4,CalculateNativeWinOcclusion",
          "--enable-logging=stderr", "--v=0",
          # A page driven by the tests is never in the background: no timer throttling.
          "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
          "--disable-backgrounding-occluded-windows"]
 
-# The browser's own services (component updates, sign-in, network time), which
-# it calls whatever page it shows: not the page's loads.
-BROWSER_OWN = {"update.googleapis.com", "accounts.google.com", "clients2.google.com",
-               "content-autofill.googleapis.com"}
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "[::1]", "::1")
+LOCAL_SCHEMES = ("file", "data", "blob", "about", "chrome", "chrome-extension", "devtools", "javascript")
 
 
-class Recorder:
-    """A proxy that answers nothing and records every connection made to it:
-    the browser is pointed at it, so any network load the page makes lands here."""
+class Sink:
+    """A proxy that answers nothing and records each connection's first
+    line: the browser is pointed at it so that nothing it sends leaves the
+    machine. What lands here is the browser's and the page's together, so
+    it is kept for the record only (``requests``), never to judge a page."""
 
     def __init__(self):
         self.sock = socket.socket()
@@ -64,32 +81,73 @@ class Recorder:
     def close(self):
         self.sock.close()
 
-    def foreign(self) -> List[str]:
-        """The recorded requests, less the browser's own services and empty
-        lines (a connection opened and closed with nothing asked: the
-        browser's speculative preconnect at shutdown, which loads nothing)."""
-        return [q for q in self.requests if q and host_of(q) not in BROWSER_OWN]
+
+def host_of(url: str) -> str:
+    """The host a URL (or a proxy's request line) names, lower case, without the port."""
+    if " " in url:  # a request line: CONNECT host:443 HTTP/1.1, GET http://host/ HTTP/1.1
+        url = url.split()[1] if len(url.split()) > 1 else ""
+        if "://" not in url:
+            url = "//" + url
+    return (urllib.parse.urlsplit(url).hostname or "").lower()
 
 
-def host_of(request_line: str) -> str:
-    target = request_line.split()[1] if len(request_line.split()) > 1 else ""
-    return re.sub(r"^[a-z]+://", "", target).split("/")[0].split(":")[0]
+def off_machine(urls: List[str]) -> List[str]:
+    """The URLs that would leave this machine: any scheme but the local ones
+    (file, data, blob, about, ...) to a host that is not a loopback name."""
+    out = []
+    for u in urls:
+        scheme = urllib.parse.urlsplit(u).scheme.lower()
+        if scheme in LOCAL_SCHEMES:
+            continue
+        host = host_of(u)
+        if host in LOOPBACK_HOSTS or host.startswith("127."):
+            continue
+        out.append(u)
+    return out
 
 
-def run_headless(tmp_path, url: str, *mode: str):
-    """Open ``url`` in headless Chromium with ``mode`` (``--dump-dom``,
-    ``--screenshot=PATH``) behind a Recorder: (the finished process, the
-    requests the page sent off the machine)."""
-    recorder = Recorder()
-    try:
-        r = subprocess.run(
-            [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",
-             f"--proxy-server=http://127.0.0.1:{recorder.port}", "--proxy-bypass-list=<-loopback>",
-             "--window-size=1100,900", "--virtual-time-budget=3000", *mode, url],
-            capture_output=True, text=True, timeout=120)
-    finally:
-        recorder.close()
-    return r, recorder.foreign()
+@dataclass
+class Loaded:
+    """A page as headless Chromium left it: ``dom`` (its outerHTML),
+    ``requests`` (every URL the page or a frame or worker in it asked for),
+    ``console_errors`` (uncaught exceptions, console.error, failed loads
+    the console reports) and whether ``until`` came true in time."""
+    dom: str
+    requests: List[str]
+    console_errors: List[str]
+    ready: bool
+    screenshot: Optional[str] = None
+    off_machine: List[str] = field(default_factory=list)
+
+
+def load(tmp_path, url: str, until: Optional[str] = None, screenshot=None, window=(1100, 900),
+         timeout: float = 60, settle: float = 0.5) -> Loaded:
+    """Open ``url`` in a fresh headless Chromium, wait for its load event and
+    for the script expression ``until`` (when given) to be truthy, then
+    ``settle`` seconds more for late requests; take a ``screenshot`` (a PNG
+    path, the viewport of ``window``) if asked."""
+
+    async def scenario() -> Loaded:
+        profile = tempfile.mkdtemp(prefix="profile-", dir=tmp_path)
+        async with Browser(profile, window=window) as b:
+            page = await b.page()
+            await page.send("Emulation.setDeviceMetricsOverride",
+                            {"width": window[0], "height": window[1], "deviceScaleFactor": 1, "mobile": False})
+            await page.goto(url, timeout)
+            ready = True
+            if until is not None:
+                try:
+                    await page.wait_for(until, timeout)
+                except TimeoutError:
+                    ready = False
+            await asyncio.sleep(settle)
+            if screenshot is not None:
+                await page.screenshot(screenshot)
+            dom = await page.evaluate("document.documentElement.outerHTML")
+            return Loaded(dom, list(page.requests), list(page.console_errors), ready,
+                          str(screenshot) if screenshot is not None else None, off_machine(page.requests))
+
+    return asyncio.run(scenario())
 
 
 class CdpError(RuntimeError):
@@ -178,14 +236,16 @@ class Page:
 
 
 class Browser:
-    """``async with Browser(profile_dir, proxy_port) as b: page = await b.page(url)``."""
+    """``async with Browser(profile_dir) as b: page = await b.page(url)``.
 
-    def __init__(self, profile_dir, proxy_port: Optional[int] = None, window=(1280, 900), extra=()):
+    Every request for a host off the machine goes to a proxy (``sink_port``,
+    or a Sink of its own): loopback stays direct (the pages' servers)."""
+
+    def __init__(self, profile_dir, sink_port: Optional[int] = None, window=(1280, 900), extra=()):
+        self._own_sink = Sink() if sink_port is None else None
+        port = self._own_sink.port if self._own_sink is not None else sink_port
         self.args = [CHROMIUM, *FLAGS, f"--user-data-dir={profile_dir}", f"--window-size={window[0]},{window[1]}",
-                     "--remote-debugging-port=0", *extra]
-        if proxy_port is not None:  # loopback stays direct (the page's server); anything else lands here
-            self.args.append(f"--proxy-server=http://127.0.0.1:{proxy_port}")
-        self.args.append("about:blank")
+                     "--remote-debugging-port=0", f"--proxy-server=http://127.0.0.1:{port}", *extra, "about:blank"]
         self.stderr: List[str] = []
         self._ids = itertools.count(1)
         self._waiting: Dict[int, asyncio.Future] = {}
@@ -227,7 +287,21 @@ class Browser:
                     else:
                         fut.set_result(data.get("result", {}))
             elif data.get("sessionId") in self._pages:
-                self._pages[data["sessionId"]]._event(data["method"], data.get("params", {}))
+                page = self._pages[data["sessionId"]]
+                # A frame or worker of the page: its requests are the page's.
+                if data["method"] == "Target.attachedToTarget":
+                    child = data["params"]["sessionId"]
+                    self._pages[child] = page
+                    asyncio.ensure_future(self._follow(child))
+                page._event(data["method"], data.get("params", {}))
+
+    async def _follow(self, session: str) -> None:
+        try:
+            await self.send("Network.enable", None, session)
+            await self.send("Target.setAutoAttach", {"autoAttach": True, "waitForDebuggerOnStart": False,
+                                                     "flatten": True}, session)
+        except CdpError:  # a target that ended first, or one without a network (a shared worker)
+            pass
 
     async def send(self, method: str, params: Optional[dict] = None, session: Optional[str] = None) -> dict:
         i = next(self._ids)
@@ -246,6 +320,7 @@ class Browser:
         self._pages[session] = page
         for domain in ("Runtime", "Log", "Network", "Page"):
             await page.send(f"{domain}.enable")
+        await page.send("Target.setAutoAttach", {"autoAttach": True, "waitForDebuggerOnStart": False, "flatten": True})
         if url:
             await page.goto(url)
         return page
@@ -262,6 +337,8 @@ class Browser:
                 self.proc.kill()
                 await self.proc.wait()
         self._drain.cancel()
+        if self._own_sink is not None:
+            self._own_sink.close()
 
 
 class PoseProcess:
@@ -269,7 +346,6 @@ class PoseProcess:
     address it printed, ``log()`` what it wrote to stderr so far."""
 
     def __init__(self, *args: str):
-        import subprocess
         import sys
         self.proc = subprocess.Popen([sys.executable, "-m", "gplvm_ik", "pose", *args, "--port", "0"],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

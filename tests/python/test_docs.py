@@ -20,7 +20,7 @@ import urllib.parse
 import pytest
 
 import gplvm_ik
-from browser import CHROMIUM, SKIP_REASON, run_headless
+from browser import CHROMIUM, SKIP_REASON, load
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason=SKIP_REASON)
@@ -145,12 +145,13 @@ def test_the_api_and_guide_pages_exist(site):
 
 @needs_chromium
 def test_the_site_loads_nothing_from_the_network_and_renders_its_equations(site, tmp_path):
-    r, requests = run_headless(tmp_path, (site / "index.html").as_uri(), "--dump-dom")
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert requests == [], f"the index made network requests: {requests}"
-    assert 'href="api/index.html"' in r.stdout and 'href="guides/ik.html"' in r.stdout
-    r, requests = run_headless(tmp_path, (site / "math.html").as_uri(), "--dump-dom")
-    assert r.returncode == 0 and requests == [], requests
-    rendered = len(re.findall(r"<mjx-container", r.stdout))
+    index = load(tmp_path, (site / "index.html").as_uri())
+    assert index.off_machine == [], f"the index made network requests: {index.off_machine}"
+    assert index.console_errors == [], index.console_errors
+    assert 'href="api/index.html"' in index.dom and 'href="guides/ik.html"' in index.dom
+    math = load(tmp_path, (site / "math.html").as_uri(),
+                until="document.querySelectorAll('mjx-container').length >= 20")
+    assert math.off_machine == [], f"the mathematics page made network requests: {math.off_machine}"
+    rendered = len(re.findall(r"<mjx-container", math.dom))
     assert rendered >= 20, f"MathJax rendered {rendered} equations on the mathematics page"
-    assert "Uncaught" not in r.stderr, [line for line in r.stderr.splitlines() if "CONSOLE" in line]
+    assert math.console_errors == [], math.console_errors

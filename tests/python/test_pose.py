@@ -11,12 +11,14 @@ import http.server
 import json
 import socket
 import subprocess
+import struct
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
-from browser import CHROMIUM, SKIP_REASON, Browser, PoseProcess, Recorder
+from browser import CHROMIUM, SKIP_REASON, Browser, PoseProcess, off_machine
 from conftest import SHARED
 
 import gplvm_ik
@@ -469,10 +471,9 @@ def test_dragging_in_the_browser_shows_exactly_iksolvers_poses(files, tmp_path):
     model_path, skel_path = files
     model, skeleton = gplvm_ik.ScaledGPLVM.load(model_path), gplvm_ik.Skeleton.load(skel_path)
     shared = PoseModel(model, skeleton)
-    recorder = Recorder()
 
     async def scenario(url):
-        async with Browser(tmp_path / "profile", recorder.port) as b:
+        async with Browser(tmp_path / "profile") as b:
             page = await b.page(url)
             await page.wait_for("window.gplvmPose.ready")
             h = await page.evaluate("window.gplvmPose.handles()")
@@ -490,14 +491,9 @@ def test_dragging_in_the_browser_shows_exactly_iksolvers_poses(files, tmp_path):
             return log, errors, page.console_errors, page.requests
 
     with PoseProcess("--model", str(model_path), "--skeleton", str(skel_path), "--no-budget") as server:
-        try:
-            log, errors, console, requests = asyncio.run(scenario(server.url))
-        finally:
-            recorder.close()
+        log, errors, console, requests = asyncio.run(scenario(server.url))
+    # The drag first: what the page drew.
     assert errors == [] and console == [], (errors, console)
-    origin = server.url.rstrip("/")
-    assert all(u.startswith(origin) or u.startswith(origin.replace("http", "ws")) for u in requests), requests
-    assert recorder.foreign() == [], recorder.foreign()
     sets = [tuple(p["solved"]["effectors"]) for p in log]
     assert sets[0] == () and ("right_hand",) in sets
     pinned = [p for p in log if p["solved"]["effectors"] == ["right_hand"]]
@@ -510,6 +506,10 @@ def test_dragging_in_the_browser_shows_exactly_iksolvers_poses(files, tmp_path):
         assert len({tuple(p["solved"]["targets"][1]) for p in both}) > 3
     assert len(log) > 10
     _replay(shared, log)
+    # Then the network: the page asked its own server for everything, and nothing off the machine.
+    origin = server.url.rstrip("/")
+    assert off_machine(requests) == [], f"the page made network requests: {off_machine(requests)}"
+    assert all(u.startswith(origin) or u.startswith(origin.replace("http", "ws")) for u in requests), requests
 
 
 @needs_browser
@@ -635,3 +635,83 @@ def test_ctrl_c_stops_the_server_with_a_page_still_connected(synthetic, tmp_path
     assert server.proc.returncode == 0, server.log()  # stopped by itself, not killed after the wait
     assert kind == aiohttp.WSMsgType.CLOSE and code == aiohttp.WSCloseCode.GOING_AWAY
     assert "gplvm-ik pose: stopped" in server.log()
+
+
+def _raw_websocket(url: str) -> socket.socket:
+    """A WebSocket opened by hand (the handshake, then the init message read
+    and left unanswered): a page that stops reading, as a frozen tab does."""
+    host, port = url.split("//")[1].rstrip("/").split(":")
+    sock = socket.create_connection((host, int(port)), timeout=10)
+    sock.sendall((f"GET /ws HTTP/1.1\r\nHost: {host}:{port}\r\nOrigin: http://{host}:{port}\r\n"
+                  "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+                  "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n").encode())
+    assert b"101" in sock.recv(200)
+    return sock
+
+
+def _frame(text: str) -> bytes:
+    """One masked WebSocket text frame (a client's, RFC 6455 section 5.2)."""
+    data, key = text.encode(), b"\x01\x02\x03\x04"
+    size = bytes([0x80 | len(data)]) if len(data) < 126 else bytes([0x80 | 126]) + struct.pack("!H", len(data))
+    head = bytes([0x81]) + size
+    return head + key + bytes(b ^ key[i % 4] for i, b in enumerate(data))
+
+
+@needs_aiohttp
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_a_stop_with_a_busy_page_and_a_frozen_one_ends_cleanly(synthetic, tmp_path, signal_name):
+    """Stopped while one page waits for a long path and another has stopped
+    reading: the server closes both, exits 0 and says it stopped."""
+    import signal
+    model_path, _ = _save(synthetic, tmp_path)
+    server = PoseProcess("--model", str(model_path), "--no-budget")
+    frozen = _raw_websocket(server.url)
+
+    async def scenario():
+        async with aiohttp.ClientSession() as http:
+            async with http.ws_connect(server.url + "ws") as ws:
+                assert json.loads((await ws.receive()).data)["type"] == "init"
+                for i in range(40):
+                    await ws.send_str(json.dumps({"type": "drag", "effector": "right_hand", "seq": i,
+                                                  "target": [0.3 + 0.01 * i, 1.2, 0.2]}))
+                server.proc.send_signal(getattr(signal, signal_name))
+                msg = await ws.receive()
+                while msg.type == aiohttp.WSMsgType.TEXT:
+                    msg = await ws.receive()
+                return msg.type
+    try:
+        kind = asyncio.run(scenario())
+        server.proc.wait(20)
+    finally:
+        frozen.close()
+        server.close()
+    assert server.proc.returncode == 0, server.log()
+    assert kind in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED), kind
+    assert "gplvm-ik pose: stopped" in server.log() and "Traceback" not in server.log(), server.log()
+
+
+@needs_aiohttp
+def test_a_page_that_goes_away_mid_answer_is_one_quiet_line(synthetic, tmp_path):
+    model_path, _ = _save(synthetic, tmp_path)
+    with PoseProcess("--model", str(model_path), "--no-budget") as server:
+        for pause in (0.0, 0.05):  # gone before any answer, and between answers
+            sock = _raw_websocket(server.url)
+            for i in range(30):
+                sock.sendall(_frame(json.dumps({"type": "drag", "effector": "right_hand", "seq": i,
+                                                "target": [0.3 + 0.01 * i, 1.2, 0.2]})))
+            time.sleep(pause)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            sock.close()  # a reset, no close frame: a tab killed
+
+        async def scenario():  # the server still answers a new page
+            async with aiohttp.ClientSession() as http:
+                async with http.ws_connect(server.url + "ws") as ws:
+                    return json.loads((await ws.receive()).data)["type"]
+        assert asyncio.run(scenario()) == "init"
+        deadline = time.monotonic() + 10
+        while server.log().count("disconnected") < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    log = server.log()
+    assert log.count("disconnected") == 3, log  # the two killed pages and the one that closed
+    assert "Traceback" not in log and "Error handling request" not in log, log
+    assert all(line.startswith("gplvm-ik pose:") for line in log.splitlines()), log

@@ -2,12 +2,13 @@
 browser (headless Chromium, when installed: `make test` installs Debian's
 chromium; elsewhere these tests skip and say why)."""
 
+import asyncio
 import json
 import re
 
 import numpy as np
 import pytest
-from browser import CHROMIUM, SKIP_REASON, host_of, run_headless
+from browser import CHROMIUM, SKIP_REASON, Browser, host_of, load, off_machine
 
 from gplvm_ik import datasets, report
 
@@ -65,28 +66,43 @@ def test_the_viewer_record_holds_the_true_joint_positions():
 def test_the_network_check_sees_a_page_that_loads_from_the_network(tmp_path):
     page = tmp_path / "loads.html"
     page.write_text('<html><body><img src="http://example.com/x.png">'
+                    '<iframe src="http://frame.example.org/"></iframe>'
                     '<script src="https://cdn.jsdelivr.net/npm/three"></script></body></html>')
-    _, requests = run_headless(tmp_path, page.as_uri(), "--dump-dom")
-    assert sorted(host_of(q) for q in requests) == ["cdn.jsdelivr.net", "example.com"]
+    loaded = load(tmp_path, page.as_uri())
+    assert sorted(host_of(q) for q in loaded.off_machine) == ["cdn.jsdelivr.net", "example.com", "frame.example.org"]
 
 
 @needs_chromium
-def test_the_viewer_runs_in_headlessrun_headless(demo_dir, tmp_path):
+def test_the_network_check_counts_a_pages_requests_not_the_browsers(tmp_path):
+    """Another tab's loads (standing in for the browser's own background
+    traffic, which arrives at the proxy the same way) are not the page's."""
+    quiet, noisy = tmp_path / "quiet.html", tmp_path / "noisy.html"
+    quiet.write_text("<html><body>nothing to load</body></html>")
+    noisy.write_text('<html><body><img src="http://example.net/y.png"></body></html>')
+
+    async def scenario():
+        async with Browser(tmp_path / "profile") as b:
+            a = await b.page(quiet.as_uri())
+            other = await b.page(noisy.as_uri())
+            await asyncio.sleep(0.5)
+            return a.requests, other.requests
+    mine, theirs = asyncio.run(scenario())
+    assert off_machine(mine) == [] and [host_of(u) for u in off_machine(theirs)] == ["example.net"]
+
+
+@needs_chromium
+def test_the_viewer_runs_in_headless_chromium(demo_dir, tmp_path):
     url = (demo_dir / "report.html").as_uri()
-    r, requests = run_headless(tmp_path, url, "--dump-dom")
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert requests == [], f"the page made network requests: {requests}"
-    assert "Uncaught" not in r.stderr, [line for line in r.stderr.splitlines() if "CONSOLE" in line]
     frames = json.loads((demo_dir / "metrics.json").read_text())["results"]["test"]["sgplvm"]["frames"]
-    m = re.search(r'<div id="viewer"[^>]*data-viewer-frames="(\d+)"', r.stdout)
+    shot = tmp_path / "report.png"
+    page = load(tmp_path, url, until="/frame \\d+ \\/ \\d+/.test(document.body.innerText)", screenshot=shot)
+    assert page.off_machine == [], f"the page made network requests: {page.off_machine}"
+    assert page.console_errors == [], page.console_errors
+    m = re.search(r'<div id="viewer"[^>]*data-viewer-frames="(\d+)"', page.dom)
     assert m, "the viewer did not load: no data-viewer-frames on #viewer"
     assert int(m.group(1)) == frames
-    assert re.search(r"frame \d+ / %d" % frames, r.stdout)  # the readout was written
-
-    shot = tmp_path / "report.png"
-    r, requests = run_headless(tmp_path, url, f"--screenshot={shot}")
-    assert r.returncode == 0 and shot.exists(), r.stderr[-2000:]
-    assert requests == []
+    assert re.search(r"frame \d+ / %d" % frames, page.dom)  # the readout was written
+    assert shot.exists()
     import matplotlib.image
     rgb = (matplotlib.image.imread(str(shot))[..., :3] * 255).round().astype(int)
     assert rgb.shape[:2] == (900, 1100)
