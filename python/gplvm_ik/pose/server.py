@@ -17,6 +17,7 @@ import asyncio
 import concurrent.futures
 import pathlib
 import secrets
+import signal
 import sys
 from typing import Iterable, List, Set
 
@@ -27,6 +28,9 @@ from gplvm_ik.pose.session import MessageError, PoseModel, PoseSession, encode
 
 _HERE = pathlib.Path(__file__).resolve().parent
 LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
+# How long a stop waits for open pages to answer the close, then for the
+# request handlers to finish, before it drops them.
+CLOSE_SECONDS = 2.0
 
 
 def allowed_hosts(host: str, port: int) -> Set[str]:
@@ -48,6 +52,7 @@ class PoseServer:
         self.refused: List[str] = []
         self.sessions: dict = {}
         self.sockets: Set[web.WebSocketResponse] = set()
+        self.stopping = False
         self.log = log
         self.executor = concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="pose-ik")
         self.app = web.Application(middlewares=[self._guard], client_max_size=64 * 1024)
@@ -116,8 +121,12 @@ class PoseServer:
 
         async def send(reply: dict) -> None:
             async with lock:
-                if not ws.closed:
+                if ws.closed or ws.close_code is not None:
+                    return
+                try:
                     await ws.send_str(encode(reply))
+                except ConnectionError:  # the page went away mid-answer: its close ends the loop below
+                    pass
 
         async def solver() -> None:
             loop = asyncio.get_running_loop()
@@ -140,6 +149,7 @@ class PoseServer:
                     plan = session.take()
 
         task = asyncio.ensure_future(solver())
+        peer = request.remote
         try:
             await send({**self.shared.init_message(), "token": token})
             wake.set()  # the home pose
@@ -158,16 +168,28 @@ class PoseServer:
                     await send({"type": "error", "message": "messages must be JSON text, not binary"})
                 elif msg.type == WSMsgType.ERROR:
                     break
+        except ConnectionError:  # the connection dropped while the handler wrote to it
+            pass
         finally:
             task.cancel()
             self.sessions.pop(token, None)
             self.sockets.discard(ws)
+            if not self.stopping:
+                print(f"gplvm-ik pose: a page from {peer} disconnected", file=self.log, flush=True)
         return ws
 
     async def _close_sockets(self, app) -> None:
-        # Open pages would otherwise hold the shutdown for aiohttp's grace period.
-        for ws in list(self.sockets):
-            await ws.close(code=WSCloseCode.GOING_AWAY, message=b"the server stopped")
+        # Open pages would otherwise hold the shutdown for aiohttp's grace
+        # period; a page that does not answer the close is dropped.
+        self.stopping = True
+
+        async def close(ws: web.WebSocketResponse) -> None:
+            try:
+                await asyncio.wait_for(ws.close(code=WSCloseCode.GOING_AWAY, message=b"the server stopped"),
+                                       CLOSE_SECONDS)
+            except (asyncio.TimeoutError, ConnectionError):
+                pass
+        await asyncio.gather(*(close(ws) for ws in list(self.sockets)))
 
     async def _stop_workers(self, app) -> None:
         self.executor.shutdown(wait=False)
@@ -177,7 +199,7 @@ async def start(shared: PoseModel, host: str = "127.0.0.1", port: int = 0, log=s
     """Start serving (in the running event loop); returns (server, runner,
     the address to open). Port 0 picks a free one."""
     server = PoseServer(shared, log=log)
-    runner = web.AppRunner(server.app, access_log=None, handle_signals=False)
+    runner = web.AppRunner(server.app, access_log=None, handle_signals=False, shutdown_timeout=CLOSE_SECONDS)
     await runner.setup()
     site = web.TCPSite(runner, host, port)
     await site.start()
@@ -189,20 +211,30 @@ async def start(shared: PoseModel, host: str = "127.0.0.1", port: int = 0, log=s
 
 
 def serve(shared: PoseModel, host: str = "127.0.0.1", port: int = 8765, log=sys.stderr) -> None:
-    """Serve until interrupted, printing the one address to open."""
+    """Serve until SIGINT (Ctrl-C) or SIGTERM, printing the one address to
+    open. A stop closes every open page with 1001 (going away), waits at
+    most CLOSE_SECONDS for each, then ends; a second Ctrl-C ends at once."""
 
     async def main():
+        loop = asyncio.get_running_loop()
+        stop = asyncio.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
         _, runner, url = await start(shared, host, port, log)
         print(f"gplvm-ik pose: open {url}", flush=True)
         try:
-            await asyncio.Event().wait()
+            await stop.wait()
         finally:
+            # From here on a second Ctrl-C interrupts the clean-up itself.
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.remove_signal_handler(sig)
             await runner.cleanup()
 
     try:
         asyncio.run(main())
     except KeyboardInterrupt:
-        print("gplvm-ik pose: stopped", file=log)
+        pass
+    print("gplvm-ik pose: stopped", file=log, flush=True)
 
 
 __all__ = ["PoseServer", "allowed_hosts", "start", "serve"]
