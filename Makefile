@@ -14,6 +14,7 @@ demo: install
 
 test: install cpp consumer docs-html
 	bash tools/system_deps.sh --browser
+	bash tools/system_deps.sh --blender-python
 	bash tools/node_deps.sh
 	$(PY) -m ruff check python tests bench examples tools docs
 	$(PY) -m mypy

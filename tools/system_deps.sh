@@ -5,8 +5,9 @@
 # Optional programs the tests use when present (--browser: Chromium for the
 # report's viewer test, the posing page's tests, bench_pose.py and the
 # docs' test; --blender: Blender for the BVH and glTF interop tests;
-# --node: Node.js and npm for the glTF validator) are installed the same
-# way; when that fails the script says so and succeeds, and those tests skip.
+# --node: Node.js and npm for the glTF validator; --blender-python: what an
+# installed Blender's Python needs for them) are installed the same way;
+# when that fails the script says so and succeeds, and those tests skip.
 set -euo pipefail
 
 packages=(libeigen3-dev libnlopt-dev libopenblas-dev libgtest-dev cmake ninja-build g++ python3-venv)
@@ -18,6 +19,12 @@ if [ "${1:-}" = "--browser" ]; then packages=(chromium); optional="the report's 
 if [ "${1:-}" = "--node" ]; then packages=(nodejs npm); optional="the glTF validator test"; fi
 # Blender's glTF importer imports numpy (Debian's blender does not depend on it).
 if [ "${1:-}" = "--blender" ]; then packages=(blender python3-numpy); optional="the Blender BVH and glTF tests"; fi
+# What a Blender already installed (an animator's) needs for the tests that
+# `make test` runs whenever Blender is there; nothing when it is not.
+if [ "${1:-}" = "--blender-python" ]; then
+  command -v blender >/dev/null 2>&1 || exit 0
+  packages=(python3-numpy); optional="the Blender glTF tests"
+fi
 
 if ! command -v dpkg-query >/dev/null 2>&1; then
   cat >&2 <<'MSG'

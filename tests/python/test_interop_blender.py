@@ -7,8 +7,10 @@ Every joint's world position, every frame, must match ours to 1e-6 of the
 body's size from BVH (Blender keeps single precision) and to 1e-5 from glTF
 (whose file holds single precision)."""
 
+import functools
 import json
 import pathlib
+import re
 import shutil
 import subprocess
 
@@ -23,6 +25,30 @@ BLENDER = shutil.which("blender")
 INTEROP = pathlib.Path(__file__).parent / "interop"
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 pytestmark = pytest.mark.skipif(BLENDER is None, reason="blender is not installed (make interop installs it)")
+
+
+@functools.lru_cache(maxsize=None)
+def blender_python_lacks(module: str) -> str:
+    """Why Blender's own Python cannot import ``module`` ("" when it can).
+    Debian's blender runs the system Python, and its glTF importer needs
+    numpy, which that Python has only with python3-numpy (make test and
+    make interop install it where Blender is installed)."""
+    assert BLENDER is not None
+    r = subprocess.run([BLENDER, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1", "--python-expr",
+                        f"import sys, {module}; print('python', sys.version.split()[0])"],
+                       capture_output=True, text=True, timeout=300)
+    if r.returncode == 0:
+        return ""
+    found = re.search(r"(ModuleNotFoundError|ImportError)[^\n]*", r.stdout + r.stderr)
+    return found.group(0) if found else (r.stdout + r.stderr)[-300:]
+
+
+def needs_in_blender(module: str) -> None:
+    """Skip, saying why, when Blender's Python has no ``module``."""
+    why = blender_python_lacks(module)
+    if why:
+        pytest.skip(f"Blender's Python cannot import {module} ({why}), which its importer needs: "
+                    f"apt-get install python3-{module} (make test and make interop install it with Blender)")
 
 
 def run_blender(script, path, *args, tmp_path):
@@ -77,6 +103,7 @@ def test_blender_reads_a_motion_that_walks_away_from_its_offset(tmp_path):
 
 
 def assert_blender_reads_gltf_as_we_do(path, poses, skeleton, frame_time, metres_per_unit, tmp_path):
+    needs_in_blender("numpy")  # Blender's glTF importer imports it; our script does not
     ours = skeleton.joint_positions(poses) * metres_per_unit
     names, theirs = run_blender("blender_gltf_positions.py", path, repr(frame_time), len(poses), tmp_path=tmp_path)
     theirs = theirs[:, [names.index(n) for n in skeleton.joint_names]]

@@ -15,11 +15,14 @@ import json
 import sys
 
 import bpy
-import numpy
 
+try:  # Blender's glTF importer needs numpy; this script does not (the test checks it is there first)
+    import numpy
+except ImportError:
+    numpy = None
 # Blender 3.4's importer writes np.bool, an alias numpy 1.24 (Debian 12's)
 # removed; it meant the builtin bool, which the alias always was.
-if "bool" not in vars(numpy):
+if numpy is not None and "bool" not in vars(numpy):
     numpy.bool = bool
 
 argv = sys.argv[sys.argv.index("--") + 1:]
