@@ -12,15 +12,20 @@ CMAKE_GEN := -G Ninja
 demo: install
 	$(PY) -m gplvm_ik demo --out out --gltf
 
-test: install cpp consumer docs-html
+# The C++ tests build in the Python module's CMake tree (build/python), so
+# the core compiles once; pytest runs on PYTEST_WORKERS processes (a file's
+# tests stay together, sharing its fitted models) and lists its slowest.
+PYTEST_WORKERS ?= 2
+test: INSTALL_DEFINES = -Ccmake.define.GPLVM_IK_BUILD_TESTS=ON -Ccmake.define.GPLVM_IK_WARNINGS_AS_ERRORS=ON
+test: install consumer docs-html
 	bash tools/system_deps.sh --browser
 	bash tools/system_deps.sh --blender-python
 	bash tools/node_deps.sh
 	$(PY) -m ruff check python tests bench examples tools docs
 	$(PY) -m mypy
-	cd $(BUILD)/cpp && ctest --output-on-failure -j2
+	cd $(BUILD)/python && ctest --output-on-failure -j2
 	GPLVM_IK_CONSUMER=$(abspath $(BUILD)/consumer/gplvm_ik_consumer) GPLVM_IK_DOCS_HTML=$(abspath $(DOCS_HTML)) \
-	  $(PY) -m pytest tests/python
+	  $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile --durations=10 tests/python
 
 # Our BVH and glTF exports against Blender's own importers (installs Debian's blender).
 interop: install
@@ -78,10 +83,11 @@ fuzz: install
 system:
 	bash tools/system_deps.sh
 
-$(VENV)/.deps: pyproject.toml | system
+$(VENV)/.deps: pyproject.toml Makefile | system
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest matplotlib \
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "pybind11-stubgen>=2.5" numpy scipy pytest \
+	  "pytest-xdist>=3" matplotlib \
 	  "pygltflib>=1.16" ruff mypy "dask[distributed]" build \
 	  "sphinx>=7" furo "myst-parser>=2" "sphinx-argparse>=0.4" sphinx-mathjax-offline
 	# gplvm_ik[pose]: the posing server (gplvm-ik pose) and its browser tests.
@@ -90,19 +96,21 @@ $(VENV)/.deps: pyproject.toml | system
 
 venv: $(VENV)/.deps
 
-# Incremental: scikit-build-core keeps its CMake tree in build/python.
+# Incremental: scikit-build-core keeps its CMake tree in build/python
+# (make test adds the C++ tests to it through INSTALL_DEFINES).
 install: venv
-	$(PY) -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=$(BUILD)/python .
+	$(PY) -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=$(BUILD)/python $(INSTALL_DEFINES) .
 
 cpp: system
 	cmake -S . -B $(BUILD)/cpp $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Release \
 	  -DGPLVM_IK_BUILD_TESTS=ON -DGPLVM_IK_WARNINGS_AS_ERRORS=ON
 	cmake --build $(BUILD)/cpp -j2
 
-# A stand-alone C++ host built against a fresh install of the library.
-consumer: cpp
+# A stand-alone C++ host built against a fresh install of the library (the
+# one the Python module's tree built: the same sources and flags).
+consumer: install
 	rm -rf $(BUILD)/install
-	cmake --install $(BUILD)/cpp --prefix $(abspath $(BUILD)/install) --component cpp
+	cmake --install $(BUILD)/python --prefix $(abspath $(BUILD)/install) --component cpp
 	cmake -S tests/consumer -B $(BUILD)/consumer $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Release \
 	  -DCMAKE_PREFIX_PATH=$(abspath $(BUILD)/install)
 	cmake --build $(BUILD)/consumer

@@ -1,5 +1,8 @@
+import contextlib
+import fcntl
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -41,13 +44,38 @@ def catch_files(tmp_path_factory):
     return paths
 
 
+@contextlib.contextmanager
+def _run_wide_lock(tmp_path_factory, name: str):
+    """(the folder shared by every worker of this test run, holding ``name``'s
+    lock): one pytest process, or every pytest-xdist worker of one run, makes
+    a shared artefact once and the others wait for it and read it."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the run's folder, above each worker's own
+    with open(base / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield base
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 @pytest.fixture(scope="session")
 def demo_dir(tmp_path_factory):
     """The output folder of `gplvm-ik demo --gltf` with its default settings
-    (what `make demo` writes), made once per test run."""
-    out = tmp_path_factory.mktemp("demo") / "out"
-    r = subprocess.run([sys.executable, "-m", "gplvm_ik", "demo", "--out", str(out), "--gltf"], capture_output=True,
-                       text=True)
-    if r.returncode != 0:
-        pytest.fail(f"gplvm-ik demo failed:\n{r.stderr}")
+    (what `make demo` writes), made once per test run (and shared by its
+    workers: the tests only read it)."""
+    with _run_wide_lock(tmp_path_factory, "demo") as base:
+        out = base / "demo" / "out"
+        done = base / "demo" / "made"
+        if not done.exists():
+            shutil.rmtree(out.parent, ignore_errors=True)
+            out.parent.mkdir()
+            r = subprocess.run([sys.executable, "-m", "gplvm_ik", "demo", "--out", str(out), "--gltf"],
+                               capture_output=True, text=True)
+            (out.parent / "status").write_text(f"{r.returncode}\n{r.stderr}")
+            done.touch()
+        status = (out.parent / "status").read_text()
+    if not status.startswith("0\n"):
+        pytest.fail(f"gplvm-ik demo failed:\n{status.split(chr(10), 1)[1]}")
     return out

@@ -14,6 +14,7 @@ import reference
 from finite_diff import central_gradient, relative_error
 from gplvm_ik import datasets, evaluation
 from gplvm_ik.baselines import DLSSolver
+from gplvm_ik.mocap import PoseData
 
 APPROXIMATIONS = ["vfe", "dtc", "fitc"]
 
@@ -154,11 +155,29 @@ def test_train_and_evaluate_take_inducing_points(tmp_path, catches):
     assert r.returncode == 2 and "--inducing works with the plain model" in r.stderr
 
 
+def _many_catches(n_trials: int, copies: int, seed: int) -> PoseData:
+    """``copies`` x ``n_trials`` catches: the trials of synthetic_catches(n_trials),
+    each copy of each trial with the whole body moved by a seeded few
+    centimetres (distinct frames, the same motions), so that tens of
+    thousands of frames cost a few seconds to make rather than a minute."""
+    base = datasets.synthetic_catches(n_trials=n_trials, seed=seed).poses
+    rng = np.random.default_rng(seed)
+    Ys, trials = [], []
+    for _ in range(copies):
+        for a, b in base.trials:
+            Y = base.Y[a:b].copy()
+            Y[:, :3] += rng.normal(0.0, 0.05, 3)
+            trials.append((sum(len(y) for y in Ys), sum(len(y) for y in Ys) + len(Y)))
+            Ys.append(Y)
+    return PoseData(Y=np.vstack(Ys), skeleton=base.skeleton, fps=base.fps, trials=trials, rig=base.rig,
+                    sources=[f"copy {k} of {s}" for k in range(copies) for s in base.sources])
+
+
 def test_a_20k_frame_fit_and_ik_with_it():
     """The scale sparse models are for: about 22,000 frames (500 catches)."""
-    data = datasets.synthetic_catches(n_trials=500, seed=7)
-    assert len(data.poses.Y) > 20000
-    model = gplvm_ik.ScaledGPLVM(2, inducing=200).fit(data.poses, max_iters=12, seed=0)
+    data = _many_catches(50, 10, seed=7)
+    assert len(data.Y) > 20000 and len(data.trials) == 500
+    model = gplvm_ik.ScaledGPLVM(2, inducing=200).fit(data, max_iters=12, seed=0)
     assert model.fit_iterations == 12 and np.all(np.isfinite(model.X)) and model.Z.shape == (200, 2)
     assert model.history[-1] < model.history[0]
     held_out = datasets.synthetic_catches(n_trials=1, seed=1234)
