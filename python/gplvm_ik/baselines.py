@@ -10,7 +10,8 @@ from scipy.optimize import minimize
 
 from gplvm_ik import _core
 from gplvm_ik._arrays import as_matrix, as_vector
-from gplvm_ik.ik import IKSolver, TrajectoryResult, _orientations, _targets
+from gplvm_ik._goal_arrays import as_orientations, as_targets
+from gplvm_ik.ik import IKSolver, TrajectoryResult
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -31,8 +32,8 @@ class DLSSolver:
     def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:
         """Targets [T, 3] (or [T, E, 3]); ``orientations`` as
         ``IKSolver.solve_trajectory`` takes them (met as hard goals too)."""
-        t = _targets(targets, len(self.effectors))
-        o = _orientations(orientations, len(t), self.effectors)
+        t = as_targets(targets, len(self.effectors))
+        o = as_orientations(orientations, len(t), self.effectors)
         return TrajectoryResult._from_core(self._core.solve_trajectory(t, np.zeros((0, 0), order="F"), o))
 
 
@@ -59,7 +60,7 @@ class NearestPoseSolver:
     def lookup(self, targets) -> np.ndarray:
         """Indices [T] of the training poses whose stacked effector positions
         [3E] lie nearest each frame's targets [T, 3] (or [T, E, 3])."""
-        return self._nearest(_targets(targets, len(self.effectors)))
+        return self._nearest(as_targets(targets, len(self.effectors)))
 
     def _nearest(self, t: np.ndarray) -> np.ndarray:
         """The lookup on targets already stacked [T, 3E]; an effector whose
@@ -74,8 +75,8 @@ class NearestPoseSolver:
         ``IKSolver.solve_trajectory`` takes them: the lookup compares
         positions only (method.md section 8), DLS from the looked-up pose
         then meets the orientation goals too."""
-        t = _targets(targets, len(self.effectors))
-        o = _orientations(orientations, len(t), self.effectors)
+        t = as_targets(targets, len(self.effectors))
+        o = as_orientations(orientations, len(t), self.effectors)
         t0 = time.perf_counter()
         idx = self._nearest(t)
         lookup_ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)

@@ -22,7 +22,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from gplvm_ik._progress import ProgressBar
-from gplvm_ik.ik import IKSolver, TrajectoryResult, _orientations, _targets
+from gplvm_ik._goal_arrays import as_orientations, as_targets
+from gplvm_ik.ik import IKSolver, TrajectoryResult
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
@@ -82,14 +83,14 @@ def solve_clips(model: ScaledGPLVM, skeleton: SkeletonArg, clips: Sequence[Any],
     clips = list(clips)
     skeletons = _per_clip_skeletons(skeleton, len(clips))
     effectors = [str(e) for e in ik_options.get("effectors", ("right_hand",))]
-    paths = [_targets(c, len(effectors)) for c in clips]  # bad clips fail here, before any work is sent
+    paths = [as_targets(c, len(effectors)) for c in clips]  # bad clips fail here, before any work is sent
     if orientations is None:
         goals: List[Optional[np.ndarray]] = [None] * len(paths)
     else:
         orientations = list(orientations)
         if len(orientations) != len(paths):
             raise ValueError(f"orientations must have one entry per clip ({len(paths)}); got {len(orientations)}")
-        goals = [None if o is None else _orientations(o, len(p), effectors) for o, p in zip(orientations, paths)]
+        goals = [None if o is None else as_orientations(o, len(p), effectors) for o, p in zip(orientations, paths)]
     if not paths:
         return []
     if client is None:

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import List, Mapping, Optional, Sequence
+from typing import List, Optional, Sequence
 
 import numpy as np
 
 from gplvm_ik import _core
 from gplvm_ik._arrays import as_matrix, as_vector
+from gplvm_ik._goal_arrays import as_frame_goals, as_orientations, as_targets
 from gplvm_ik._progress import ProgressBar
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
@@ -92,59 +93,6 @@ class TrajectoryResult:
     def converged_fraction(self) -> float:
         """Share of the frames whose status is not ``"infeasible"`` (0 for no frames)."""
         return float(np.mean([s != "infeasible" for s in self.statuses])) if self.statuses else 0.0
-
-
-def _targets(targets, n_effectors: int) -> np.ndarray:
-    """[T, 3] or [T, E, 3] (or already [T, 3E]) -> [T, 3E] float64."""
-    arr = np.asarray(targets, dtype=float) if not isinstance(targets, np.ndarray) else targets
-    if arr.dtype.kind not in "fiu":
-        raise ValueError(f"targets must hold real numbers; got dtype {arr.dtype}")
-    arr = np.asarray(arr, float)
-    if arr.ndim == 2 and arr.shape[1] == 3 and n_effectors == 1:
-        return np.asfortranarray(arr)
-    if arr.ndim == 3 and arr.shape[1:] == (n_effectors, 3):
-        return np.asfortranarray(arr.reshape(len(arr), 3 * n_effectors))
-    if arr.ndim == 2 and arr.shape[1] == 3 * n_effectors:  # the core's own [T, 3E]
-        return np.asfortranarray(arr)
-    want = "[T, 3]" if n_effectors == 1 else f"[T, {n_effectors}, 3]"
-    raise ValueError(f"targets must be {want} for {n_effectors} effector(s); got shape {arr.shape}")
-
-
-def _orientations(orientations, frames: Optional[int], effectors: Sequence[str]) -> np.ndarray:
-    """Orientation goals as the core takes them: [T, 4E] for a path (frames
-    = T) or [E, 4] for one frame (frames None), Fortran-ordered float64;
-    [0, 0] for none. Accepts [T, 4] / [4] (one effector), [T, E, 4] /
-    [E, 4], or a mapping effector name -> [T, 4] / [4] for some of the
-    effectors. An effector without a goal gets four NaN (the core's 'none')."""
-    E = len(effectors)
-    if orientations is None:
-        return np.zeros((0, 0), order="F")
-    shape = (E, 4) if frames is None else (frames, E, 4)
-    if isinstance(orientations, Mapping):
-        out = np.full(shape, np.nan)
-        for name, q in orientations.items():
-            if name not in effectors:
-                raise ValueError(f"orientation goal for '{name}', which is not one of this solver's effectors "
-                                 f"({', '.join(effectors)})")
-            q = np.asarray(q, dtype=float)
-            one = (4,) if frames is None else (frames, 4)
-            if q.shape != one:
-                raise ValueError(f"the orientation goal of '{name}' must be {list(one)} (w, x, y, z); got shape "
-                                 f"{q.shape}")
-            if not np.all(np.isfinite(q)):
-                raise ValueError(f"the orientation goal of '{name}' must be finite")
-            out[..., effectors.index(name), :] = q
-    else:
-        out = np.asarray(orientations, dtype=float)
-        if (E == 1 and out.shape == shape[:-2] + (4,)) or (frames is not None and out.shape == (frames, 4 * E)):
-            out = out.reshape(shape)  # one effector's [T, 4] / [4], or the core's own [T, 4E]
-        if out.shape != shape:
-            lead = "" if frames is None else "T, "
-            forms = (f"[{lead}4] or " if E == 1 else "") + f"[{lead}{E}, 4]"
-            what = "orientation" if frames is None else "orientations"
-            raise ValueError(f"{what} must be {forms} (w, x, y, z per effector) or a mapping effector name -> "
-                             f"quaternions; got shape {np.shape(orientations)}")
-    return np.asfortranarray(out.reshape(E, 4) if frames is None else out.reshape(frames, 4 * E))
 
 
 class IKSolver:
@@ -236,14 +184,6 @@ class IKSolver:
         y0 = self._core.predicted_pose(x0) if y0 is None else as_vector("y0", y0)
         return x0, y0
 
-    def _goal_arrays(self, target, orientation):
-        """target [3] or [E, 3] and orientation None, [4], [E, 4] or a mapping
-        effector name -> [4], as the core takes them."""
-        t = np.atleast_2d(as_matrix("target", np.atleast_2d(np.asarray(target, float))))
-        if t.shape != (len(self.effectors), 3):
-            raise ValueError(f"target must be [3] or [{len(self.effectors)}, 3]; got shape {np.shape(target)}")
-        return t, _orientations(orientation, None, self.effectors)
-
     def solve(self, target, x0=None, y0=None, orientation=None, previous=None) -> IKResult:
         """One pose for target [3] (one effector) or [E, 3]; ``orientation`` an
         optional world orientation [4] or [E, 4] (w, x, y, z) of each
@@ -254,7 +194,7 @@ class IKSolver:
         frame's pose, which fixes the velocity columns of a model with them
         (``Skeleton.velocity_fps``) to fps (y - previous); without it they
         are free."""
-        t, o = self._goal_arrays(target, orientation)
+        t, o = as_frame_goals(target, orientation, self.effectors)
         x0, y0 = self.start(x0, y0)
         prev = None if previous is None else as_vector("previous", previous)
         return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights, prev))
@@ -280,8 +220,8 @@ class IKSolver:
         [T, 4] for some of the effectors) optionally adds orientation goals:
         a headset's rotation on ``head``, or observed joint rotations on
         effectors at those joints (the missing-data reconstruction)."""
-        t = _targets(targets, len(self.effectors))
-        o = _orientations(orientations, len(t), self.effectors)
+        t = as_targets(targets, len(self.effectors))
+        o = as_orientations(orientations, len(t), self.effectors)
         x, y = self.start(x0, y0)
         if not progress:
             return TrajectoryResult._from_core(self._core.solve_trajectory(t, self.weights, x, y, o,
@@ -303,8 +243,8 @@ class IKSolver:
         their frames at ``orientations`` (as ``solve_trajectory`` takes
         them): f(x) projected onto the goals exactly as the reduced
         formulation does, with no search over x."""
-        t = _targets(targets, len(self.effectors))
-        o = _orientations(orientations, len(t), self.effectors)
+        t = as_targets(targets, len(self.effectors))
+        o = as_orientations(orientations, len(t), self.effectors)
         Xf = as_matrix("X", X, shape_hint="[T, q]")
         t0 = time.perf_counter()
         Y, errors, angles = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
@@ -322,14 +262,14 @@ class IKSolver:
         cores), each from home; the same answers as one by one.
         ``orientations_list``: None, or one orientations argument (as
         ``solve_trajectory`` takes it, None allowed) per trajectory."""
-        ts = [_targets(t, len(self.effectors)) for t in targets_list]
+        ts = [as_targets(t, len(self.effectors)) for t in targets_list]
         os_: List[np.ndarray] = []
         if orientations_list is not None:
             orientations_list = list(orientations_list)
             if len(orientations_list) != len(ts):
                 raise ValueError(f"orientations_list must have one entry per trajectory ({len(ts)}); "
                                  f"got {len(orientations_list)}")
-            os_ = [_orientations(o, len(t), self.effectors) for o, t in zip(orientations_list, ts)]
+            os_ = [as_orientations(o, len(t), self.effectors) for o, t in zip(orientations_list, ts)]
         x, y = self.start()
         return [TrajectoryResult._from_core(r)
                 for r in self._core.solve_trajectories(ts, self.weights, x, y, int(threads or 0), os_,
@@ -355,7 +295,7 @@ class IKStream:
 
     def step(self, target, orientation=None) -> IKResult:
         """The next frame: target [3] (or [E, 3]), optional orientation [4] (or [E, 4])."""
-        t, o = self.solver._goal_arrays(target, orientation)
+        t, o = as_frame_goals(target, orientation, self.solver.effectors)
         return IKResult._from_tuple(self._core.step(t, self.solver.weights, o, self.solver.orientation_weights))
 
     def reset(self, x0=None, y0=None) -> None:
