@@ -9,7 +9,8 @@ from gplvm_ik._core import __version__ as __version__
 from gplvm_ik._extras import MissingExtraError
 from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
 from gplvm_ik.gltf import write_gltf
-from gplvm_ik.mocap import BvhError, Motion, PoseData, load_bvh, write_bvh
+from gplvm_ik.bvh import BvhError, write_bvh
+from gplvm_ik.mocap import Motion, PoseData, load_bvh
 from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
                             topology_objective, topology_prior_weights)
 from gplvm_ik.selection import Selection, select

@@ -24,8 +24,8 @@ import numpy as np
 
 from gplvm_ik import plots, rotations
 from gplvm_ik.experiment import infer_mm_per_unit
+from gplvm_ik.bvh import write_bvh
 from gplvm_ik.ik import IKSolver, IKStream
-from gplvm_ik.mocap import write_bvh
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
