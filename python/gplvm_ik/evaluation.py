@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
 from gplvm_ik import rotations
 from gplvm_ik.skeleton import Skeleton
+
+if TYPE_CHECKING:
+    from gplvm_ik.goals import Goals
+    from gplvm_ik.ik import TrajectoryResult
+    from gplvm_ik.mocap import PoseData
 
 
 def hand_errors(skeleton: Skeleton, Y, targets, effector: str = "right_hand") -> np.ndarray:
@@ -64,3 +69,46 @@ def latent_jump_ratio(X_solved, X_train, trials) -> Optional[float]:
         return None
     return float(np.max(np.linalg.norm(np.diff(X_solved, axis=0), axis=1)) /
                  median_training_step(X_train, trials))
+
+
+def _stats(values) -> dict:
+    return {"mean": float(np.mean(values)), "max": float(np.max(values))} if len(values) else {"mean": 0.0, "max": 0.0}
+
+
+def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, mm_per_unit: float,
+                 model=None, train: Optional[PoseData] = None, goals: Optional[Goals] = None) -> dict:
+    """method.md section 6's metrics of one solved path (``result`` of
+    ``method`` on ``test``, named ``label``), as ``gplvm-ik evaluate``
+    writes them; with ``model`` and ``train``, also the latent jump ratio;
+    with ``goals``, also each goal's error by FK of the solved poses against
+    the true path (``effectors``: name -> err_mm, and orientation_err_deg
+    where oriented)."""
+    pose_err = pose_errors_deg(test.skeleton, result.Y, test.Y)
+    step_err = pose_step_errors_deg(test.skeleton, result.Y, test.Y)
+    jump = None
+    if model is not None and train is not None and result.X.shape[1] > 0:
+        jump = latent_jump_ratio(result.X, model.X, train.trials)
+    hand = result.errors * mm_per_unit
+    ms = result.ms_per_frame
+    per_effector = {}
+    if goals is not None:
+        for name in goals.effectors:
+            err = hand_errors(test.skeleton, result.Y, test.skeleton.effector_positions(test.Y, name), name)
+            entry = {"err_mm": _stats(err * mm_per_unit)}
+            if name in goals.oriented:
+                entry["orientation_err_deg"] = _stats(orientation_errors_deg(
+                    test.skeleton, result.Y, test.skeleton.effector_orientations(test.Y, name), name))
+            per_effector[name] = entry
+    return {
+        "file": label,
+        "frames": int(len(test.Y)),
+        "goals": None if goals is None else goals.label,
+        "effectors": per_effector,
+        "hand_err_mm": _stats(hand),
+        "pose_err_deg": _stats(pose_err),
+        "pose_step_err_deg": _stats(step_err),
+        "latent_jump_ratio": jump,
+        "ms_per_frame": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
+                         "p99": float(np.percentile(ms, 99)), "max": float(np.max(ms))},
+        "converged_fraction": result.converged_fraction,
+    }

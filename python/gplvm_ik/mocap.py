@@ -353,6 +353,37 @@ def finite_difference_rates(Y, fps: float) -> np.ndarray:
     return V
 
 
+def subsample(data: PoseData, max_frames: Optional[int]) -> PoseData:
+    """At most ``max_frames`` evenly spaced frames of ``data`` (all of it for None)."""
+    if not max_frames or len(data.Y) <= max_frames:
+        return data
+    idx = np.linspace(0, len(data.Y) - 1, max_frames).round().astype(int)
+    starts = sorted({int(np.searchsorted(idx, a)) for a, _ in data.trials if np.searchsorted(idx, a) < len(idx)})
+    starts = starts if starts and starts[0] == 0 else [0] + starts
+    trials = [(s, e) for s, e in zip(starts, starts[1:] + [len(idx)]) if e > s]
+    return PoseData(Y=data.Y[idx], skeleton=data.skeleton, fps=data.fps, trials=trials, rig=data.rig,
+                    sources=data.sources)
+
+
+def home_pose(data: PoseData) -> np.ndarray:
+    """The mean of the trials' first poses [D], quaternions renormalised."""
+    y = np.mean([data.Y[a] for a, _ in data.trials], axis=0)
+    s, P = 3 * len(data.skeleton.translated_joints), data.skeleton.pose_dim  # velocity columns (if any) after P
+    q = y[s:P].reshape(-1, 4)
+    y[s:P] = (q / np.linalg.norm(q, axis=1, keepdims=True)).ravel()
+    return y
+
+
+def check_same_layout(train: PoseData, test: PoseData, label: str) -> None:
+    """ValueError unless ``test`` (named ``label`` in the message) models the
+    joints ``train`` does, in the same pose layout."""
+    if test.modelled_joints != train.modelled_joints:
+        raise ValueError(f"{label} does not share the modelled joints of the training data "
+                         f"({test.modelled_joints} vs {train.modelled_joints})")
+    if test.skeleton.feature_dim != train.skeleton.feature_dim:
+        raise ValueError(f"{label} has a different pose layout from the training data")
+
+
 def load_bvh(path) -> Motion:
     """Read a BVH file: any channel order and Euler order the format allows.
     A malformed file raises ``BvhError`` (a ValueError) naming the line."""
@@ -360,4 +391,5 @@ def load_bvh(path) -> Motion:
     return Motion(*read_bvh(path), source=path)
 
 
-__all__ = ["BvhError", "Motion", "PoseData", "finite_difference_rates", "load_bvh", "write_bvh"]
+__all__ = ["BvhError", "Motion", "PoseData", "check_same_layout", "finite_difference_rates", "home_pose",
+           "load_bvh", "subsample", "write_bvh"]

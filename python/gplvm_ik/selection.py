@@ -40,8 +40,9 @@ import numpy as np
 from gplvm_ik import _core, evaluation
 from gplvm_ik._files import write_atomically
 from gplvm_ik._progress import ProgressBar
-from gplvm_ik.experiment import MODEL_KINDS, TRAIN_KINDS, Goals, fit_model, solve_test
+from gplvm_ik.goals import Goals
 from gplvm_ik.ik import IKSolver
+from gplvm_ik.methods import TRAIN_KINDS, fit_model, lookup, solve_test
 from gplvm_ik.mocap import PoseData
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
@@ -59,8 +60,9 @@ SELECTION_SUFFIX = ".selection.json"
 
 @dataclass(frozen=True)
 class Candidate:
-    """One model to score: a kind of ``experiment.MODEL_KINDS`` (``sgplvm``
-    is the plain model), its latent dimension and the IK's restarts."""
+    """One model to score: a kind of model (a trainable method of
+    ``gplvm_ik.methods``; ``sgplvm`` is the plain model), its latent
+    dimension and the IK's restarts."""
     kind: str
     latent_dim: int
     restarts: int
@@ -73,7 +75,7 @@ class Candidate:
     @property
     def model_options(self) -> dict:
         """The ScaledGPLVM keywords of the kind."""
-        return dict(MODEL_KINDS[self.kind] or {})
+        return dict(lookup(self.kind).model_options or {})
 
 
 @dataclass(frozen=True)
@@ -361,7 +363,7 @@ def _fold_scores(data: PoseData, fold: Fold, kind: str, latent_dim: int, restart
     with serial_blas():
         train = _subset(data, fold.train)
         model, fit_seconds = fit_model(train, latent_dim, max_iters, seed, progress=False,
-                                       **(MODEL_KINDS[kind] or {}))
+                                       **(lookup(kind).model_options or {}))
         scores, t0 = {}, time.perf_counter()
         for r in restarts:
             errors = []
@@ -430,7 +432,7 @@ def select(data: PoseData, grid: Optional[Grid] = None, effectors: Sequence[str]
     bc+gpdm, lle, bc+lle; q = 2, 3, 4; restarts 0 and 2). ``folds``: see
     ``make_folds``. Each fold fits every (kind, q) on its training frames
     (``max_iters`` SCG iterations, ``seed``) and solves the left-out
-    paths' goals from the model's home as ``experiment.solve_test`` does;
+    paths' goals from the model's home as ``methods.solve_test`` does;
     a candidate's fold score is the mean pose error (degrees) over the
     left-out frames, its score the mean over the folds. The lowest mean
     wins (ties: the earlier candidate of the grid), and is refitted on all

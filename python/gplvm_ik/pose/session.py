@@ -18,16 +18,16 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Set, Tuple
+from typing import Any, Dict, List, Optional, Set, Tuple
 
 import numpy as np
 
 from gplvm_ik import plots, rotations
-from gplvm_ik.experiment import infer_mm_per_unit
 from gplvm_ik.bvh import write_bvh
 from gplvm_ik.ik import IKSolver, IKStream
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
+from gplvm_ik.units import infer_mm_per_unit
 
 MAX_MESSAGE_CHARS = 64 * 1024
 MAX_KEYFRAMES = 64
@@ -364,7 +364,7 @@ class PoseSession:
         if not plan.effectors:  # nothing pinned, nothing dragged: the home pose
             self.stream, self.stream_key = None, None
             self.x, self.y = shared.home_x.copy(), shared.home_y.copy()
-            result = {"status": "home", "error": 0.0, "orientation_error": 0.0, "iterations": 0}
+            result: Dict[str, Any] = {"status": "home", "error": 0.0, "orientation_error": 0.0, "iterations": 0}
         else:
             if plan.effectors != self.stream_key or self.stream is None:
                 # Another set of goals: its own solver's stream, from the pose shown now.
