@@ -35,7 +35,7 @@ sys.path.insert(0, str(HERE.parent / "tests" / "python"))  # the browser helpers
 import gplvm_ik  # noqa: E402
 from browser import CHROMIUM, Browser, PoseProcess  # noqa: E402
 from gplvm_ik import datasets  # noqa: E402
-from gplvm_ik.experiment import subsample  # noqa: E402
+from gplvm_ik.mocap import subsample  # noqa: E402
 
 SHARED = HERE.parent.parent / "shared" / "data" / "cmu"
 

@@ -29,7 +29,8 @@ import numpy as np
 
 import gplvm_ik
 from gplvm_ik import datasets, selection
-from gplvm_ik.experiment import load_spec, parse_spec, subsample
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.mocap import subsample
 
 CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 

@@ -14,7 +14,7 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
-    "sphinxarg.ext",  # sphinx-argparse: the command-line page from gplvm_ik.cli.build_parser
+    "sphinxarg.ext",  # sphinx-argparse: the command-line page from gplvm_ik.cli.parser.build_parser
     "sphinx-mathjax-offline",  # MathJax from the build itself: the site loads nothing from the network
 ]
 source_suffix = {".md": "markdown"}

@@ -24,8 +24,11 @@ import time
 
 import cmu_examples
 from cmu_examples import CMU
-from gplvm_ik import PoseData, evaluation, experiment, select
-from gplvm_ik.experiment import Goals, fit_model, load_spec, parse_spec, solve_test, subsample
+from gplvm_ik import PoseData, evaluation, methods, select
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.goals import Goals
+from gplvm_ik.methods import fit_model, solve_test
+from gplvm_ik.mocap import subsample
 
 GOAL_SETS = {"hand": Goals(("right_hand",)), "hand+head": Goals(("right_hand", "head"))}
 SINGLE = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "dls", "nn"]
@@ -58,13 +61,13 @@ def run(goal_names, out: pathlib.Path) -> dict:
                   f"(selection {sel.seconds['selection_wall']:.0f} s)", file=sys.stderr)
             models: dict = {}  # paper uses the plain model: one fit per distinct kind
             for method in SINGLE:
-                options = experiment.MODEL_KINDS[method]
+                options = methods.MODEL_KINDS[method]
                 if options is not None and _key(options) not in models:
                     models[_key(options)] = fit_model(train, 2, 300, 0, progress=False, **options)[0]
             for spec_text, test in zip(test_files, tests):
                 single: dict = {}
                 for method in SINGLE:
-                    options = experiment.MODEL_KINDS[method]
+                    options = methods.MODEL_KINDS[method]
                     model = None if options is None else models[_key(options)]
                     single[method] = pose_error(method, model, train, test, goals)
                 row = {"chosen": sel.chosen.label, "cv_score": sel.score(sel.chosen).mean,

@@ -18,8 +18,10 @@ import numpy as np
 
 import gplvm_ik
 from gplvm_ik import _core
-from gplvm_ik.experiment import fit_model, load_spec, parse_spec, solve_test, subsample, test_metrics
-from gplvm_ik.mocap import PoseData
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.methods import fit_model, solve_test
+from gplvm_ik.mocap import PoseData, subsample
 
 CMU = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
 SPLITS = [  # (label, training files, unseen test paths): those of examples/paper_results.sh

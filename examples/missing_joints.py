@@ -31,7 +31,7 @@ import numpy as np
 
 import gplvm_ik
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
-from gplvm_ik.experiment import home_pose
+from gplvm_ik.mocap import home_pose
 
 CATCH = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu" / "143_20_30fps.bvh"
 MISSING = {

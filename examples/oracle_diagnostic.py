@@ -15,20 +15,22 @@ import pathlib
 import numpy as np
 
 import gplvm_ik
-from gplvm_ik import evaluation, experiment
+from gplvm_ik import evaluation
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.mocap import subsample
 from gplvm_ik.baselines import OracleSolver
 
 CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 
 
 def load(*specs):
-    return [experiment.load_spec(experiment.parse_spec(str(CMU / s))) for s in specs]
+    return [load_spec(parse_spec(str(CMU / s))) for s in specs]
 
 
 def main():
     splits = [
         ("catch", gplvm_ik.PoseData.concatenate(load("143_20_30fps.bvh:0-180")), load("143_20_30fps.bvh:180-270")),
-        ("rig", experiment.subsample(
+        ("rig", subsample(
             gplvm_ik.PoseData.concatenate(load("006_02.bvh", "006_10.bvh", "006_12.bvh")), 400),
          load("006_14.bvh", "002_05.bvh:0-150")),
     ]

@@ -23,8 +23,13 @@ import time
 
 import cmu_examples
 from cmu_examples import CMU
-from gplvm_ik import PoseData, experiment
-from gplvm_ik.experiment import Goals, fit_model, infer_mm_per_unit, load_spec, parse_spec, solve_test, subsample
+from gplvm_ik import PoseData, methods
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.goals import Goals
+from gplvm_ik.methods import fit_model, solve_test
+from gplvm_ik.mocap import check_same_layout, subsample
+from gplvm_ik.units import infer_mm_per_unit
 
 GOAL_SETS = {
     "hand": Goals(("right_hand",)),
@@ -64,7 +69,7 @@ def run(kinds, out: pathlib.Path) -> dict:
         mm = infer_mm_per_unit(train.skeleton)[0]
         models, fitted = {}, {}  # paper and the oracle use the plain model: one fit per distinct kind
         for kind in list(kinds) + ["oracle"]:
-            options = experiment.MODEL_KINDS[kind] or {}
+            options = methods.MODEL_KINDS[kind] or {}
             key = tuple(sorted(options.items()))
             if key not in fitted:
                 t0 = time.perf_counter()
@@ -74,13 +79,13 @@ def run(kinds, out: pathlib.Path) -> dict:
         for spec_text in test_files:
             spec = parse_spec(str(CMU / spec_text))
             test = load_spec(spec, joints="arms", effectors=effectors)
-            experiment.check_same_layout(train, test, spec.label)
+            check_same_layout(train, test, spec.label)
             table = results.setdefault(spec.label, {})
             for goal_name, goals in GOAL_SETS.items():
                 for method in list(kinds) + BASELINES:
                     model = models.get(method)
                     result, _ = solve_test(method, model, train, test, goals=goals)
-                    metrics = experiment.test_metrics(method, result, test, spec.label, mm, model, train, goals)
+                    metrics = test_metrics(method, result, test, spec.label, mm, model, train, goals)
                     table.setdefault(goal_name, {})[method] = _row(metrics, goals)
                     print(f"[{spec.label}] {goal_name:15s} {method:8s} pose {metrics['pose_err_deg']['mean']:.2f} deg",
                           file=sys.stderr)
@@ -124,7 +129,7 @@ def print_tables(results: dict, kinds) -> None:
 
 
 def main(argv=None) -> int:
-    return cmu_examples.main(argv, __doc__, "out/trackers", "--kinds", LEARNED, experiment.TRAIN_KINDS,
+    return cmu_examples.main(argv, __doc__, "out/trackers", "--kinds", LEARNED, methods.TRAIN_KINDS,
                              "learned kinds", run, print_tables)
 
 

@@ -24,8 +24,10 @@ import time
 
 import cmu_examples
 from cmu_examples import CMU
-from gplvm_ik import PoseData, evaluation, experiment
-from gplvm_ik.experiment import fit_model, load_spec, parse_spec, solve_test, subsample
+from gplvm_ik import PoseData, evaluation, methods
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.methods import fit_model, solve_test
+from gplvm_ik.mocap import subsample
 
 LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bc+gpdm", "lle", "bc+lle"]
 SPLITS = [
@@ -43,7 +45,7 @@ def run(kinds, out: pathlib.Path) -> dict:
             tests = [load(f) for f in test_files]
             models: dict = {}
             for method in kinds:
-                options = experiment.MODEL_KINDS[method] or {}
+                options = methods.MODEL_KINDS[method] or {}
                 key = tuple(sorted(options.items()))
                 if key not in models:
                     t0 = time.perf_counter()
@@ -82,7 +84,7 @@ def print_table(results: dict, kinds) -> None:
 
 
 def main(argv=None) -> int:
-    return cmu_examples.main(argv, __doc__, "out/velocity_features", "--kinds", LEARNED, experiment.TRAIN_KINDS,
+    return cmu_examples.main(argv, __doc__, "out/velocity_features", "--kinds", LEARNED, methods.TRAIN_KINDS,
                              "learned kinds", run, print_table)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gltf_reference import joint_positions
-from gplvm_ik import cli, experiment, load_bvh
+from gplvm_ik import cli, load_bvh, methods, units
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
@@ -79,8 +79,8 @@ def test_mm_per_unit_inference_on_real_rigs():
     if not CMU.is_dir():
         pytest.skip("../shared/data/cmu is not present")
     from gplvm_ik import load_bvh
-    assert experiment.infer_mm_per_unit(load_bvh(CMU / "002_05.bvh").skeleton)[0] == 10.0
-    assert experiment.infer_mm_per_unit(load_bvh(CMU / "143_20_30fps.bvh").skeleton)[1] == "CMU ASF units"
+    assert units.infer_mm_per_unit(load_bvh(CMU / "002_05.bvh").skeleton)[0] == 10.0
+    assert units.infer_mm_per_unit(load_bvh(CMU / "143_20_30fps.bvh").skeleton)[1] == "CMU ASF units"
 
 
 @pytest.mark.parametrize("args, message", [
@@ -213,7 +213,7 @@ def test_train_and_solve(catch_files, tmp_path):
     assert not (tmp_path / "s3.csv").exists()
 
 
-@pytest.mark.parametrize("kind", experiment.TRAIN_KINDS)
+@pytest.mark.parametrize("kind", methods.TRAIN_KINDS)
 def test_train_makes_every_kind_of_model(catch_files, tmp_path, kind):
     q = 3 if kind == "bc+lle" else 2
     r = run("train", "--bvh", *catch_files[:3], "--kind", kind, "--latent-dim", q, "--out", tmp_path / "m.gplvm",
@@ -221,7 +221,7 @@ def test_train_makes_every_kind_of_model(catch_files, tmp_path, kind):
     assert r.returncode == 0, r.stderr
     assert f"trained a {kind} model (q = {q})" in r.stdout
     model = ScaledGPLVM.load(tmp_path / "m.gplvm")
-    want = experiment.MODEL_KINDS[kind]
+    want = methods.MODEL_KINDS[kind]
     assert model.latent_dim == q
     assert model.has_back_constraints == (want.get("back_constraints") == "rbf")
     assert model.dynamics == want.get("dynamics")
@@ -233,7 +233,7 @@ def test_train_refuses_kinds_that_make_no_model_and_takes_inducing_with_lle(catc
         r = run("train", "--bvh", *catch_files[:2], "--kind", kind, "--out", tmp_path / "m.gplvm", "--quiet")
         assert r.returncode == 2
         assert r.stderr.count("\n") == 1 and f"--kind {kind} makes no model" in r.stderr, r.stderr
-        assert ", ".join(experiment.TRAIN_KINDS) in r.stderr
+        assert ", ".join(methods.TRAIN_KINDS) in r.stderr
     assert not (tmp_path / "m.gplvm").exists()
     r = run("train", "--bvh", *catch_files[:2], "--kind", "lle", "--inducing", "12", "--out", tmp_path / "s.gplvm",
             "--max-iters", "5", "--quiet")

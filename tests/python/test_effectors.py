@@ -12,7 +12,7 @@ import bvh_reference
 import gplvm_ik
 from gplvm_ik import rigs
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
-from gplvm_ik.experiment import home_pose
+from gplvm_ik.mocap import home_pose
 from rig_fixtures import RIG_NAMES, ROLE_ORDER, bvh_text, full_body
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"

@@ -21,7 +21,7 @@ from conftest import SHARED
 
 import gplvm_ik
 from gplvm_ik import datasets, rotations
-from gplvm_ik.experiment import subsample
+from gplvm_ik.mocap import subsample
 from gplvm_ik.ik import IKSolver
 from gplvm_ik.pose import MessageError, PoseModel, PoseSession, path_goals
 from gplvm_ik.pose.session import Keyframe

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import gplvm_ik
-from gplvm_ik import cli, datasets, evaluation, experiment, selection
+from gplvm_ik import cli, datasets, evaluation, methods, selection
+from gplvm_ik.cli import files, solve
 from gplvm_ik.selection import Candidate, Grid, make_folds
 
 try:
@@ -93,9 +94,9 @@ def test_scores_are_the_mean_pose_error_of_ik_on_the_left_out_trial(data, small)
     assert fold.held_out == (data.trials[2],)
     train = gplvm_ik.PoseData.concatenate([data.trial(i) for i in (0, 1, 3)])
     with selection.serial_blas():
-        model, _ = experiment.fit_model(train, 3, ITERS, 0, progress=False, back_constraints="rbf")
+        model, _ = methods.fit_model(train, 3, ITERS, 0, progress=False, back_constraints="rbf")
         test = data.trial(2)
-        result, _ = experiment.solve_test("sgplvm", model, train, test, restarts=0)
+        result, _ = methods.solve_test("sgplvm", model, train, test, restarts=0)
     want = evaluation.pose_errors_deg(test.skeleton, result.Y, test.Y).mean()
     assert small.score(c).fold_scores[2] == pytest.approx(want, rel=1e-12)
     # Restarts change the score (the same fit, another IK): both rows are real.
@@ -154,7 +155,7 @@ def test_folds_on_a_dask_cluster_give_the_local_scores(data, small):
 
 def test_the_winner_is_refitted_as_fit_model_fits_it(data, small):
     c = small.chosen
-    want, _ = experiment.fit_model(data, c.latent_dim, ITERS, 0, progress=False, **c.model_options)
+    want, _ = methods.fit_model(data, c.latent_dim, ITERS, 0, progress=False, **c.model_options)
     np.testing.assert_array_equal(small.model.X, want.X)
     assert small.model.has_back_constraints == (c.kind == "bc")
     solver = small.solver()
@@ -184,11 +185,11 @@ def test_save_writes_the_model_skeleton_and_choice(small, tmp_path):
     assert gplvm_ik.Skeleton.load(tmp_path / "m.skel").feature_dim == small.skeleton.feature_dim
     # solve and batch take the saved restarts unless --restarts says otherwise.
     args = argparse.Namespace(restarts=None, model=str(tmp_path / "m.gplvm"))
-    assert cli._ik_restarts(args) == small.chosen.restarts
+    assert solve._ik_restarts(args) == small.chosen.restarts
     args.restarts = 5
-    assert cli._ik_restarts(args) == 5
+    assert solve._ik_restarts(args) == 5
     args.restarts, args.model = None, str(tmp_path / "other.gplvm")
-    assert cli._ik_restarts(args) == 2
+    assert solve._ik_restarts(args) == 2
     (tmp_path / "bad.selection.json").write_text("{}")
     with pytest.raises(ValueError, match="is not a selection file"):
         selection.saved_restarts(tmp_path / "bad.gplvm")
@@ -207,11 +208,11 @@ def test_the_saved_velocity_rule_goes_to_the_solver_and_the_commands(small, tmp_
     assert selection.saved_velocity_rule(tmp_path / "s.gplvm") is None
     assert selection.saved_velocity_rule(tmp_path / "none.gplvm") is None
     args = argparse.Namespace(velocity_rule=None, model=str(tmp_path / "f.gplvm"))
-    assert cli._velocity_rule(args) is True
+    assert solve._velocity_rule(args) is True
     args.velocity_rule = "free"
-    assert cli._velocity_rule(args) is False
+    assert solve._velocity_rule(args) is False
     args.velocity_rule, args.model = None, str(tmp_path / "s.gplvm")
-    assert cli._velocity_rule(args) is False
+    assert solve._velocity_rule(args) is False
     saved = json.loads((tmp_path / "f.selection.json").read_text())
     saved["settings"]["velocities"] = "sideways"
     (tmp_path / "f.selection.json").write_text(json.dumps(saved))
@@ -243,7 +244,7 @@ def test_the_choice_never_depends_on_the_test_files(catch_files, tmp_path, monke
     bad = tmp_path / "catch3_corrupted.bvh"
     corrupt(catch_files[3], bad, rng)
     opened, during = [], []
-    real_load, real_select = experiment.load_bvh, selection.select
+    real_load, real_select = files.load_bvh, selection.select
 
     def recording_load(path, *a, **k):
         opened.append(str(path))
@@ -256,7 +257,7 @@ def test_the_choice_never_depends_on_the_test_files(catch_files, tmp_path, monke
         finally:
             during.extend(opened[before:])
 
-    monkeypatch.setattr(experiment, "load_bvh", recording_load)
+    monkeypatch.setattr(files, "load_bvh", recording_load)
     monkeypatch.setattr(selection, "select", watched_select)
     outs = []
     for test_file in (catch_files[3], bad):
@@ -287,7 +288,7 @@ def test_the_select_command_saves_a_model_that_solve_uses(catch_files, tmp_path)
                         "--out", str(tmp_path / "solved"), "--quiet"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1)
-    truth = experiment.load_spec(experiment.parse_spec(str(catch_files[3])), effectors=("right_hand",))
+    truth = files.load_spec(files.parse_spec(str(catch_files[3])), effectors=("right_hand",))
     solver = gplvm_ik.IKSolver(gplvm_ik.ScaledGPLVM.load(out), truth.skeleton,
                                restarts=saved["chosen"]["restarts"])
     want = solver.solve_trajectory(truth.skeleton.effector_positions(truth.Y))

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import gplvm_ik
-from gplvm_ik import experiment
-from gplvm_ik.mocap import finite_difference_rates
+from gplvm_ik import methods
+from gplvm_ik.mocap import finite_difference_rates, home_pose
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,7 @@ def test_stacking_flips_a_quaternion_track_and_its_rate_together(files):
         np.testing.assert_allclose(Y[1:, P:], 25.0 * np.diff(Y[:, :P], axis=0), rtol=1e-12, atol=1e-12)
     lo, hi = stacked.trials[1]
     assert np.dot(stacked.Y[lo, s:s + 4], stacked.Y[0, s:s + 4]) > 0
-    home = experiment.home_pose(stacked)  # quaternions renormalised, the rates left as they are
+    home = home_pose(stacked)  # quaternions renormalised, the rates left as they are
     np.testing.assert_allclose(np.linalg.norm(home[s:s + 4]), 1.0)
 
 
@@ -106,7 +106,7 @@ def test_baselines_run_on_poses_with_velocities(solver, files):
     ik, test = solver
     train = gplvm_ik.PoseData.concatenate([features(f, True) for f in files[:3]])
     for method in ("dls", "nn"):
-        result, _ = experiment.solve_test(method, None, train, test)
+        result, _ = methods.solve_test(method, None, train, test)
         assert result.errors.max() < 1e-3
 
 

@@ -1,0 +1,115 @@
+"""``gplvm-ik evaluate``: train on some files (or choose a model by
+cross-validation, ``--method auto``), solve the goal paths of others with a
+method, write JSON metrics (and figures)."""
+
+from __future__ import annotations
+
+import pathlib
+import re
+import sys
+
+from gplvm_ik import methods
+from gplvm_ik._extras import require
+from gplvm_ik.cli.errors import CommandError
+from gplvm_ik.cli.files import load_spec, parse_spec, write_json
+from gplvm_ik.cli.options import parse_joints, sparse_kind
+from gplvm_ik.cli.select import SELECTION_OPTIONS, run_selection, selection_grid
+from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.goals import Goals
+from gplvm_ik.methods import fit_model, solve_test
+from gplvm_ik.mocap import PoseData, check_same_layout, subsample
+from gplvm_ik.units import infer_mm_per_unit
+
+AUTO_SUMMARY = "the model gplvm-ik select would choose, by cross-validation on the training files only"
+EVALUATE_METHODS = tuple(methods.REGISTRY) + ("auto",)  # auto: the model chosen by cross-validation
+
+
+def method_help() -> str:
+    """``--method``'s help: every registered method with its summary, then auto."""
+    named = [m.name + (f" ({m.summary})" if m.summary else "") for m in methods.REGISTRY.values()]
+    return ", ".join(named) + f", or auto ({AUTO_SUMMARY})"
+
+
+def cmd_evaluate(args) -> int:
+    """``gplvm-ik evaluate``: train on some files, solve the hand paths of others, write JSON metrics."""
+    if args.method not in EVALUATE_METHODS:
+        raise CommandError(f"unknown method '{args.method}'; choose one of: {', '.join(EVALUATE_METHODS)}")
+    auto = args.method == "auto"
+    given = [SELECTION_OPTIONS[n] for n in SELECTION_OPTIONS if getattr(args, n) is not None]
+    if given and not auto:
+        raise CommandError(f"{', '.join(given)} choose among models for --method auto only")
+    if auto and args.inducing is not None:
+        raise CommandError("--method auto selects among dense models: --inducing does not apply")
+    grid = selection_grid(args) if auto else None  # bad grids fail before any work
+    goals = Goals.parse(args.effectors, args.orientation)
+    joints = parse_joints(args.joints)
+    train_specs = [parse_spec(s) for s in args.train]
+    test_specs = [parse_spec(s) for s in args.test]
+    if args.plot:
+        require("matplotlib", "plots", "--plot")  # before training, not after
+    vel = args.velocities is not None
+    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)
+                                  for s in train_specs])
+    train = subsample(train, args.max_train_frames)
+    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
+    for s, data in tests:
+        check_same_layout(train, data, s.label)
+    if args.mm_per_unit is not None:
+        if not args.mm_per_unit > 0:
+            raise CommandError("--mm-per-unit must be > 0")
+        mm, how = args.mm_per_unit, "given"
+    else:
+        mm, unit = infer_mm_per_unit(train.skeleton)
+        how = f"inferred: {unit}"
+        print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({unit}); pass --mm-per-unit to set it",
+              file=sys.stderr)
+    model, seconds, chosen, restarts = None, 0.0, None, None
+    method, latent_dim = args.method, args.latent_dim
+    if grid is not None:  # auto
+        # Only the training poses go in: the choice cannot see the test files.
+        chosen = run_selection(args, train, goals, grid)
+        model, seconds = chosen.model, chosen.seconds["selection_wall"] + chosen.seconds["refit"]
+        method, latent_dim, restarts = "sgplvm", chosen.chosen.latent_dim, chosen.chosen.restarts
+        print(f"gplvm-ik evaluate: auto chose {chosen.chosen.label} (mean pose error "
+              f"{chosen.score(chosen.chosen).mean:.3g} deg over {len(chosen.folds)} folds)", file=sys.stderr)
+    elif methods.lookup(args.method).needs_model:
+        kind = dict(methods.lookup(args.method).model_options or {})
+        kind.update(sparse_kind(args, kind))
+        model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
+    out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
+           "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
+           "joints": train.modelled_joints, "velocities": args.velocities,
+           "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
+           "train_seconds": float(seconds), "mm_per_unit": float(mm),
+           "selection": None if chosen is None else chosen.to_dict(), "tests": []}
+    for k, (spec, data) in enumerate(tests):
+        result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
+                                     restarts=restarts, velocity_from_previous=args.velocities == "fixed")
+        out["tests"].append(test_metrics(method, result, data, spec.label, mm, model, train, goals))
+        if args.plot:
+            path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
+                               None if len(tests) == 1 else k, goals)
+            print(f"wrote {path}")
+    write_json(args.json, out)
+    for t in out["tests"]:
+        goal_errors = ", ".join(f"{n} {e['err_mm']['max']:.3g} mm" + (
+            f" {e['orientation_err_deg']['max']:.3g} deg" if "orientation_err_deg" in e else "")
+            for n, e in t["effectors"].items())
+        print(f"{t['file']}: largest goal errors {goal_errors}, pose error {t['pose_err_deg']['mean']:.3g} deg "
+              f"mean, {t['ms_per_frame']['median']:.3g} ms/frame ({how} units)")
+    return 0
+
+
+def _plot_poses(folder, method, result, train, test, targets, label, index=None, goals=Goals()) -> pathlib.Path:
+    """fig4_poses.png in ``folder`` (fig4_poses_K_LABEL.png for the K-th of several
+    test files): the truth, ``method``'s poses and DLS's at evenly spaced frames."""
+    from gplvm_ik import plots
+    folder = pathlib.Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = {"truth": test.Y, method: result.Y}
+    if method != "dls":
+        figures["DLS"] = solve_test("dls", None, train, test, goals=goals)[0].Y
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", label)
+    name = "fig4_poses.png" if index is None else f"fig4_poses_{index + 1}_{safe}.png"
+    plots.pose_strip(folder / name, test.skeleton, figures, targets, title=f"Poses on {label} ({method})")
+    return folder / name

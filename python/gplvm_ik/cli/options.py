@@ -1,0 +1,106 @@
+"""The options several subcommands share: their arguments (``add_*``, for
+the parser) and what they mean (joint lists, sparse models, glTF output,
+a Dask scheduler)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+from gplvm_ik import rigs
+from gplvm_ik._extras import require
+from gplvm_ik.cli.errors import CommandError
+
+
+def parse_joints(text: Optional[str]):
+    """``--joints``: a preset (upper, arms, full) or a comma list of joint names."""
+    if text is None:
+        return None
+    if "," not in text and text in rigs.PRESETS:
+        return text
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if len(names) == 1 and names[0] not in rigs.PRESETS and not names[0]:
+        raise CommandError("--joints needs a preset (" + ", ".join(rigs.PRESETS) + ") or joint names")
+    if len(names) == 1:
+        raise CommandError(f"unknown joint preset '{text}'; choose one of: {', '.join(rigs.PRESETS)}, or a comma "
+                           "list of two or more joint names")
+    return names
+
+
+def sparse_kind(args, kind: dict) -> dict:
+    """ScaledGPLVM keywords for --inducing M / --approximation (none without --inducing)."""
+    if args.inducing is None:
+        return {}
+    if args.inducing < 1:
+        raise CommandError(f"--inducing must be a positive number of inducing points; got {args.inducing}")
+    if kind.get("back_constraints") or kind.get("dynamics"):
+        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with back "
+                           "constraints or dynamics")
+    return {"inducing": args.inducing, "approximation": args.approximation}
+
+
+def gltf_wanted(args) -> bool:
+    """--gltf, checked before any work: glTF export needs the gltf extra."""
+    if args.gltf:
+        require("pygltflib", "gltf", "--gltf")
+    return bool(args.gltf)
+
+
+def dask_client(address: Optional[str]):
+    """A dask.distributed Client of --scheduler ADDRESS (None without one)."""
+    if not address:
+        return None
+    return require("distributed", "distributed", "--scheduler").Client(address)
+
+
+def add_sparse_arguments(p) -> None:
+    """--inducing M and --approximation: a sparse model."""
+    p.add_argument("--inducing", type=int, default=None, metavar="M",
+                   help="a sparse model with M inducing points (for tens of thousands of frames)")
+    p.add_argument("--approximation", default="vfe", choices=["vfe", "dtc", "fitc"],
+                   help="the sparse likelihood with --inducing (default vfe)")
+
+
+def add_goal_arguments(p, orientation: bool = True) -> None:
+    """--effectors, --joints and (with ``orientation``) --orientation: the goals and the modelled joints."""
+    p.add_argument("--effectors", metavar="A,B,...", default=None,
+                   help="the goals' effectors, comma-separated (default right_hand; for train: the skeleton's "
+                        "effectors, default every common one it models): right_hand, left_hand, head, right_foot, "
+                        "left_foot, pelvis, or a joint's name")
+    p.add_argument("--joints", metavar="PRESET", default=None,
+                   help="the modelled joints: upper (default: torso, head, right arm), arms (both arms), full "
+                        "(arms and legs), or comma-separated joint names")
+    if orientation:
+        p.add_argument("--orientation", metavar="A,...", default=None,
+                       help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
+
+
+def add_gltf_argument(p, what: str) -> None:
+    """--gltf: also write ``what`` as glTF."""
+    p.add_argument("--gltf", action="store_true",
+                   help=f"{what}, in metres (needs the gltf extra: pip install 'gplvm_ik[gltf]')")
+
+
+def add_velocity_argument(p, rule: bool = True) -> None:
+    """--velocities: velocity columns (with ``rule``: and the IK's rule for them)."""
+    if rule:
+        p.add_argument("--velocities", nargs="?", const="free", default=None, choices=["free", "fixed"],
+                       help="append each pose entry's velocity (its rate at 25 Hz) to the features; IK leaves them to "
+                            "the model (free, the default) or fixes them from the previous frame along a path (fixed)")
+    else:
+        p.add_argument("--velocities", action="store_true",
+                       help="append each pose entry's velocity (its rate at 25 Hz) to the features")
+
+
+def add_velocity_rule_argument(p) -> None:
+    """--velocity-rule: the IK's rule for a model's velocity columns."""
+    p.add_argument("--velocity-rule", default=None, choices=["free", "fixed"],
+                   help="for a model with velocity columns: leave them to the model or fix them from the previous "
+                        "frame along a path (default: the rule gplvm-ik select scored the model with, in its "
+                        ".selection.json, else free)")
+
+
+def add_restarts_argument(p) -> None:
+    """--restarts N: the IK's restarts per frame."""
+    p.add_argument("--restarts", type=int, default=None, metavar="N",
+                   help="IK restarts per frame (default: what gplvm-ik select chose for the model, in its "
+                        ".selection.json, else 2; 0 is the paper's method)")

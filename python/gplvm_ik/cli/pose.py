@@ -1,0 +1,53 @@
+"""``gplvm-ik pose``: serve the posing page for a model (or one trained
+here) on localhost."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import sys
+
+from gplvm_ik.cli.errors import CommandError
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.cli.options import parse_joints
+from gplvm_ik.methods import fit_model
+from gplvm_ik.mocap import PoseData, subsample
+from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.skeleton import Skeleton
+
+
+def cmd_pose(args) -> int:
+    """``gplvm-ik pose``: serve the posing page for a model (or one trained here) on localhost."""
+    try:
+        from gplvm_ik.pose import server
+    except ImportError as exc:
+        raise CommandError(f"the posing server needs the optional extra: pip install 'gplvm_ik[pose]' "
+                           f"({exc.name or exc} is missing)") from None
+    from gplvm_ik.pose import PoseModel
+    if args.model and args.train:
+        raise CommandError("give --model (with --skeleton) or --train, not both")
+    if args.train:
+        joints = parse_joints(args.joints)
+        data = subsample(PoseData.concatenate([load_spec(parse_spec(s), joints=joints) for s in args.train]),
+                         args.max_train_frames)
+        print(f"gplvm-ik pose: training on {len(data.Y)} frames of {len(args.train)} file(s), D = {data.Y.shape[1]}, "
+              f"effectors {', '.join(data.skeleton.effectors)}", file=sys.stderr)
+        model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=True)
+        print(f"gplvm-ik pose: trained in {seconds:.1f} s ({model.fit_status})", file=sys.stderr)
+        skeleton, fps = data.skeleton, data.fps
+    elif args.model:
+        model = ScaledGPLVM.load(args.model)
+        skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
+        if not os.path.isfile(skel_path):
+            raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
+        skeleton, fps = Skeleton.load(skel_path), 25.0
+    else:
+        raise CommandError("give --model M.gplvm [--skeleton S.skel], or --train A.bvh ...")
+    if args.max_ms is not None and not args.max_ms >= 0:
+        raise CommandError("--max-ms must be >= 0 (milliseconds per answer)")
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"gplvm-ik pose: warning: serving on {args.host}, not only this machine: anyone who can reach "
+              f"{args.host}:{args.port} can drive the solver", file=sys.stderr)
+    shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps)
+    server.serve(shared, args.host, args.port)
+    return 0

@@ -1,0 +1,164 @@
+"""``gplvm-ik solve`` and ``gplvm-ik batch``: IK with a saved model, for one
+path (a CSV of targets or a BVH file's) or many clips (here or on a Dask
+cluster), written as CSV, BVH (and glTF) and metrics."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+import numpy as np
+
+from gplvm_ik import selection
+from gplvm_ik.batch import solve_clips
+from gplvm_ik.bvh import write_bvh
+from gplvm_ik.cli.errors import CommandError
+from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.cli.options import dask_client, gltf_wanted, parse_joints
+from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.gltf import write_gltf
+from gplvm_ik.goals import Goals
+from gplvm_ik.ik import IKSolver
+from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.skeleton import Skeleton
+from gplvm_ik.units import infer_mm_per_unit
+
+
+def _ik_restarts(args) -> int:
+    """--restarts, else the restarts a selection chose for the model (its .selection.json), else 2."""
+    if args.restarts is not None:
+        if args.restarts < 0:
+            raise CommandError(f"--restarts must be >= 0; got {args.restarts}")
+        return args.restarts
+    try:
+        saved = selection.saved_restarts(args.model)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    return 2 if saved is None else saved
+
+
+def _velocity_rule(args) -> bool:
+    """--velocity-rule, else the rule a selection scored the model with (its
+    .selection.json), else free; True: fixed from the previous frame."""
+    rule = args.velocity_rule
+    if rule is None:
+        try:
+            rule = selection.saved_velocity_rule(args.model)
+        except ValueError as exc:
+            raise CommandError(str(exc)) from None
+    return rule == "fixed"
+
+
+def cmd_solve(args) -> int:
+    """``gplvm-ik solve``: IK for a CSV of hand targets or a BVH file's hand path; write CSV and BVH (and glTF)."""
+    gltf_wanted(args)
+    goals = Goals.parse(args.effectors, args.orientation)
+    model = ScaledGPLVM.load(args.model)
+    skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
+    if not os.path.isfile(skel_path):
+        raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
+    skeleton = Skeleton.load(skel_path)
+    n_pos, n_rot = len(goals.effectors), len(goals.oriented)
+    orientations = None
+    if args.targets:
+        if not os.path.isfile(args.targets):
+            raise CommandError(f"no such file: {args.targets}")
+        table = np.loadtxt(args.targets, delimiter=",", ndmin=2)
+        if table.shape[1] != 3 * n_pos + 4 * n_rot:
+            raise CommandError(f"{args.targets} must have {3 * n_pos + 4 * n_rot} columns (x, y, z per effector: "
+                               f"{', '.join(goals.effectors)}" + (f"; then w, x, y, z per orientation goal: "
+                                                                  f"{', '.join(goals.oriented)}" if n_rot else "")
+                               + f"); it has {table.shape[1]}")
+        missing = [e for e in goals.effectors if e not in skeleton.effectors]
+        if missing:
+            raise CommandError(f"the skeleton {skel_path} has no effector {', '.join(missing)}; its effectors are: "
+                               f"{', '.join(skeleton.effectors)}")
+        targets = table[:, :3 * n_pos].reshape(len(table), n_pos, 3)
+        if n_rot:
+            q = table[:, 3 * n_pos:].reshape(len(table), n_rot, 4)
+            orientations = {name: q[:, k] for k, name in enumerate(goals.oriented)}
+    elif args.bvh:
+        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
+                          velocities=skeleton.has_velocities)
+        skeleton = truth.skeleton
+        targets = goals.targets(truth)
+        orientations = goals.orientations(truth)
+    else:
+        raise CommandError("give --targets CSV or --bvh FILE")
+    if skeleton.feature_dim != model.Y.shape[1]:
+        raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
+                           "it was trained on another rig or joint set (see --joints)")
+    result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
+                      velocity_from_previous=_velocity_rule(args)).solve_trajectory(
+        targets, progress=not args.quiet, orientations=orientations)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
+               header=",".join([f"x{i}" for i in range(result.X.shape[1])] + skeleton.feature_names()),
+               comments="")
+    write_bvh(out.with_suffix(".bvh"), skeleton, result.Y, 1.0 / 25.0)
+    written = [out.with_suffix(".csv"), out.with_suffix(".bvh")]
+    if args.gltf:
+        write_gltf(out.with_suffix(".glb"), skeleton, result.Y, 1.0 / 25.0, infer_mm_per_unit(skeleton)[0] / 1000)
+        written.append(out.with_suffix(".glb"))
+    print(f"solved {len(targets)} frames: largest goal error {result.errors.max():.3g} (file units), "
+          f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {', '.join(map(str, written))}")
+    return 0
+
+
+def cmd_batch(args) -> int:
+    """``gplvm-ik batch``: many clips' hand paths, here or on a Dask cluster; a BVH (and glTF) and metrics each."""
+    gltf_wanted(args)
+    goals = Goals.parse(args.effectors, args.orientation)
+    joints = parse_joints(args.joints)
+    model = ScaledGPLVM.load(args.model)
+    specs = [parse_spec(s) for s in args.bvh]
+    D = model.Y.shape[1]
+    # A model of poses with velocity columns has twice the poses' entries
+    # (the first clip tells; every clip is read once).
+    first = load_spec(specs[0], joints=joints, effectors=goals.effectors)
+    velocities = D == 2 * first.skeleton.feature_dim
+    clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs] if velocities \
+        else [first] + [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs[1:]]
+    for spec, clip in zip(specs, clips):
+        if clip.skeleton.feature_dim != D:
+            raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
+                               "it was trained on another rig or joint set (see --joints)")
+    client = dask_client(args.scheduler)
+    targets = [goals.targets(c) for c in clips]
+    orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
+    try:
+        results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
+                              orientations=orientations, effectors=list(goals.effectors),
+                              restarts=_ik_restarts(args), velocity_from_previous=_velocity_rule(args))
+    finally:
+        if client is not None:
+            client.close()
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stems = [pathlib.Path(s.path).stem + (f"_{s.start}-{s.stop}" if s.start is not None else "") for s in specs]
+    if len(set(stems)) < len(stems):  # the same file twice: number them
+        stems = [f"{i:03d}_{stem}" for i, stem in enumerate(stems)]
+    rows = []
+    for spec, clip, r, stem in zip(specs, clips, results, stems):
+        mm = args.mm_per_unit if args.mm_per_unit is not None else infer_mm_per_unit(clip.skeleton)[0]
+        clip.to_bvh(out / f"{stem}_ik.bvh", r.Y)
+        if args.gltf:
+            clip.to_gltf(out / f"{stem}_ik.glb", r.Y, mm / 1000)
+        m = test_metrics("sgplvm", r, clip, spec.label, mm, model, None, goals)
+        rows.append([spec.label, m["frames"], m["hand_err_mm"]["max"], m["pose_err_deg"]["mean"],
+                     m["pose_step_err_deg"]["mean"], m["ms_per_frame"]["median"], m["ms_per_frame"]["p99"],
+                     m["converged_fraction"], f"{stem}_ik.bvh"]
+                    + [m["effectors"][e]["err_mm"]["max"] for e in goals.effectors]
+                    + [m["effectors"][e]["orientation_err_deg"]["max"] for e in goals.oriented])
+    header = ["file", "frames", "hand_err_mm_max", "pose_err_deg_mean", "pose_step_err_deg_mean", "ms_median",
+              "ms_p99", "converged_fraction", "solved_bvh"] + [f"{e}_err_mm_max" for e in goals.effectors] + \
+        [f"{e}_orientation_err_deg_max" for e in goals.oriented]
+    tmp = out / "metrics.csv.tmp"
+    tmp.write_text("\n".join(",".join(str(v) if not isinstance(v, float) else f"{v:.6g}" for v in row)
+                             for row in [header] + rows) + "\n")
+    os.replace(tmp, out / "metrics.csv")
+    print(f"solved {len(clips)} clips ({sum(len(c.Y) for c in clips)} frames) "
+          f"{'on ' + args.scheduler if args.scheduler else 'on this machine'}; wrote {out}/metrics.csv and "
+          f"{len(clips)} *_ik.bvh{' and *_ik.glb' if args.gltf else ''}")
+    return 0
