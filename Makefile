@@ -8,6 +8,7 @@ BUILD := build
 CMAKE_GEN := -G Ninja
 
 .PHONY: demo test interop package docs docs-html bench sanitize fuzz system venv install cpp consumer clean
+.PHONY: wheel
 
 demo: install
 	$(PY) -m gplvm_ik demo --out out --gltf
@@ -38,11 +39,21 @@ docs: docs-html
 	GPLVM_IK_DOCS_HTML=$(abspath $(DOCS_HTML)) $(PY) -m pytest tests/python/test_docs.py -ra
 
 # The package as users and packagers build it (slow: one more build of the
-# core): python -m build makes the sdist and, from it, the wheel, in pip's
-# isolation, from a clean copy of the tracked files; the wheel is installed
-# into a new venv with its runtime dependencies only, and fits and solves.
-package: venv
-	$(PY) -m pytest tests/package -ra
+# core, make wheel's): python -m build makes the sdist and, from it, the
+# wheel, in pip's isolation, from a clean copy of the tracked files; the
+# wheel is installed into a new venv with its runtime dependencies only, and
+# fits and solves.
+package: wheel
+	GPLVM_IK_DIST=$(abspath dist) $(PY) -m pytest tests/package/test_package.py -ra
+
+# The wheel for machines without the system libraries, into dist/ with the
+# sdist (tools/build_wheel.py): that build's wheel repaired by auditwheel,
+# NLopt, OpenBLAS and their Fortran runtime copied in, tagged manylinux;
+# then alone in a new venv it must fit and solve on the libraries it carries.
+wheel: venv
+	$(PY) -m pip install -q auditwheel patchelf
+	$(PY) tools/build_wheel.py dist
+	GPLVM_IK_DIST=$(abspath dist) $(PY) -m pytest tests/package/test_wheel.py -ra
 
 bench: install
 	bash tools/system_deps.sh --bench

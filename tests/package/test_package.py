@@ -1,52 +1,22 @@
 """The package as its users and packagers get it (`make package`; slow: it
 compiles the C++ core once more). From a clean copy of the tracked files,
 `python -m build` makes the sdist, then the wheel from that sdist, each in
-pip's isolated build environment with nothing but the build requirements.
+pip's isolated build environment with nothing but the build requirements
+(tools/build_wheel.py, through conftest.py's dist).
 The wheel then goes into a new virtual environment with nothing but its
 runtime dependencies, where it must import, carry its type stubs, fit a
 model, solve IK, and ask for the extras it lacks."""
 
-import os
-import pathlib
-import shutil
-import subprocess
 import sys
 import tarfile
 import textwrap
 import zipfile
 
-import pytest
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-ENV = dict(os.environ, CMAKE_BUILD_PARALLEL_LEVEL="2")  # the machine's share of cores
-
-
-def run(*cmd, cwd=None, timeout=1800):
-    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, cwd=cwd, env=ENV, timeout=timeout)
-    assert r.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{(r.stdout + r.stderr)[-4000:]}"
-    return r
-
-
-@pytest.fixture(scope="module")
-def dist(tmp_path_factory):
-    """(sdist, wheel) built from the tracked files only: what a fresh clone holds."""
-    if not (ROOT / ".git").exists():
-        pytest.skip("not a git checkout: the tracked files are not known")
-    tmp = tmp_path_factory.mktemp("package")
-    src = tmp / "src"
-    tracked = run("git", "ls-files", "-z", cwd=ROOT).stdout.split("\0")
-    for name in filter(None, tracked):
-        if (ROOT / name).is_file():  # a tracked file deleted in the work tree is not in the copy
-            (src / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / name, src / name)
-    run(sys.executable, "-m", "build", "--outdir", tmp / "dist", src)
-    sdists, wheels = sorted((tmp / "dist").glob("*.tar.gz")), sorted((tmp / "dist").glob("*.whl"))
-    assert len(sdists) == 1 and len(wheels) == 1, os.listdir(tmp / "dist")
-    return sdists[0], wheels[0]
+from conftest import run
 
 
 def test_the_sdist_holds_the_sources_and_nothing_built(dist):
-    sdist, _ = dist
+    sdist = dist.sdist
     with tarfile.open(sdist) as tar:
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
     for needed in ("pyproject.toml", "CMakeLists.txt", "README.md", "cmake/gplvm_ikConfig.cmake.in",
@@ -57,7 +27,7 @@ def test_the_sdist_holds_the_sources_and_nothing_built(dist):
 
 
 def test_the_wheel_carries_the_module_its_stubs_and_py_typed(dist):
-    _, wheel = dist
+    wheel = dist.wheel
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
         metadata = z.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
@@ -72,7 +42,7 @@ def test_the_wheel_carries_the_module_its_stubs_and_py_typed(dist):
 
 
 def test_the_wheel_installed_alone_fits_and_solves(dist, tmp_path):
-    _, wheel = dist
+    wheel = dist.wheel
     venv = tmp_path / "venv"
     run(sys.executable, "-m", "venv", venv)
     python = venv / "bin" / "python"
