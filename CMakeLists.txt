@@ -44,6 +44,8 @@ add_library(gplvm_ik
   cpp/src/blas.cpp
   cpp/src/kernel.cpp
   cpp/src/scaled_gplvm.cpp
+  cpp/src/optimizers.cpp
+  cpp/src/training_objective.cpp
   cpp/src/training.cpp
   cpp/src/io.cpp
   cpp/src/skeleton.cpp

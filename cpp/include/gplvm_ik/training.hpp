@@ -1,13 +1,14 @@
 #pragma once
-// Learning a scaled GPLVM (method.md section 2): PCA initialisation,
-// Moller's Scaled Conjugate Gradients (SCG) and L-BFGS over the parameter
-// vector theta = [vec(X) (column-major), log alpha, log beta, log gamma, log w].
+// Learning a scaled GPLVM (method.md section 2): the options, PCA
+// initialisation, the objective over the parameter vector
+// theta = [vec(X) (column-major), log alpha, log beta, log gamma, log w], and
+// the fit, which minimises it with an optimiser of optimizers.hpp.
 #include <cstdint>
-#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "gplvm_ik/optimizers.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/sparse.hpp"
 #include "gplvm_ik/topology.hpp"
@@ -25,48 +26,6 @@ enum class FitStatus {
 const char* to_string(FitStatus status);
 const char* to_string(Optimizer optimizer);
 Optimizer optimizer_from_string(const std::string& name);  // "scg" | "lbfgs"
-
-struct IterationInfo {
-  int iteration = 0;       // 1-based
-  int max_iterations = 0;
-  double objective = 0;    // current best objective
-  double gradient_norm = 0;  // infinity norm of the gradient at the current point
-  int evaluations = 0;     // objective evaluations so far
-};
-
-// Return false to stop the optimisation after this iteration.
-using IterationCallback = std::function<bool(const IterationInfo&)>;
-
-struct MinimizeOptions {
-  int max_iters = 1000;
-  double gtol = 1e-6;   // stop when max |g_i| <= gtol
-  double xtol = 1e-10;  // stop when max |step_i| <= xtol and the objective change <= ftol
-  double ftol = 1e-10;  // relative: |f_new - f_old| <= ftol * max(1, |f_old|)
-};
-
-enum class MinimizeStatus { GradientTolerance, StepTolerance, MaxIterations, Stopped };
-
-struct MinimizeResult {
-  Vector x;
-  double f = 0;
-  int iterations = 0;
-  int evaluations = 0;
-  MinimizeStatus status = MinimizeStatus::MaxIterations;
-  std::vector<double> history;  // objective after each iteration
-};
-
-// f(x, grad): returns the objective at x; fills *grad when grad is not null.
-// May return +inf for a point where the objective is undefined.
-using ObjectiveFunction = std::function<double(const Vector& x, Vector* grad)>;
-
-// Moller (1993) Scaled Conjugate Gradients, as in Netlab's scg.m.
-MinimizeResult scg_minimize(const ObjectiveFunction& f, const Vector& x0, const MinimizeOptions& options,
-                            const IterationCallback& callback = {});
-
-// L-BFGS (NLopt's NLOPT_LD_LBFGS); the callback sees one "iteration" per
-// objective evaluation that improves the best value.
-MinimizeResult lbfgs_minimize(const ObjectiveFunction& f, const Vector& x0, const MinimizeOptions& options,
-                              const IterationCallback& callback = {});
 
 enum class BackConstraintKind { None, Rbf };
 const char* to_string(BackConstraintKind kind);
