@@ -165,7 +165,7 @@ DynamicsPredictor::DynamicsPredictor(const MatrixRef& X, const std::vector<Seque
   // The training posterior through the prior's own factorisation (the same
   // kernel matrix and jitter rule as learning), single-threaded: the same
   // numbers in every process, whatever its BLAS thread count.
-  const detail::SerialBlas serial;
+  const SerialBlas serial;
   GpdmPrior prior(sequences, X.rows(), X.cols(), spec.order);
   prior.value(X, spec.kernel, 1.0);
   prior.posterior(Kinv_, B_);

@@ -209,7 +209,7 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
   Matrix Ya;
   Vector wa;
   prepare(Matrix(), Ya, wa);
-  const detail::SerialBlas serial;  // the same K^-1 in every process
+  const SerialBlas serial;  // the same K^-1 in every process
   SgplvmObjective objective(Ya, X.cols());
   // Exactly the jitter the fit settled on, no retries: the same numbers.
   objective_ = objective.value_at_jitter(X, kernel, wa, jitter);
@@ -235,7 +235,7 @@ ScaledGplvm::ScaledGplvm(const MatrixRef& Y, const MatrixRef& X, const KernelPar
   Matrix Ya;
   Vector wa;
   prepare(Z, Ya, wa);
-  const detail::SerialBlas serial;  // the same prediction terms in every process
+  const SerialBlas serial;  // the same prediction terms in every process
   SparseObjective objective(Ya, X.cols(), Z.rows(), approximation);
   objective_ = objective.value_at_jitter(X, Z, kernel, wa, jitter);
   Matrix Aa;

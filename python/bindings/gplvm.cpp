@@ -23,6 +23,12 @@ namespace {
 // Workspaces up to N = 4096 (256 MB of scratch) stay cached per thread.
 constexpr Index kMaxCachedPoints2 = Index{4096} * 4096;
 
+// gplvm_ik::SerialBlas as a context manager: the guard lives from __enter__
+// to __exit__ (or until the object is collected).
+struct SerialBlasContext {
+  std::optional<SerialBlas> guard;
+};
+
 py::dict gradient_dict(const SgplvmGradient& g) {
   py::dict d;
   d["X"] = g.X;
@@ -38,7 +44,29 @@ py::dict gradient_dict(const SgplvmGradient& g) {
 void bind_gplvm(py::module_& m) {
   m.def("blas_threads", &blas_threads, "OpenBLAS's thread count (0 with another BLAS).");
   m.def("set_blas_threads", &set_blas_threads, py::arg("n"),
-        "Sets OpenBLAS's thread count for the process; False (nothing done) with another BLAS.");
+        "Sets OpenBLAS's thread count for the process; False (nothing done) with another BLAS. Inside a "
+        "SerialBlas (on any thread) the count stays 1 and n is what the last one out restores.");
+  py::class_<SerialBlasContext>(m, "SerialBlas",
+                                "One BLAS thread for the process while any SerialBlas is entered, on any thread "
+                                "(C++ gplvm_ik::SerialBlas): the first in saves the count and sets 1, the last out "
+                                "restores it. One count with the C++ core's own serial sections. Does nothing with "
+                                "another BLAS.")
+      .def(py::init<>())
+      .def(
+          "__enter__",
+          [](SerialBlasContext& c) -> SerialBlasContext& {
+            if (c.guard) throw std::runtime_error("this SerialBlas is already entered");
+            c.guard.emplace();
+            return c;
+          },
+          py::return_value_policy::reference_internal)
+      .def(
+          "__exit__",
+          [](SerialBlasContext& c, const py::object&, const py::object&, const py::object&) {
+            c.guard.reset();
+            return false;
+          },
+          py::arg("exc_type"), py::arg("exc_value"), py::arg("traceback"));
   m.def(
       "sgplvm_objective",
       [](const MatrixRef& Y, const MatrixRef& X, double alpha, double beta, double gamma, const VectorRef& w) {

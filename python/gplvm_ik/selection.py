@@ -28,7 +28,6 @@ import itertools
 import json
 import os
 import pathlib
-import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from contextlib import contextmanager
@@ -317,30 +316,16 @@ def _subset(data: PoseData, ranges: Sequence[Tuple[int, int]]) -> PoseData:
 
 # -- BLAS threads ---------------------------------------------------------------
 
-_BLAS_LOCK = threading.Lock()
-_BLAS_USERS = 0
-_BLAS_SAVED = 0
-
-
 @contextmanager
 def serial_blas() -> Iterator[None]:
     """One BLAS thread for the process while any thread is inside (nested
     and concurrent uses count; the first in saves the count, the last out
-    restores it), so concurrent selection fits all run single-threaded."""
-    global _BLAS_USERS, _BLAS_SAVED
-    with _BLAS_LOCK:
-        if _BLAS_USERS == 0:
-            _BLAS_SAVED = _core.blas_threads()
-            if _BLAS_SAVED > 1:
-                _core.set_blas_threads(1)
-        _BLAS_USERS += 1
-    try:
+    restores it), so concurrent selection fits all run single-threaded.
+    The count is the C++ core's (``_core.SerialBlas``), which its own
+    single-threaded sections join, so neither side restores the threads
+    while the other still needs one."""
+    with _core.SerialBlas():
         yield
-    finally:
-        with _BLAS_LOCK:
-            _BLAS_USERS -= 1
-            if _BLAS_USERS == 0 and _BLAS_SAVED > 1:
-                _core.set_blas_threads(_BLAS_SAVED)
 
 
 # -- the work of one (kind, q, fold) --------------------------------------------

@@ -10,6 +10,7 @@ endif()
 include(GoogleTest)
 
 add_executable(gplvm_ik_tests
+  test_blas.cpp
   test_kernel.cpp
   test_objective.cpp
   test_optimizers.cpp

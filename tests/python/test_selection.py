@@ -8,6 +8,8 @@ import dataclasses
 import json
 import subprocess
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -292,6 +294,81 @@ def test_the_select_command_saves_a_model_that_solve_uses(catch_files, tmp_path)
                                restarts=saved["chosen"]["restarts"])
     want = solver.solve_trajectory(truth.skeleton.effector_positions(truth.Y))
     np.testing.assert_array_equal(solved[:, 2:], want.Y)
+
+
+@pytest.fixture
+def two_blas_threads():
+    """The process at two BLAS threads for a test, and back afterwards."""
+    before = gplvm_ik._core.blas_threads()
+    if before == 0:
+        pytest.skip("not linked against OpenBLAS: its thread count cannot be set")
+    gplvm_ik._core.set_blas_threads(2)
+    if gplvm_ik._core.blas_threads() != 2:
+        gplvm_ik._core.set_blas_threads(before)
+        pytest.skip("OpenBLAS refuses a second thread here")
+    yield
+    gplvm_ik._core.set_blas_threads(before)
+
+
+def test_serial_blas_and_the_cores_own_guards_are_one_count(two_blas_threads):
+    """Threads entering and leaving serial_blas (nested, at seeded random
+    moments) beside threads fitting small models, whose every L_GP
+    evaluation is a C++ serial section: inside serial_blas the process
+    always has one BLAS thread (a C++ section ending must not restore two
+    while Python is inside), and the count is back to two once all are done."""
+    Y = np.random.default_rng(0).normal(size=(30, 4))
+    wrong, errors = [], []
+    start = threading.Barrier(5)
+
+    def guards(seed):
+        rng = np.random.default_rng(seed)
+        start.wait()
+        for i in range(100):
+            with selection.serial_blas():
+                seen = []
+                for _ in range(10):  # while the fits' own sections come and go
+                    seen.append(gplvm_ik._core.blas_threads())
+                    time.sleep(rng.uniform(0, 1e-4))
+                with selection.serial_blas():
+                    seen.append(gplvm_ik._core.blas_threads())
+                seen.append(gplvm_ik._core.blas_threads())
+            if set(seen) != {1}:
+                wrong.append((seed, i, seen))
+            time.sleep(rng.uniform(0, 1e-4))
+
+    def fits():
+        start.wait()
+        try:
+            for _ in range(10):
+                gplvm_ik.ScaledGPLVM(2).fit(Y, max_iters=40, progress=False)
+        except Exception as e:  # reported below, not lost in the thread
+            errors.append(e)
+
+    threads = [threading.Thread(target=guards, args=(s,)) for s in (1, 2, 3)]
+    threads += [threading.Thread(target=fits) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert not wrong, wrong[:5]
+    assert gplvm_ik._core.blas_threads() == 2
+
+
+def test_a_serial_blas_context_sets_one_thread_and_restores_on_errors(two_blas_threads):
+    with pytest.raises(RuntimeError, match="inside"):
+        with selection.serial_blas():
+            assert gplvm_ik._core.blas_threads() == 1
+            raise RuntimeError("inside")
+    assert gplvm_ik._core.blas_threads() == 2
+    guard = gplvm_ik._core.SerialBlas()
+    with guard:
+        with pytest.raises(RuntimeError, match="already entered"):
+            guard.__enter__()
+        # A count set meanwhile is the one restored; the process stays serial until then.
+        gplvm_ik._core.set_blas_threads(1)
+        assert gplvm_ik._core.blas_threads() == 1
+    assert gplvm_ik._core.blas_threads() == 1
 
 
 def test_scores_do_not_depend_on_the_process_blas_threads():
