@@ -79,6 +79,11 @@ Matrix kmeans(const MatrixRef& X, Index m, std::uint64_t seed) {
 
 }  // namespace
 
+void validate_inducing_init(const std::string& method) {
+  if (method != "kmeans" && method != "farthest")
+    detail::fail("inducing_init must be 'kmeans' or 'farthest'; got '" + method + "'");
+}
+
 Matrix initial_inducing(const MatrixRef& X, Index num_inducing, const std::string& method, std::uint64_t seed) {
   if (X.rows() < 1 || X.cols() < 1) detail::fail("X must be [N, q] with N, q >= 1; got " + detail::shape_of(X));
   detail::require_finite("X", X);
@@ -86,9 +91,9 @@ Matrix initial_inducing(const MatrixRef& X, Index num_inducing, const std::strin
     detail::fail("the number of inducing points must be in [1, N = " + std::to_string(X.rows()) + "]; got " +
                  std::to_string(num_inducing));
   }
+  validate_inducing_init(method);
   if (method == "kmeans") return kmeans(X, num_inducing, seed);
-  if (method == "farthest") return farthest_points(X, num_inducing);
-  detail::fail("unknown inducing-point initialisation '" + method + "'; choose 'kmeans' or 'farthest'");
+  return farthest_points(X, num_inducing);
 }
 
 }  // namespace gplvm_ik

@@ -36,7 +36,14 @@ Approximation approximation_from_string(const std::string& name) {
   if (name == "dtc") return Approximation::Dtc;
   if (name == "vfe") return Approximation::Vfe;
   if (name == "fitc") return Approximation::Fitc;
-  detail::fail("unknown approximation '" + name + "'; choose 'vfe', 'dtc' or 'fitc'");
+  detail::fail("approximation must be one of 'exact', 'vfe', 'dtc', 'fitc'; got '" + name + "'");
+}
+
+Approximation sparse_approximation_from_string(const std::string& name) {
+  if (name == "dtc") return Approximation::Dtc;
+  if (name == "vfe") return Approximation::Vfe;
+  if (name == "fitc") return Approximation::Fitc;
+  detail::fail("approximation must be one of 'vfe', 'dtc', 'fitc'; got '" + name + "'");
 }
 
 namespace {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 #include "detail/validate.hpp"
 #include "gplvm_ik/errors.hpp"
@@ -33,6 +34,36 @@ BackConstraintKind back_constraint_from_string(const std::string& name) {
   if (name == "none" || name.empty()) return BackConstraintKind::None;
   if (name == "rbf") return BackConstraintKind::Rbf;
   detail::fail("back_constraints must be None or 'rbf'; got '" + name + "'");
+}
+
+void validate_fit_options(const FitOptions& o) {
+  if (o.latent_dim < 1) detail::fail("latent_dim must be >= 1; got " + std::to_string(o.latent_dim));
+  validate_minimize_options(o.minimize);
+  validate_kernel_params(o.initial_kernel);
+  if (o.dynamics_order != 1 && o.dynamics_order != 2)
+    detail::fail("dynamics_order must be 1 or 2; got " + std::to_string(o.dynamics_order));
+  if (o.dynamics != DynamicsKind::None) validate_dynamics_kernel(o.initial_dynamics);
+  if (!(std::isfinite(o.back_constraint_gamma) && o.back_constraint_gamma >= 0)) {
+    std::ostringstream s;
+    s << "back_constraint_gamma must be finite and >= 0 (0: from the data); got " << o.back_constraint_gamma;
+    detail::fail(s.str());
+  }
+  if (o.inducing < 0)
+    detail::fail("inducing must be >= 0 (0: the exact model); got " + std::to_string(o.inducing));
+  // The exact model is inducing = 0, whatever the approximation says.
+  if (o.approximation == Approximation::Exact)
+    detail::fail("approximation must be one of 'vfe', 'dtc', 'fitc'; got 'exact'");
+  if (o.inducing > 0 && (o.dynamics != DynamicsKind::None || o.back_constraints != BackConstraintKind::None))
+    detail::fail("inducing points cannot be combined with dynamics or back constraints (their N x N kernels); "
+                 "use one or the other");
+  validate_inducing_init(o.inducing_init);
+  if (o.topology_neighbors < 1)
+    detail::fail("topology_neighbors must be >= 1; got " + std::to_string(o.topology_neighbors));
+  if (o.topology_weight && !(std::isfinite(*o.topology_weight) && *o.topology_weight >= 0)) {
+    std::ostringstream s;
+    s << "topology_weight must be finite and >= 0 (None: D_a / q); got " << *o.topology_weight;
+    detail::fail(s.str());
+  }
 }
 
 namespace {

@@ -58,8 +58,8 @@ Matrix active_part(const MatrixRef& Y, const std::vector<Index>& active) {
 }
 
 Matrix checked_data(const MatrixRef& Y, const FitOptions& options) {
+  validate_fit_options(options);
   const Index q = options.latent_dim;
-  if (q < 1) detail::fail("latent_dim must be >= 1; got " + std::to_string(q));
   if (Y.cols() < 1) detail::fail("Y must be [N, D] with D >= 1; got " + detail::shape_of(Y));
   if (Y.rows() <= q) {
     std::ostringstream s;
@@ -67,15 +67,6 @@ Matrix checked_data(const MatrixRef& Y, const FitOptions& options) {
     detail::fail(s.str());
   }
   detail::require_finite("Y", Y);
-  validate_kernel_params(options.initial_kernel);
-  validate_minimize_options(options.minimize);
-  if (options.dynamics != DynamicsKind::None) {
-    if (options.dynamics_order != 1 && options.dynamics_order != 2)
-      detail::fail("dynamics order must be 1 or 2; got " + std::to_string(options.dynamics_order));
-    validate_dynamics_kernel(options.initial_dynamics);
-  }
-  if (!(std::isfinite(options.back_constraint_gamma) && options.back_constraint_gamma >= 0))
-    detail::fail("the back-constraint width must be finite and >= 0 (0: from the data)");
   return Y;
 }
 
@@ -126,13 +117,7 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
       nk_(nx_ + 3 + da_),
       dynamic_(options.dynamics != DynamicsKind::None),
       constrained_(options.back_constraints == BackConstraintKind::Rbf) {
-  if (options.inducing < 0) detail::fail("inducing must be >= 0 (0: the exact model)");
   if (options.inducing > 0) {
-    if (options.approximation == Approximation::Exact)
-      detail::fail("a sparse model needs an approximation: 'vfe', 'dtc' or 'fitc'");
-    if (dynamic_ || constrained_)
-      detail::fail("inducing points cannot be combined with dynamics or back constraints (their N x N kernels); "
-                   "use one or the other");
     if (options.inducing > n_) {
       std::ostringstream s;
       s << "inducing = " << options.inducing << " is more than the N = " << n_ << " training frames";

@@ -126,7 +126,7 @@ void bind_gplvm(py::module_& m) {
            py::call_guard<py::gil_scoped_release>())
       .def(py::init([](const MatrixRef& Y, const MatrixRef& X, const KernelParams& kernel, const VectorRef& w,
                        double jitter, const MatrixRef& Z, const std::string& approximation) {
-             const Approximation a = approximation_from_string(approximation);
+             const Approximation a = sparse_approximation_from_string(approximation);
              py::gil_scoped_release release;
              return ScaledGplvm(Y, X, kernel, w, jitter, Z, a);
            }),
@@ -251,35 +251,69 @@ void bind_gplvm(py::module_& m) {
   m.def("pca_latent", &pca_latent, py::arg("Y"), py::arg("latent_dim"), py::arg("seed") = 0,
         py::call_guard<py::gil_scoped_release>());
 
+  py::class_<MinimizeOptions>(m, "MinimizeOptions", "The optimiser's stopping rules (optimizers.hpp).")
+      .def(py::init<>())
+      .def_readwrite("max_iters", &MinimizeOptions::max_iters, "At most this many iterations (>= 0).")
+      .def_readwrite("gtol", &MinimizeOptions::gtol, "Stop when max |g_i| <= gtol (>= 0).")
+      .def_readwrite("xtol", &MinimizeOptions::xtol,
+                     "Stop when max |step_i| <= xtol and the objective change is within ftol (>= 0).")
+      .def_readwrite("ftol", &MinimizeOptions::ftol,
+                     "The relative objective change of that rule: |f_new - f_old| <= ftol max(1, |f_old|) (>= 0).");
+
+  // The fit's options, field by field as gplvm_ik::FitOptions (training.hpp).
+  // The kinds are strings, checked as they are set; validate() checks the
+  // rest, as fit_scaled_gplvm does.
+  py::class_<FitOptions>(m, "FitOptions",
+                         "The options of fit_scaled_gplvm (C++ gplvm_ik::FitOptions): the model's structure and the "
+                         "optimiser's settings.")
+      .def(py::init<>())
+      .def_readwrite("latent_dim", &FitOptions::latent_dim, "q, the latent dimensions (>= 1).")
+      .def_property(
+          "optimizer", [](const FitOptions& o) { return std::string(to_string(o.optimizer)); },
+          [](FitOptions& o, const std::string& name) { o.optimizer = optimizer_from_string(name); },
+          "'scg' (Moller's scaled conjugate gradients) or 'lbfgs'.")
+      .def_readwrite("minimize", &FitOptions::minimize, "The stopping rules (MinimizeOptions).")
+      .def_readwrite("initial_kernel", &FitOptions::initial_kernel, "The kernel the fit starts from.")
+      .def_readwrite("seed", &FitOptions::seed, "Fills latent dimensions PCA cannot (rank < q).")
+      .def_readwrite("sequences", &FitOptions::sequences,
+                     "(start, stop) frame ranges of the source trials (empty: one sequence of every frame).")
+      .def_property(
+          "back_constraints", [](const FitOptions& o) { return std::string(to_string(o.back_constraints)); },
+          [](FitOptions& o, const std::string& name) { o.back_constraints = back_constraint_from_string(name); },
+          "'none' or 'rbf' (X = K_bc(Y, Y) A, A learned in place of X).")
+      .def_readwrite("back_constraint_gamma", &FitOptions::back_constraint_gamma,
+                     "The back constraints' RBF width (>= 0; 0: the median heuristic).")
+      .def_property(
+          "dynamics", [](const FitOptions& o) { return std::string(to_string(o.dynamics)); },
+          [](FitOptions& o, const std::string& name) { o.dynamics = dynamics_from_string(name); },
+          "'none', 'gpdm' (weight 1) or 'balanced' (weight D/q).")
+      .def_readwrite("dynamics_order", &FitOptions::dynamics_order, "1 or 2.")
+      .def_readwrite("initial_dynamics", &FitOptions::initial_dynamics, "The dynamics kernel the fit starts from.")
+      .def_readwrite("inducing", &FitOptions::inducing, "M inducing inputs (0: the exact model).")
+      .def_property(
+          "approximation", [](const FitOptions& o) { return std::string(to_string(o.approximation)); },
+          [](FitOptions& o, const std::string& name) { o.approximation = sparse_approximation_from_string(name); },
+          "The sparse likelihood: 'vfe', 'dtc' or 'fitc' (read with inducing > 0).")
+      .def_property(
+          "inducing_init", [](const FitOptions& o) { return o.inducing_init; },
+          [](FitOptions& o, const std::string& name) {
+            validate_inducing_init(name);
+            o.inducing_init = name;
+          },
+          "Where the inducing inputs start: 'kmeans' or 'farthest'.")
+      .def_property(
+          "topology", [](const FitOptions& o) { return std::string(to_string(o.topology)); },
+          [](FitOptions& o, const std::string& name) { o.topology = topology_from_string(name); },
+          "'none' or 'lle' (the topology prior).")
+      .def_readwrite("topology_neighbors", &FitOptions::topology_neighbors, "k of the LLE weights (>= 1).")
+      .def_readwrite("topology_weight", &FitOptions::topology_weight,
+                     "lambda of the topology prior (>= 0; None: D_a / q).")
+      .def("validate", &validate_fit_options,
+           "Raises ValueError naming the first option out of its range (fit_scaled_gplvm does the same).");
+
   m.def(
       "fit_scaled_gplvm",
-      [](const MatrixRef& Y, Index latent_dim, const std::string& optimizer, int max_iters, double gtol,
-         double xtol, double ftol, const KernelParams& initial_kernel, std::uint64_t seed, py::object callback,
-         std::vector<Sequence> sequences, const std::string& back_constraints, double back_constraint_gamma,
-         const std::string& dynamics, int dynamics_order, const DynamicsKernel& initial_dynamics, Index inducing,
-         const std::string& approximation, const std::string& inducing_init, const std::string& topology,
-         Index topology_neighbors, std::optional<double> topology_weight) {
-        FitOptions o;
-        o.topology = topology_from_string(topology);
-        o.topology_neighbors = topology_neighbors;
-        o.topology_weight = topology_weight;
-        o.inducing = inducing;
-        o.approximation = approximation_from_string(approximation);
-        o.inducing_init = inducing_init;
-        o.sequences = std::move(sequences);
-        o.back_constraints = back_constraint_from_string(back_constraints);
-        o.back_constraint_gamma = back_constraint_gamma;
-        o.dynamics = dynamics_from_string(dynamics);
-        o.dynamics_order = dynamics_order;
-        o.initial_dynamics = initial_dynamics;
-        o.latent_dim = latent_dim;
-        o.optimizer = optimizer_from_string(optimizer);
-        o.minimize.max_iters = max_iters;
-        o.minimize.gtol = gtol;
-        o.minimize.xtol = xtol;
-        o.minimize.ftol = ftol;
-        o.initial_kernel = initial_kernel;
-        o.seed = seed;
+      [](const MatrixRef& Y, const FitOptions& options, py::object callback) {
         IterationCallback cb;
         if (!callback.is_none()) {
           const py::handle fn = callback;  // kept alive by `callback` for the whole call
@@ -292,19 +326,13 @@ void bind_gplvm(py::module_& m) {
         std::optional<FitResult> result;
         {
           py::gil_scoped_release release;
-          result.emplace(fit_scaled_gplvm(Y, o, cb));
+          result.emplace(fit_scaled_gplvm(Y, options, cb));
         }
         return py::make_tuple(std::move(result->model), to_string(result->status), result->iterations,
                               result->evaluations, result->history);
       },
-      py::arg("Y"), py::arg("latent_dim"), py::arg("optimizer"), py::arg("max_iters"), py::arg("gtol"),
-      py::arg("xtol"), py::arg("ftol"), py::arg("initial_kernel"), py::arg("seed"), py::arg("callback"),
-      py::arg("sequences") = std::vector<Sequence>(), py::arg("back_constraints") = "none",
-      py::arg("back_constraint_gamma") = 0.0, py::arg("dynamics") = "none", py::arg("dynamics_order") = 1,
-      py::arg_v("initial_dynamics", DynamicsKernel(), "DynamicsKernel()"), py::arg("inducing") = 0,
-      py::arg("approximation") = "vfe", py::arg("inducing_init") = "kmeans", py::arg("topology") = "none",
-      py::arg("topology_neighbors") = kDefaultTopologyNeighbors, py::arg("topology_weight") = py::none(),
-      "Fits a scaled GPLVM: (model, status, iterations, evaluations, history).");
+      py::arg("Y"), py::arg("options"), py::arg("callback") = py::none(),
+      "Fits a scaled GPLVM to Y[N, D] with these options: (model, status, iterations, evaluations, history).");
 }
 
 }  // namespace gplvm_ik::python

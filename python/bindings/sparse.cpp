@@ -25,7 +25,7 @@ void bind_sparse(py::module_& m) {
         double value = 0, jitter = 0;
         {
           py::gil_scoped_release release;
-          const Approximation a = approximation_from_string(approximation);
+          const Approximation a = sparse_approximation_from_string(approximation);
           if (X.cols() < 1)
             throw std::invalid_argument("X must be [N, q] with q >= 1; got [" + std::to_string(X.rows()) + ", 0]");
           const bool same = workspace && workspace->approximation() == a && workspace->latent_dim() == X.cols() &&

@@ -123,6 +123,27 @@ def _count(name, value) -> int:
     return int(value)
 
 
+def _integer(name, value) -> int:
+    """An int from an integral number (1, 1.0, np.int64(1)), or a one-line error."""
+    try:
+        out = int(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be an integer; got {value!r}") from None
+    if out != value:
+        raise ValueError(f"{name} must be an integer; got {value!r}")
+    return out
+
+
+def _kind(name, value) -> str:
+    """The C++ name of an option's kind: None is "none"; strings pass as
+    they are, for C++ to check."""
+    if value is None:
+        return "none"
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a string (or None); got {value!r}")
+    return value
+
+
 def _sequences(sequences):
     """A list of (start, stop) integer pairs, or a one-line error."""
     try:
@@ -217,6 +238,24 @@ class ScaledGPLVM:
         self.history = np.empty(0)
 
     # -- learning ---------------------------------------------------------
+    def _fit_options(self) -> _core.FitOptions:
+        """This model's structure as the C++ FitOptions, checked there (a
+        ValueError names the option and what it allows)."""
+        o = _core.FitOptions()
+        o.latent_dim = self.latent_dim
+        o.back_constraints = _kind("back_constraints", self.back_constraints)
+        o.back_constraint_gamma = float(self.back_constraint_gamma or 0.0)
+        o.dynamics = _kind("dynamics", self.dynamics)
+        o.dynamics_order = self.dynamics_order
+        o.inducing = int(self.inducing or 0)
+        o.approximation = _kind("approximation", self.approximation)
+        o.inducing_init = _kind("inducing_init", self.inducing_init)
+        o.topology = _kind("topology", self.topology)
+        o.topology_neighbors = self.topology_neighbors
+        o.topology_weight = self.topology_weight
+        o.validate()
+        return o
+
     def fit(self, Y, optimizer: str = "scg", max_iters: int = 1000, seed: int = 0, *, sequences=None, trials=None,
             gtol: float = 1e-6, xtol: float = 1e-10, ftol: float = 1e-10,
             init_kernel=(1.0, 100.0, 1.0), progress: Optional[bool] = None,
@@ -250,7 +289,17 @@ class ScaledGPLVM:
             sequences = Y.trials if sequences is None else sequences
             Y = Y.Y
         Yf = as_matrix("Y", Y, shape_hint="[N, D]")
-        seqs = [] if sequences is None else _sequences(sequences)
+        options = self._fit_options()
+        options.sequences = [] if sequences is None else _sequences(sequences)
+        options.optimizer = _kind("optimizer", optimizer)
+        options.minimize.max_iters = _integer("max_iters", max_iters)
+        options.minimize.gtol = as_float("gtol", gtol)
+        options.minimize.xtol = as_float("xtol", xtol)
+        options.minimize.ftol = as_float("ftol", ftol)
+        alpha0, beta0, gamma0 = (as_float("init_kernel", v) for v in init_kernel)
+        options.initial_kernel = _core.KernelParams(alpha0, beta0, gamma0)
+        options.seed = _integer("seed", seed)
+        options.validate()  # before the progress bar is drawn
         if progress is None:
             progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
         bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
@@ -271,15 +320,8 @@ class ScaledGPLVM:
                 interrupted.append(info.iteration)
                 return False
 
-        alpha0, beta0, gamma0 = (as_float("init_kernel", v) for v in init_kernel)
         try:
-            model, status, iters, evals, history = _core.fit_scaled_gplvm(
-                Yf, self.latent_dim, str(optimizer), int(max_iters), float(gtol), float(xtol),
-                float(ftol), _core.KernelParams(alpha0, beta0, gamma0), int(seed),
-                on_iteration, seqs, self.back_constraints or "none",
-                float(self.back_constraint_gamma or 0.0), self.dynamics or "none", self.dynamics_order,
-                _core.DynamicsKernel(), int(self.inducing or 0), self.approximation, self.inducing_init,
-                self.topology or "none", self.topology_neighbors, self.topology_weight)
+            model, status, iters, evals, history = _core.fit_scaled_gplvm(Yf, options, on_iteration)
         finally:
             if bar is not None:
                 bar.close()

@@ -221,3 +221,101 @@ def test_model_files_from_before_sequences_still_load(fitted, tmp_path):
         assert not back.has_dynamics and not back.has_back_constraints and not back.is_sparse
         assert not back.has_topology
         assert back.sequences[0][0] == 0
+
+
+# -- the options cross the binding as one bound struct (_core.FitOptions) ------
+
+FIELD_VALUES = {
+    "latent_dim": 3, "optimizer": "lbfgs", "seed": 2**40 + 3, "sequences": [(0, 5), (7, 20)],
+    "back_constraints": "rbf", "back_constraint_gamma": 0.25, "dynamics": "balanced", "dynamics_order": 2,
+    "inducing": 12, "approximation": "fitc", "inducing_init": "farthest", "topology": "lle",
+    "topology_neighbors": 5, "topology_weight": 1.5,
+}
+
+
+def test_every_fit_option_round_trips_through_the_bound_struct():
+    defaults = gplvm_ik._core.FitOptions()
+    o = gplvm_ik._core.FitOptions()
+    for name, value in FIELD_VALUES.items():
+        assert getattr(defaults, name) != value, name  # a real change, not the default read back
+        setattr(o, name, value)
+    for name, value in FIELD_VALUES.items():
+        assert getattr(o, name) == value, name
+    o.topology_weight = None
+    assert o.topology_weight is None
+    # Nested structs are fields too, changed in place.
+    o.minimize.max_iters, o.minimize.gtol, o.minimize.xtol, o.minimize.ftol = 7, 1e-3, 1e-4, 1e-5
+    assert (o.minimize.max_iters, o.minimize.gtol, o.minimize.xtol, o.minimize.ftol) == (7, 1e-3, 1e-4, 1e-5)
+    o.initial_kernel.beta = 50.0
+    o.initial_dynamics.linear = 0.5
+    assert o.initial_kernel.beta == 50.0 and o.initial_dynamics.linear == 0.5
+    assert defaults.minimize.max_iters == 1000 and defaults.initial_kernel.beta == 100.0
+
+
+@pytest.mark.parametrize("field, allowed", [
+    ("optimizer", "'scg' or 'lbfgs'"),
+    ("back_constraints", "None or 'rbf'"),
+    ("dynamics", "None, 'gpdm' or 'balanced'"),
+    ("approximation", "one of 'vfe', 'dtc', 'fitc'"),
+    ("inducing_init", "'kmeans' or 'farthest'"),
+    ("topology", "None or 'lle'"),
+])
+def test_a_bad_kind_names_the_field_and_what_it_allows(field, allowed):
+    o = gplvm_ik._core.FitOptions()
+    before = getattr(o, field)
+    with pytest.raises(ValueError) as e:
+        setattr(o, field, "bogus")
+    assert str(e.value) == f"{field} must be {allowed}; got 'bogus'"
+    assert getattr(o, field) == before
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("latent_dim", 0, "latent_dim must be >= 1; got 0"),
+    ("dynamics_order", 3, "dynamics_order must be 1 or 2; got 3"),
+    ("back_constraint_gamma", -1.0, "back_constraint_gamma must be finite and >= 0 (0: from the data); got -1"),
+    ("inducing", -2, "inducing must be >= 0 (0: the exact model); got -2"),
+    ("topology_neighbors", 0, "topology_neighbors must be >= 1; got 0"),
+    ("topology_weight", float("inf"), "topology_weight must be finite and >= 0 (None: D_a / q); got inf"),
+])
+def test_validate_names_the_option_out_of_range(field, value, message):
+    o = gplvm_ik._core.FitOptions()
+    o.validate()
+    setattr(o, field, value)
+    with pytest.raises(ValueError) as e:
+        o.validate()
+    assert str(e.value) == message
+    with pytest.raises(ValueError) as e:  # the fit checks the same
+        gplvm_ik._core.fit_scaled_gplvm(np.random.default_rng(0).normal(size=(20, 4)), o)
+    assert str(e.value) == message
+
+
+def test_a_fit_through_the_struct_is_the_fit_through_the_public_api():
+    """A seeded fit with every kind of option set: _core.fit_scaled_gplvm
+    with a FitOptions filled by hand gives the same numbers as ScaledGPLVM.fit."""
+    rng = np.random.default_rng(3)
+    _, Y = curve(rng, n=36)
+    seqs = [(0, 18), (18, 36)]
+    model = gplvm_ik.ScaledGPLVM(2, back_constraints="rbf", dynamics="gpdm", topology="lle", topology_neighbors=5,
+                                 topology_weight=0.5).fit(
+        Y, optimizer="lbfgs", max_iters=15, seed=4, sequences=seqs, gtol=1e-7, init_kernel=(1.5, 80.0, 0.8),
+        progress=False)
+    o = gplvm_ik._core.FitOptions()
+    o.latent_dim, o.optimizer, o.seed, o.sequences = 2, "lbfgs", 4, seqs
+    o.minimize.max_iters, o.minimize.gtol = 15, 1e-7
+    o.initial_kernel = gplvm_ik._core.KernelParams(1.5, 80.0, 0.8)
+    o.back_constraints, o.dynamics, o.topology = "rbf", "gpdm", "lle"
+    o.topology_neighbors, o.topology_weight = 5, 0.5
+    seen = []
+    core, status, iters, evals, history = gplvm_ik._core.fit_scaled_gplvm(
+        np.asfortranarray(Y), o, lambda info: seen.append(info.iteration))
+    assert seen == list(range(1, iters + 1))
+    assert (status, iters, evals) == (model.fit_status, model.fit_iterations, model.fit_evaluations)
+    np.testing.assert_array_equal(history, model.history)
+    np.testing.assert_array_equal(core.X, model.X)
+    np.testing.assert_array_equal(core.w, model.w)
+    assert (core.alpha, core.beta, core.gamma) == (model.alpha, model.beta, model.gamma)
+    assert core.topology_weight == 0.5 and core.has_back_constraints and core.dynamics == "gpdm"
+    # And a change in the struct is a change in the fit (the fields are read).
+    o.seed, o.optimizer = 4, "scg"
+    other = gplvm_ik._core.fit_scaled_gplvm(np.asfortranarray(Y), o)[0]
+    assert not np.array_equal(other.X, model.X)

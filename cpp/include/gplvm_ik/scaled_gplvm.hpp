@@ -19,7 +19,10 @@ namespace gplvm_ik {
 // through inducing points (sparse.hpp).
 enum class Approximation { Exact, Dtc, Vfe, Fitc };
 const char* to_string(Approximation a);  // "exact" | "dtc" | "vfe" | "fitc"
-Approximation approximation_from_string(const std::string& name);
+Approximation approximation_from_string(const std::string& name);  // any of to_string's names
+// The sparse ones only ("vfe" | "dtc" | "fitc"): the names a model with
+// inducing points, or a fit's FitOptions::approximation, accepts.
+Approximation sparse_approximation_from_string(const std::string& name);
 
 // Derivatives of L_GP with respect to the raw parameters (not their logs).
 struct SgplvmGradient {

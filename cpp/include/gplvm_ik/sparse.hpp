@@ -133,4 +133,7 @@ SparseObjectiveResult sparse_objective(const MatrixRef& Y, const MatrixRef& X, c
 // those chosen (deterministic; covers the extremes of the latent cloud).
 Matrix initial_inducing(const MatrixRef& X, Index num_inducing, const std::string& method, std::uint64_t seed = 0);
 
+// Throws std::invalid_argument unless method is "kmeans" or "farthest".
+void validate_inducing_init(const std::string& method);
+
 }  // namespace gplvm_ik

@@ -70,6 +70,16 @@ struct FitOptions {
   std::optional<double> topology_weight;
 };
 
+// Throws std::invalid_argument naming the first option out of its range
+// (and what it allows): latent_dim >= 1, the minimise options,
+// the initial kernels > 0, dynamics_order 1 or 2, back_constraint_gamma and
+// topology_weight finite and >= 0, inducing >= 0 with a sparse
+// approximation and neither dynamics nor back constraints, inducing_init
+// "kmeans" or "farthest", topology_neighbors >= 1. The checks that need the
+// data (N > q, inducing <= N, topology_neighbors < N, the sequences) are
+// fit_scaled_gplvm's, which runs these first.
+void validate_fit_options(const FitOptions& options);
+
 // lambda when FitOptions::topology_weight is unset: D_a / q, D_a the varying
 // pose columns. L_GP's data term counts D_a output dimensions per frame and
 // the prior q latent ones; weighting the prior by D_a / q puts the two on
