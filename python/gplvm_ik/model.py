@@ -14,6 +14,8 @@ from gplvm_ik._arrays import as_float, as_matrix, as_vector
 from gplvm_ik._progress import ProgressBar
 
 
+# The names each option allows, for callers' menus; the C++ core checks them
+# (and says these in its messages).
 APPROXIMATIONS = ("vfe", "dtc", "fitc")
 INDUCING_INITS = ("kmeans", "farthest")
 
@@ -37,8 +39,6 @@ def sgplvm_objective(Y, X, alpha, beta, gamma, w, Z=None, approximation: str = "
     if Z is None:
         value, grads, _jitter = _core.sgplvm_objective(Ym, Xm, *args)
         return value, grads
-    if approximation not in APPROXIMATIONS:
-        raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
     value, grads, _jitter = _core.sparse_objective(Ym, Xm, as_matrix("Z", Z, shape_hint="[M, q]"), *args,
                                                    approximation)
     return value, grads
@@ -48,8 +48,6 @@ def initial_inducing(X, num_inducing: int, method: str = "kmeans", seed: int = 0
     """Inducing inputs [M, q] for latent points X [N, q]: ``"kmeans"`` (k-means++
     seeding from ``seed``, then Lloyd's iterations) or ``"farthest"`` (the
     point nearest the mean, then repeatedly the farthest from those chosen)."""
-    if method not in INDUCING_INITS:
-        raise ValueError(f"inducing_init must be 'kmeans' or 'farthest'; got {method!r}")
     return _core.initial_inducing(as_matrix("X", X, shape_hint="[N, q]"), int(num_inducing), method, int(seed))
 
 
@@ -191,46 +189,34 @@ class ScaledGPLVM:
                  back_constraint_gamma: Optional[float] = None, inducing: Optional[int] = None,
                  approximation: str = "vfe", inducing_init: str = "kmeans", topology: Optional[str] = None,
                  topology_neighbors: int = TOPOLOGY_NEIGHBORS, topology_weight: Optional[float] = None):
+        # Python converts (types, and None to C++'s codes for it); C++ checks
+        # every value (FitOptions' setters and validate), so a bad option
+        # fails here, before any fit, with the core's message.
         if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)):
             raise ValueError(f"latent_dim must be an integer; got {latent_dim!r}")
-        if latent_dim < 1:
-            raise ValueError(f"latent_dim must be >= 1; got {latent_dim}")
-        if back_constraints not in BACK_CONSTRAINTS:
-            raise ValueError(f"back_constraints must be None or 'rbf'; got {back_constraints!r}")
-        if dynamics not in DYNAMICS:
-            raise ValueError(f"dynamics must be None, 'gpdm' or 'balanced'; got {dynamics!r}")
-        if dynamics_order not in (1, 2):
-            raise ValueError(f"dynamics_order must be 1 or 2; got {dynamics_order!r}")
+        # C++ reads inducing = 0 and back_constraint_gamma = 0 as "unset";
+        # here None says that, so an explicit 0 is refused rather than read as None.
+        if inducing is not None and (isinstance(inducing, bool) or not isinstance(inducing, (int, np.integer))
+                                     or inducing < 1):
+            raise ValueError(f"inducing must be a positive integer (or None: the exact model); got {inducing!r}")
         if back_constraint_gamma is not None and not (np.isfinite(back_constraint_gamma) and back_constraint_gamma > 0):
             raise ValueError(f"back_constraint_gamma must be finite and > 0; got {back_constraint_gamma!r}")
-        if inducing is not None:
-            if isinstance(inducing, bool) or not isinstance(inducing, (int, np.integer)) or inducing < 1:
-                raise ValueError(f"inducing must be a positive integer (or None: the exact model); got {inducing!r}")
-            if back_constraints is not None or dynamics is not None:
-                raise ValueError("inducing points cannot be combined with back constraints or dynamics (their N x N "
-                                 "kernels); use one or the other")
-        if approximation not in APPROXIMATIONS:
-            raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
-        if inducing_init not in INDUCING_INITS:
-            raise ValueError(f"inducing_init must be 'kmeans' or 'farthest'; got {inducing_init!r}")
-        if topology not in TOPOLOGIES:
-            raise ValueError(f"topology must be None or 'lle'; got {topology!r}")
-        if (isinstance(topology_neighbors, bool) or not isinstance(topology_neighbors, (int, np.integer))
-                or topology_neighbors < 1):
-            raise ValueError(f"topology_neighbors must be an integer >= 1; got {topology_neighbors!r}")
-        if topology_weight is not None and not (np.isfinite(topology_weight) and topology_weight >= 0):
-            raise ValueError(f"topology_weight must be finite and >= 0 (or None: D_a / q); got {topology_weight!r}")
-        self.topology = topology
-        self.topology_neighbors = int(topology_neighbors)
-        self.topology_weight = None if topology_weight is None else float(topology_weight)
-        self.inducing = None if inducing is None else int(inducing)
-        self.approximation = approximation
-        self.inducing_init = inducing_init
         self.latent_dim = int(latent_dim)
         self.back_constraints = back_constraints
         self.dynamics = dynamics
-        self.dynamics_order = int(dynamics_order)
-        self.back_constraint_gamma = back_constraint_gamma
+        self.dynamics_order = _integer("dynamics_order", dynamics_order)
+        self.back_constraint_gamma = None if back_constraint_gamma is None else float(back_constraint_gamma)
+        self.inducing = None if inducing is None else int(inducing)
+        self.approximation = approximation
+        self.inducing_init = inducing_init
+        self.topology = topology
+        self.topology_neighbors = _count("topology_neighbors", topology_neighbors)
+        self.topology_weight = None if topology_weight is None else as_float("topology_weight", topology_weight)
+        options = self._fit_options()
+        # The kinds as C++ names them back ("none" is None here).
+        self.back_constraints = None if options.back_constraints == "none" else options.back_constraints
+        self.dynamics = None if options.dynamics == "none" else options.dynamics
+        self.topology = None if options.topology == "none" else options.topology
         self._model: Optional[_core.ScaledGplvm] = None
         self.fit_status: Optional[str] = None
         self.fit_iterations = 0
@@ -349,8 +335,6 @@ class ScaledGPLVM:
         if Z is None:
             self._model = _core.ScaledGplvm(Yf, Xf, kernel, wf, as_float("jitter", jitter))
         else:
-            if approximation not in APPROXIMATIONS:
-                raise ValueError(f"approximation must be one of {', '.join(APPROXIMATIONS)}; got {approximation!r}")
             Zf = as_matrix("Z", Z, shape_hint="[M, q]")
             self._model = _core.ScaledGplvm(Yf, Xf, kernel, wf, as_float("jitter", jitter), Zf, approximation)
             self.inducing, self.approximation = len(Zf), approximation

@@ -319,3 +319,25 @@ def test_a_fit_through_the_struct_is_the_fit_through_the_public_api():
     o.seed, o.optimizer = 4, "scg"
     other = gplvm_ik._core.fit_scaled_gplvm(np.asfortranarray(Y), o)[0]
     assert not np.array_equal(other.X, model.X)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: gplvm_ik.ScaledGPLVM(approximation="sor"), "approximation must be one of 'vfe', 'dtc', 'fitc'; got 'sor'"),
+    (lambda: gplvm_ik.ScaledGPLVM(approximation="exact"), "got 'exact'"),
+    (lambda: gplvm_ik.ScaledGPLVM(dynamics_order=3), "dynamics_order must be 1 or 2; got 3"),
+    (lambda: gplvm_ik.ScaledGPLVM(dynamics=3), "dynamics must be a string (or None); got 3"),
+    (lambda: gplvm_ik.ScaledGPLVM(topology_weight=-1.0), "topology_weight must be finite and >= 0"),
+    (lambda: gplvm_ik.ScaledGPLVM(inducing=4, dynamics="gpdm"), "inducing points cannot be combined"),
+    (lambda: gplvm_ik.ScaledGPLVM().fit(np.eye(5), max_iters=-1, progress=False), "max_iters must be >= 0; got -1"),
+    (lambda: gplvm_ik.ScaledGPLVM().fit(np.eye(5), gtol=-1.0, progress=False), "gtol, xtol and ftol must be >= 0"),
+    (lambda: gplvm_ik.ScaledGPLVM().fit(np.eye(5), init_kernel=(1.0, -1.0, 1.0), progress=False), "beta"),
+    (lambda: gplvm_ik.initial_inducing(np.eye(4), 2, "random"), "inducing_init must be 'kmeans' or 'farthest'"),
+    (lambda: gplvm_ik.ScaledGPLVM.from_parameters(np.eye(3), np.eye(3)[:, :2], 1, 1, 1, np.ones(3), Z=np.eye(2),
+                                                  approximation="exact"),
+     "approximation must be one of 'vfe', 'dtc', 'fitc'; got 'exact'"),
+])
+def test_the_core_checks_options_and_python_reports_it_in_one_line(make, message):
+    """Python converts; the C++ core owns the checks (docs: development, who validates)."""
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")) as e:
+        make()
+    assert "\n" not in str(e.value)

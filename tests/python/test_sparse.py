@@ -70,7 +70,7 @@ def test_the_variational_bound_is_never_below_the_exact_objective(rng):
 
 def test_bad_sparse_input_gives_clear_errors(rng):
     p, Z = problem(rng)
-    with pytest.raises(ValueError, match="approximation must be one of vfe, dtc, fitc"):
+    with pytest.raises(ValueError, match="approximation must be one of 'vfe', 'dtc', 'fitc'; got 'sor'"):
         gplvm_ik.sgplvm_objective(**p, Z=Z, approximation="sor")
     with pytest.raises(ValueError, match=r"Z must be \[M, q\]"):
         gplvm_ik.sgplvm_objective(**p, Z=np.zeros((3, 3)))

@@ -141,7 +141,7 @@ def test_an_explicit_weight_is_used_and_zero_is_the_plain_objective(catches):
 @pytest.mark.parametrize("make, message", [
     (lambda: gplvm_ik.ScaledGPLVM(topology="isomap"), "topology must be None or 'lle'; got 'isomap'"),
     (lambda: gplvm_ik.ScaledGPLVM(topology="lle", topology_neighbors=0), "topology_neighbors must be .* got 0"),
-    (lambda: gplvm_ik.ScaledGPLVM(topology="lle", topology_weight=-1.0), "topology_weight must be .* got -1.0"),
+    (lambda: gplvm_ik.ScaledGPLVM(topology="lle", topology_weight=-1.0), "topology_weight must be .* got -1"),
     (lambda: gplvm_ik.ScaledGPLVM(topology="lle", topology_weight=float("nan")), "got nan"),
     (lambda: gplvm_ik.ScaledGPLVM(topology="lle", topology_neighbors=40).fit(np.random.default_rng(0).normal(
         size=(40, 3)), max_iters=2), "topology_neighbors must be >= 1 and < N = 40 .*got 40"),
