@@ -39,6 +39,19 @@ endif()
 set(GPLVM_IK_BLA_VENDOR "${BLA_VENDOR}")
 
 include(GNUInstallDirs)
+# Where the C++ package (the "cpp" install component: headers, the library,
+# the CMake config) goes. A plain install uses the GNU layout under the
+# prefix; in a wheel (scikit-build-core installs into site-packages) it sits
+# inside the Python package, gplvm_ik/{include,lib}, where
+# gplvm_ik.cmake_dir() finds it and find_package's <prefix>/<name>*/lib/cmake
+# search rule does too.
+if(DEFINED SKBUILD)
+  set(GPLVM_IK_INSTALL_INCLUDEDIR gplvm_ik/include)
+  set(GPLVM_IK_INSTALL_LIBDIR gplvm_ik/lib)
+else()
+  set(GPLVM_IK_INSTALL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR})
+  set(GPLVM_IK_INSTALL_LIBDIR ${CMAKE_INSTALL_LIBDIR})
+endif()
 
 add_library(gplvm_ik
   cpp/src/blas.cpp
@@ -73,7 +86,7 @@ set_target_properties(gplvm_ik PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_EXTEN
                                           EXPORT_NAME gplvm_ik)
 target_include_directories(gplvm_ik
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
-         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+         $<INSTALL_INTERFACE:${GPLVM_IK_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_link_libraries(gplvm_ik PUBLIC Eigen3::Eigen PRIVATE NLopt::nlopt LAPACK::LAPACK)
 
@@ -118,16 +131,15 @@ if(GPLVM_IK_BUILD_BENCH)
 endif()
 
 # Install and export: a C++ host writes find_package(gplvm_ik CONFIG REQUIRED).
-# Not part of the Python wheel (scikit-build-core installs the "python"
-# component only).
+# The wheel holds it too (pyproject's install.components: python and cpp).
 include(CMakePackageConfigHelpers)
-set(GPLVM_IK_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/gplvm_ik)
+set(GPLVM_IK_CMAKE_DIR ${GPLVM_IK_INSTALL_LIBDIR}/cmake/gplvm_ik)
 install(TARGETS gplvm_ik EXPORT gplvm_ikTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT cpp
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT cpp
+        ARCHIVE DESTINATION ${GPLVM_IK_INSTALL_LIBDIR} COMPONENT cpp
+        LIBRARY DESTINATION ${GPLVM_IK_INSTALL_LIBDIR} COMPONENT cpp
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT cpp
-        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY cpp/include/gplvm_ik DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT cpp)
+        INCLUDES DESTINATION ${GPLVM_IK_INSTALL_INCLUDEDIR})
+install(DIRECTORY cpp/include/gplvm_ik DESTINATION ${GPLVM_IK_INSTALL_INCLUDEDIR} COMPONENT cpp)
 install(EXPORT gplvm_ikTargets NAMESPACE gplvm_ik:: DESTINATION ${GPLVM_IK_CMAKE_DIR} COMPONENT cpp)
 configure_package_config_file(cmake/gplvm_ikConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/gplvm_ikConfig.cmake INSTALL_DESTINATION ${GPLVM_IK_CMAKE_DIR})

@@ -10,6 +10,7 @@ from gplvm_ik._extras import MissingExtraError
 from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
 from gplvm_ik.gltf import write_gltf
 from gplvm_ik.bvh import BvhError, write_bvh
+from gplvm_ik.cpp_package import cmake_dir, include_dir
 from gplvm_ik.mocap import Motion, PoseData, load_bvh
 from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
                             topology_objective, topology_prior_weights)
@@ -35,6 +36,8 @@ __all__ = [
     "Selection",
     "Skeleton",
     "TrajectoryResult",
+    "cmake_dir",
+    "include_dir",
     "load_bvh",
     "pose_objective",
     "gpdm_objective",

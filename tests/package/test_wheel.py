@@ -33,7 +33,9 @@ import sys
 import textwrap
 import zipfile
 
-from conftest import ENV, run
+import numpy as np
+import pytest
+from conftest import ENV, ROOT, run
 
 NO_LIBRARY_PATH = dict(ENV, LD_LIBRARY_PATH="")
 # The runtimes a C++17 extension may take from the system under manylinux.
@@ -114,11 +116,17 @@ def test_the_check_fails_on_the_wheel_as_built(dist, tmp_path):
     assert all(where and not under(where, tmp_path) for where in outside.values()), outside
 
 
-def test_the_repaired_wheel_alone_fits_and_solves_on_its_own_libraries(dist, tmp_path):
-    venv = tmp_path / "venv"
+@pytest.fixture(scope="module")
+def venv(dist, tmp_path_factory):
+    """A new virtual environment with the repaired wheel installed, alone."""
+    venv = tmp_path_factory.mktemp("wheel") / "venv"
     run(sys.executable, "-m", "venv", venv)
+    run(venv / "bin" / "python", "-m", "pip", "install", "-q", dist.repaired)
+    return venv
+
+
+def test_the_repaired_wheel_alone_fits_and_solves_on_its_own_libraries(venv, tmp_path):
     python = venv / "bin" / "python"
-    run(python, "-m", "pip", "install", "-q", dist.repaired)
     check = tmp_path / "check.py"
     check.write_text(textwrap.dedent("""\
         import json, pathlib
@@ -146,3 +154,51 @@ def test_the_repaired_wheel_alone_fits_and_solves_on_its_own_libraries(dist, tmp
     assert [m for m in mapped if not under(m, venv)] == [], mapped
     assert any("libnlopt" in m and under(m, found["libs"]) for m in mapped), mapped
     run(python, "-m", "pip", "check")
+
+
+CPP_PACKAGE = ("gplvm_ik/include/gplvm_ik/gplvm_ik.hpp", "gplvm_ik/include/gplvm_ik/ik.hpp", "gplvm_ik/lib/libgplvm_ik.a",
+               "gplvm_ik/lib/cmake/gplvm_ik/gplvm_ikConfig.cmake",
+               "gplvm_ik/lib/cmake/gplvm_ik/gplvm_ikConfigVersion.cmake",
+               "gplvm_ik/lib/cmake/gplvm_ik/gplvm_ikTargets.cmake")
+
+
+def test_both_wheels_hold_the_cpp_package(dist):
+    headers = {f"gplvm_ik/include/gplvm_ik/{p.name}" for p in (ROOT / "cpp" / "include" / "gplvm_ik").glob("*.hpp")}
+    for wheel in (dist.wheel, dist.repaired):
+        inside = names(wheel)
+        assert set(CPP_PACKAGE) <= inside, (wheel.name, sorted(set(CPP_PACKAGE) - inside))
+        assert headers <= inside, (wheel.name, sorted(headers - inside))
+
+
+def test_a_cpp_host_builds_against_the_installed_wheel_and_predicts_as_python_does(venv, tmp_path):
+    """tests/consumer, configured with gplvm_ik_DIR = gplvm_ik.cmake_dir() of the
+    wheel's install (the library's own dependencies, Eigen, NLopt and LAPACK,
+    from the system, as cpp_package's docstring says), predicts the poses the
+    installed module predicts for a model that module saved."""
+    python = venv / "bin" / "python"
+    make = tmp_path / "make.py"
+    make.write_text(textwrap.dedent("""\
+        import numpy as np
+        import gplvm_ik
+        from gplvm_ik import datasets
+
+        data = datasets.synthetic_catches(n_trials=2, seed=1)
+        model = gplvm_ik.ScaledGPLVM(latent_dim=2).fit(data.poses, max_iters=20, seed=0, progress=False)
+        model.save("model.gplvm")
+        X = model.X[::7] + 0.05
+        np.savetxt("x.csv", X, delimiter=",")
+        mean, var = model.predict(X)
+        np.savetxt("expected.csv", np.column_stack([mean, var]), delimiter=",")
+        print(gplvm_ik.cmake_dir())
+        """))
+    cmake_dir = pathlib.Path(run(python, make, cwd=tmp_path, env=NO_LIBRARY_PATH).stdout.splitlines()[-1])
+    assert under(cmake_dir, venv) and (cmake_dir / "gplvm_ikConfig.cmake").is_file(), cmake_dir
+    build = tmp_path / "build"
+    run("cmake", "-S", ROOT / "tests" / "consumer", "-B", build, "-DCMAKE_BUILD_TYPE=Release",
+        f"-Dgplvm_ik_DIR={cmake_dir}")
+    assert str(venv) in (build / "CMakeCache.txt").read_text()  # found in the venv, not elsewhere
+    run("cmake", "--build", build)
+    run(build / "gplvm_ik_consumer", "predict", tmp_path / "model.gplvm", tmp_path / "x.csv", tmp_path / "out.csv")
+    got = np.loadtxt(tmp_path / "out.csv", delimiter=",")
+    expected = np.loadtxt(tmp_path / "expected.csv", delimiter=",")
+    assert got.shape == expected.shape and np.allclose(got, expected, rtol=1e-12, atol=1e-12)

@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+import gplvm_ik
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
@@ -39,3 +41,17 @@ def test_the_front_pages_python_example_runs(tmp_path, page):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (tmp_path / "catch.glb").is_file() and (tmp_path / "catch.gplvm").is_file()
+
+
+def test_the_install_holds_the_cpp_package_for_cpp_hosts(tmp_path, monkeypatch):
+    """Every install (pip install ., the wheels) carries the C++ headers, the
+    library and its CMake config inside the package (cpp_package)."""
+    import gplvm_ik.cpp_package as cpp_package
+
+    assert (gplvm_ik.cmake_dir() / "gplvm_ikConfig.cmake").is_file()
+    headers = sorted(p.name for p in (ROOT / "cpp" / "include" / "gplvm_ik").glob("*.hpp"))
+    assert headers and sorted(p.name for p in (gplvm_ik.include_dir() / "gplvm_ik").glob("*.hpp")) == headers
+    assert (gplvm_ik.cmake_dir().parents[1] / "libgplvm_ik.a").is_file()
+    monkeypatch.setattr(cpp_package, "_PACKAGE", tmp_path)
+    with pytest.raises(FileNotFoundError, match="has no CMake config .* built without the C\\+\\+ package"):
+        gplvm_ik.cmake_dir()
