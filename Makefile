@@ -17,7 +17,7 @@ demo: install
 # the core compiles once; pytest runs on PYTEST_WORKERS processes (a file's
 # tests stay together, sharing its fitted models) and lists its slowest.
 PYTEST_WORKERS ?= 2
-test: INSTALL_DEFINES = -Ccmake.define.GPLVM_IK_BUILD_TESTS=ON -Ccmake.define.GPLVM_IK_WARNINGS_AS_ERRORS=ON
+test: INSTALL_DEFINES += -Ccmake.define.GPLVM_IK_BUILD_TESTS=ON
 test: install consumer docs-html
 	bash tools/system_deps.sh --browser
 	bash tools/system_deps.sh --blender-python
@@ -108,7 +108,10 @@ $(VENV)/.deps: pyproject.toml Makefile | system
 venv: $(VENV)/.deps
 
 # Incremental: scikit-build-core keeps its CMake tree in build/python
-# (make test adds the C++ tests to it through INSTALL_DEFINES).
+# (make test adds the C++ tests to it through INSTALL_DEFINES). Warnings
+# are errors in this tree whatever the target, so that going from one
+# target to another reconfigures without recompiling the core.
+INSTALL_DEFINES = -Ccmake.define.GPLVM_IK_WARNINGS_AS_ERRORS=ON
 install: venv
 	$(PY) -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=$(BUILD)/python $(INSTALL_DEFINES) .
 

@@ -29,6 +29,16 @@ struct SerialBlasContext {
   std::optional<SerialBlas> guard;
 };
 
+// A FitOptions field of an enum kind as a string property: read through
+// to_string, set through the kind's parser (which refuses an unknown name
+// with the names it allows).
+template <class Kind, class Parse>
+void def_kind(py::class_<FitOptions>& c, const char* name, Kind FitOptions::*field, Parse parse, const char* doc) {
+  c.def_property(
+      name, [field](const FitOptions& o) { return std::string(to_string(o.*field)); },
+      [field, parse](FitOptions& o, const std::string& value) { o.*field = parse(value); }, doc);
+}
+
 py::dict gradient_dict(const SgplvmGradient& g) {
   py::dict d;
   d["X"] = g.X;
@@ -263,37 +273,31 @@ void bind_gplvm(py::module_& m) {
   // The fit's options, field by field as gplvm_ik::FitOptions (training.hpp).
   // The kinds are strings, checked as they are set; validate() checks the
   // rest, as fit_scaled_gplvm does.
-  py::class_<FitOptions>(m, "FitOptions",
-                         "The options of fit_scaled_gplvm (C++ gplvm_ik::FitOptions): the model's structure and the "
-                         "optimiser's settings.")
-      .def(py::init<>())
+  py::class_<FitOptions> fit_options(m, "FitOptions",
+                                     "The options of fit_scaled_gplvm (C++ gplvm_ik::FitOptions): the model's "
+                                     "structure and the optimiser's settings.");
+  def_kind(fit_options, "optimizer", &FitOptions::optimizer, optimizer_from_string,
+           "'scg' (Moller's scaled conjugate gradients) or 'lbfgs'.");
+  def_kind(fit_options, "back_constraints", &FitOptions::back_constraints, back_constraint_from_string,
+           "'none' or 'rbf' (X = K_bc(Y, Y) A, A learned in place of X).");
+  def_kind(fit_options, "dynamics", &FitOptions::dynamics, dynamics_from_string,
+           "'none', 'gpdm' (weight 1) or 'balanced' (weight D/q).");
+  def_kind(fit_options, "approximation", &FitOptions::approximation, sparse_approximation_from_string,
+           "The sparse likelihood: 'vfe', 'dtc' or 'fitc' (read with inducing > 0).");
+  def_kind(fit_options, "topology", &FitOptions::topology, topology_from_string,
+           "'none' or 'lle' (the topology prior).");
+  fit_options.def(py::init<>())
       .def_readwrite("latent_dim", &FitOptions::latent_dim, "q, the latent dimensions (>= 1).")
-      .def_property(
-          "optimizer", [](const FitOptions& o) { return std::string(to_string(o.optimizer)); },
-          [](FitOptions& o, const std::string& name) { o.optimizer = optimizer_from_string(name); },
-          "'scg' (Moller's scaled conjugate gradients) or 'lbfgs'.")
       .def_readwrite("minimize", &FitOptions::minimize, "The stopping rules (MinimizeOptions).")
       .def_readwrite("initial_kernel", &FitOptions::initial_kernel, "The kernel the fit starts from.")
       .def_readwrite("seed", &FitOptions::seed, "Fills latent dimensions PCA cannot (rank < q).")
       .def_readwrite("sequences", &FitOptions::sequences,
                      "(start, stop) frame ranges of the source trials (empty: one sequence of every frame).")
-      .def_property(
-          "back_constraints", [](const FitOptions& o) { return std::string(to_string(o.back_constraints)); },
-          [](FitOptions& o, const std::string& name) { o.back_constraints = back_constraint_from_string(name); },
-          "'none' or 'rbf' (X = K_bc(Y, Y) A, A learned in place of X).")
       .def_readwrite("back_constraint_gamma", &FitOptions::back_constraint_gamma,
                      "The back constraints' RBF width (>= 0; 0: the median heuristic).")
-      .def_property(
-          "dynamics", [](const FitOptions& o) { return std::string(to_string(o.dynamics)); },
-          [](FitOptions& o, const std::string& name) { o.dynamics = dynamics_from_string(name); },
-          "'none', 'gpdm' (weight 1) or 'balanced' (weight D/q).")
       .def_readwrite("dynamics_order", &FitOptions::dynamics_order, "1 or 2.")
       .def_readwrite("initial_dynamics", &FitOptions::initial_dynamics, "The dynamics kernel the fit starts from.")
       .def_readwrite("inducing", &FitOptions::inducing, "M inducing inputs (0: the exact model).")
-      .def_property(
-          "approximation", [](const FitOptions& o) { return std::string(to_string(o.approximation)); },
-          [](FitOptions& o, const std::string& name) { o.approximation = sparse_approximation_from_string(name); },
-          "The sparse likelihood: 'vfe', 'dtc' or 'fitc' (read with inducing > 0).")
       .def_property(
           "inducing_init", [](const FitOptions& o) { return o.inducing_init; },
           [](FitOptions& o, const std::string& name) {
@@ -301,10 +305,6 @@ void bind_gplvm(py::module_& m) {
             o.inducing_init = name;
           },
           "Where the inducing inputs start: 'kmeans' or 'farthest'.")
-      .def_property(
-          "topology", [](const FitOptions& o) { return std::string(to_string(o.topology)); },
-          [](FitOptions& o, const std::string& name) { o.topology = topology_from_string(name); },
-          "'none' or 'lle' (the topology prior).")
       .def_readwrite("topology_neighbors", &FitOptions::topology_neighbors, "k of the LLE weights (>= 1).")
       .def_readwrite("topology_weight", &FitOptions::topology_weight,
                      "lambda of the topology prior (>= 0; None: D_a / q).")

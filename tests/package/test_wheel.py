@@ -156,7 +156,8 @@ def test_the_repaired_wheel_alone_fits_and_solves_on_its_own_libraries(venv, tmp
     run(python, "-m", "pip", "check")
 
 
-CPP_PACKAGE = ("gplvm_ik/include/gplvm_ik/gplvm_ik.hpp", "gplvm_ik/include/gplvm_ik/ik.hpp", "gplvm_ik/lib/libgplvm_ik.a",
+CPP_PACKAGE = ("gplvm_ik/include/gplvm_ik/gplvm_ik.hpp", "gplvm_ik/include/gplvm_ik/ik.hpp",
+               "gplvm_ik/lib/libgplvm_ik.a",
                "gplvm_ik/lib/cmake/gplvm_ik/gplvm_ikConfig.cmake",
                "gplvm_ik/lib/cmake/gplvm_ik/gplvm_ikConfigVersion.cmake",
                "gplvm_ik/lib/cmake/gplvm_ik/gplvm_ikTargets.cmake")
