@@ -66,6 +66,7 @@ add_library(gplvm_ik
   cpp/src/ik_goals.cpp
   cpp/src/ik_projection.cpp
   cpp/src/ik_solver.cpp
+  cpp/src/ik_streams.cpp
   cpp/src/ik_velocity.cpp
   cpp/src/dls.cpp
   cpp/src/dynamics.cpp

@@ -16,6 +16,7 @@ const char* to_string(IkStatus status) {
     case IkStatus::MaxIterations: return "max_iterations";
     case IkStatus::Infeasible: return "infeasible";
     case IkStatus::Deadline: return "deadline";
+    case IkStatus::Reached: return "reached";
   }
   return "unknown";
 }
@@ -248,6 +249,30 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     const Index col = likelihood_.active()[static_cast<size_t>(k)];
     pose_lower_[k] = model.mean()[col] + lower_[q + k] / model.w()[col];
     pose_upper_[k] = model.mean()[col] + upper_[q + k] / model.w()[col];
+  }
+  {
+    // Classical IK for goals beyond the pose bounds (see reach): from the
+    // learned answer, toward the least change from it.
+    std::vector<std::string> names;
+    for (const Index e : effectors_) names.push_back(skeleton.effectors()[static_cast<size_t>(e)].name);
+    reach_ = std::make_shared<const DlsSolver>(skeleton, model.mean(), std::move(names));
+    if (!(std::isfinite(options_.reach_margin) && options_.reach_margin >= 0))
+      detail::fail("reach_margin must be finite and >= 0");
+    // The translation columns come first in the pose; a constant one's
+    // bounds are its value, a varying one's the search's.
+    const Index R = 3 * static_cast<Index>(skeleton.translated_joints().size()), D = skeleton.feature_dim();
+    reach_lower_ = y_fixed_.head(R);
+    reach_upper_ = y_fixed_.head(R);
+    for (Index k = 0; k < da; ++k) {
+      const Index col = likelihood_.active()[static_cast<size_t>(k)];
+      if (col < R && col < D) {
+        reach_lower_[col] = pose_lower_[k];
+        reach_upper_[col] = pose_upper_[k];
+      }
+    }
+    reach_home_ = predicted_pose(home_latent());
+    reach_lower_.array() -= options_.reach_margin * scale_;
+    reach_upper_.array() += options_.reach_margin * scale_;
   }
   if (options_.restarts < 0) detail::fail("restarts must be >= 0");
   if (!(std::isfinite(options_.dynamics_weight) && options_.dynamics_weight >= 0))
@@ -524,12 +549,72 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     if (better(r, best)) best = std::move(r);
   }
   if (w.cut && best.status != IkStatus::Infeasible) best.status = IkStatus::Deadline;
+  // The prior shapes the pose; it must not make a goal the body can reach
+  // unreachable. The searches stay within the pose bounds (the training
+  // range widened by itself), so a goal beyond them (the hips of an unseen
+  // jump above any training frame) ends unmet: carry the best answer to the
+  // goals as classical IK would, the least change from it that meets them.
+  if (best.status == IkStatus::Infeasible && options_.reach_margin > 0 && time_left()) reach(goals, y0, best, w);
   best.iterations = evaluations;
   best.model_seconds = w.model_seconds;
   best.kinematics_seconds = w.kinematics_seconds;
   best.projection_iterations = w.projection_iterations;
   best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return best;
+}
+
+void IkSolver::reach(const std::vector<IkGoal>& goals, const Vector& y0, IkResult& best,
+                     IkWorkspace::Impl& w) const {
+  // The hard goals only, in DlsSolver's rows (NaN: none); soft goals stay
+  // in the objective.
+  const Index E = static_cast<Index>(goals.size());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  w.reach_targets.setConstant(nan);
+  w.reach_orientations.setConstant(nan);
+  bool oriented = false;
+  for (Index e = 0; e < E; ++e) {
+    const IkGoal& g = goals[static_cast<size_t>(e)];
+    if (g.has_position && g.weight <= 0) w.reach_targets.block<1, 3>(0, 3 * e) = g.target.transpose();
+    if (g.has_orientation && g.orientation_weight <= 0) {
+      w.reach_orientations.block<1, 4>(0, 4 * e) << g.orientation.w(), g.orientation.x(), g.orientation.y(),
+          g.orientation.z();
+      oriented = true;
+    }
+  }
+  // From the best answer first; DLS can stall there (an arm stretched
+  // against a bound is near-singular), so then from the frame's warm start
+  // (the previous answer along a path, where the DLS baseline starts) and
+  // from the home pose. Each converges to the least change from the best
+  // answer; the first that meets the goals with the root within its margin
+  // wins.
+  const Index R = reach_lower_.size();
+  const Vector* starts[] = {&best.y, &y0, &reach_home_};
+  GoalEval ev;
+  bool met = false;
+  const auto start = Clock::now();
+  // DLS moves every entry, the model's constant ones too; the workspace's
+  // pose keeps those at their values for the solves that follow.
+  w.reach_saved = w.y_full;
+  for (const Vector* from : starts) {
+    const IkResult r = oriented ? reach_->solve(w.reach_targets, *from, best.y, w.skeleton, w.reach_orientations)
+                                : reach_->solve(w.reach_targets, *from, best.y, w.skeleton);
+    // A reach that flies the root beyond the margin is no reach of the body.
+    if ((r.y.head(R).array() < reach_lower_.array()).any() || (r.y.head(R).array() > reach_upper_.array()).any())
+      continue;
+    w.y_full = r.y;
+    detail::couple_full(*this, w, w.y_full);
+    ev = evaluate_goals(*this, w, false);
+    if ((met = ev.hard <= options_.feasible_tol)) break;
+  }
+  w.kinematics_seconds += detail::since(start);
+  std::swap(w.y_full, w.reach_saved);  // the met pose, if any, in reach_saved
+  if (!met) return;  // out of the body's reach too: the learned answer stands
+  best.y = w.reach_saved;
+  best.error = ev.position_error;
+  best.orientation_error = ev.orientation_error;
+  for (Index k = 0; k < likelihood_.active_dim(); ++k) w.ya[k] = best.y[likelihood_.active()[static_cast<size_t>(k)]];
+  best.objective = likelihood_.value(best.x, w.ya, w.likelihood) + ev.soft + latent_prior_value(w.prior, best.x);
+  best.status = IkStatus::Reached;
 }
 
 bool IkSolver::better(const IkResult& a, const IkResult& b) const {
@@ -736,16 +821,7 @@ IkResult IkStream::step(const std::vector<IkGoal>& goals) {
 TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
                                  const VectorRef& orientation_weights) {
   const Index E = static_cast<Index>(solver_->effectors().size());
-  const bool oriented = orientations.size() > 0;
-  if (oriented) detail::check_orientation_goals(orientations, targets.rows(), E);
-  if (oriented && orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
-  if (targets.cols() != 3 * E) {
-    std::ostringstream s;
-    s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
-    detail::fail(s.str());
-  }
-  if (weights.size() != E) detail::fail("weights must have one entry per effector");
-  detail::check_position_goals(targets, E);
+  check_path_goals(targets, weights, orientations, orientation_weights, E);
   const Index T = targets.rows(), q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
   TrajectoryResult out;
   out.X.resize(T, q);
@@ -758,19 +834,7 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
   out.kinematics_seconds.resize(T);
   std::vector<IkGoal> goals(static_cast<size_t>(E));
   for (Index t = 0; t < T; ++t) {
-    for (Index e = 0; e < E; ++e) {
-      IkGoal& g = goals[static_cast<size_t>(e)];
-      g.target = targets.row(t).segment<3>(3 * e).transpose();
-      g.has_position = !g.target.array().isNaN().all();
-      g.weight = weights[e];
-      g.has_orientation = false;
-      if (oriented && !orientations.row(t).segment<4>(4 * e).array().isNaN().all()) {
-        const auto o = orientations.row(t).segment<4>(4 * e);
-        g.has_orientation = true;
-        g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
-        g.orientation_weight = orientation_weights[e];
-      }
-    }
+    frame_goals(targets, t, weights, orientations, orientation_weights, goals);
     const IkResult r = step(goals);
     out.X.row(t) = r.x.transpose();
     out.Y.row(t) = r.y.transpose();

@@ -39,6 +39,13 @@ std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weight
   return goals;
 }
 
+IkStream& avatar(IkStreams& s, Index k) {
+  if (k < 0 || k >= s.size())
+    throw py::index_error("avatar " + std::to_string(k) + " is out of range: the streams have " +
+                          std::to_string(s.size()));
+  return s[k];
+}
+
 std::vector<std::string> status_names(const std::vector<IkStatus>& s) {
   std::vector<std::string> out;
   for (IkStatus v : s) out.emplace_back(to_string(v));
@@ -78,6 +85,7 @@ void bind_ik(py::module_& m) {
       .def_readwrite("shared_restart_budget", &IkOptions::shared_restart_budget)
       .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
       .def_readwrite("velocity_from_previous", &IkOptions::velocity_from_previous)
+      .def_readwrite("reach_margin", &IkOptions::reach_margin)
       .def_property(
           "formulation", [](const IkOptions& o) { return o.formulation == IkFormulation::Reduced ? "reduced" : "joint"; },
           [](IkOptions& o, const std::string& f) {
@@ -204,6 +212,35 @@ void bind_ik(py::module_& m) {
       .def_property_readonly("frames", &IkStream::frames)
       .def_property_readonly("x", &IkStream::x)
       .def_property_readonly("y", &IkStream::y);
+
+  py::class_<IkStreams>(m, "IkStreams")
+      .def(py::init<const IkSolver&, Index, const VectorRef&, const VectorRef&, unsigned>(), py::arg("solver"),
+           py::arg("K"), py::arg("x0"), py::arg("y0"), py::arg("threads") = 0, py::keep_alive<1, 2>())
+      .def(
+          "step",
+          [](IkStreams& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+             const VectorRef& orientation_weights) {
+            std::vector<IkResult> results;
+            {
+              py::gil_scoped_release release;  // every avatar's solve, on the streams' threads
+              s.step(targets, weights, orientations, orientation_weights, results);
+            }
+            py::list out;
+            for (const IkResult& r : results)
+              out.append(py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
+                                        r.orientation_error));
+            return out;
+          },
+          py::arg("targets"), py::arg("weights"), py::arg("orientations"), py::arg("orientation_weights"))
+      .def("reset", &IkStreams::reset)
+      .def_property("threads", &IkStreams::threads, &IkStreams::set_threads)
+      .def("__len__", &IkStreams::size)
+      .def(
+          "frames", [](IkStreams& s, Index k) { return avatar(s, k).frames(); }, py::arg("k"))
+      .def(
+          "x", [](IkStreams& s, Index k) { return Vector(avatar(s, k).x()); }, py::arg("k"))
+      .def(
+          "y", [](IkStreams& s, Index k) { return Vector(avatar(s, k).y()); }, py::arg("k"));
 
   py::class_<DlsSolver>(m, "DlsSolver")
       .def(py::init([](const Skeleton& skel, const VectorRef& home, std::vector<std::string> effectors, double damping,

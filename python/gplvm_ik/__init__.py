@@ -7,7 +7,7 @@ with its hot paths in C++ (the private module ``gplvm_ik._core``).
 from gplvm_ik._core import FileFormatError, NumericalError
 from gplvm_ik._core import __version__ as __version__
 from gplvm_ik._extras import MissingExtraError
-from gplvm_ik.ik import IKResult, IKSolver, IKStream, TrajectoryResult, pose_objective
+from gplvm_ik.ik import IKResult, IKSolver, IKStream, IKStreams, TrajectoryResult, pose_objective
 from gplvm_ik.gltf import write_gltf
 from gplvm_ik.bvh import BvhError, write_bvh
 from gplvm_ik.cpp_package import cmake_dir, include_dir
@@ -28,6 +28,7 @@ __all__ = [
     "IKResult",
     "IKSolver",
     "IKStream",
+    "IKStreams",
     "MissingExtraError",
     "Motion",
     "NumericalError",

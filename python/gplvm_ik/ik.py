@@ -10,7 +10,7 @@ from typing import List, Optional, Sequence
 import numpy as np
 
 from gplvm_ik import _core
-from gplvm_ik._arrays import as_matrix, as_vector
+from gplvm_ik._arrays import as_float, as_matrix, as_vector
 from gplvm_ik._goal_arrays import as_frame_goals, as_orientations, as_targets
 from gplvm_ik._progress import ProgressBar
 from gplvm_ik.model import ScaledGPLVM
@@ -21,8 +21,10 @@ from gplvm_ik.skeleton import Skeleton
 class IKResult:
     """One solved pose: latent point ``x`` [q], pose ``y`` [D], ``error`` (the
     largest effector distance to its target, file units), ``status``
-    ("converged", "roundoff", "max_iterations", "infeasible" or "deadline":
-    the budget cut the search short, the goals are met), ``iterations``
+    ("converged", "roundoff", "max_iterations", "infeasible", "deadline":
+    the budget cut the search short, the goals are met, or "reached": the
+    goals lay beyond the model's pose bounds and damped least squares
+    carried the learned answer to them, met), ``iterations``
     (objective evaluations), ``objective`` (L_IK, plus the dynamics prior on
     a path), ``seconds``,
     ``orientation_error`` (largest angle to an orientation goal, radians)."""
@@ -116,13 +118,23 @@ class IKSolver:
     that may be out of reach); ``orientation_weights`` do the same for
     orientation goals. Each frame starts from the previous answer
     (method.md section 4) and, unless ``restarts=0`` (the paper's method
-    exactly), also from the ``restarts`` training poses whose effectors lie
+    with ``reach_margin=0``), also from the ``restarts`` training poses whose effectors lie
     nearest the targets; the best answer is kept (goals met first, then the
     lowest L_IK). ``formulation="reduced"`` (default) runs SLSQP over the
     latent point, the pose for each x being the exact minimiser of L_IK over y
     under the goals; ``"joint"`` runs SLSQP over (x, y) with the goals as
     equality constraints (method.md section 4 as written). Both seek the same
     optimum; the reduced problem is far smaller.
+
+    The searches keep every pose entry within its training range widened by
+    itself. A frame that ends missing a hard goal there (a goal beyond what
+    the model has seen: an unseen jump lifts the hips above every training
+    frame) is carried to the goals by damped least squares from its best
+    answer, the least change from it that meets them, with status
+    ``"reached"``, as long as the root stays within ``reach_margin`` times
+    ``scale`` of those bounds (default 0.5; 0: no such step, which with
+    ``restarts=0`` is the paper's method exactly). A goal only a flying
+    body would meet stays ``"infeasible"``.
 
     With velocity columns in the poses (``to_features(velocities=True)``)
     IK solves for them with the pose, free (the GP's estimate; default), or
@@ -143,7 +155,7 @@ class IKSolver:
                  weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
                  restarts: int = 2, restart_evaluations: int = 15, shared_restart_budget: bool = False,
                  formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
-                 dynamics_weight: float = 1.0, velocity_from_previous: bool = False):
+                 dynamics_weight: float = 1.0, velocity_from_previous: bool = False, reach_margin: float = 0.5):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -161,6 +173,7 @@ class IKSolver:
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         opts.velocity_from_previous = bool(velocity_from_previous)
+        opts.reach_margin = as_float("reach_margin", reach_margin)
         self.velocity_from_previous = bool(velocity_from_previous)
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
@@ -211,6 +224,17 @@ class IKSolver:
         stepping through a path gives exactly what ``solve_trajectory`` gives.
         ``stream.reset()`` forgets the path. Starts at (x0, y0), default home."""
         return IKStream(self, *self.start(x0, y0))
+
+    def streams(self, K: int, threads: Optional[int] = None, x0=None, y0=None) -> "IKStreams":
+        """K avatars stepped together, each a stream of its own (its warm
+        start and recent frames): ``streams.step(targets [K, E, 3] (or [K, 3]
+        for one effector), orientations=None) -> list of K IKResult`` solves
+        every avatar's next frame in one call, which releases the GIL and
+        spreads the avatars over ``threads`` threads (default: every core;
+        they persist between calls). Each avatar's answers equal its own
+        stream's, exactly, whatever the thread count. ``streams.reset()``
+        forgets every path. All start at (x0, y0), default home."""
+        return IKStreams(self, K, threads, *self.start(x0, y0))
 
     def solve_trajectory(self, targets, x0=None, y0=None, progress: bool = False,
                          chunk: int = 50, orientations=None) -> TrajectoryResult:
@@ -309,3 +333,54 @@ class IKStream:
     def frames(self) -> int:
         """Frames stepped since the last reset."""
         return self._core.frames
+
+
+def _thread_count(threads) -> int:
+    if threads is None:
+        return 0
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ValueError(f"threads must be a positive integer (or None: every core); got {threads!r}")
+    return int(threads)
+
+
+class IKStreams:
+    """K avatars' frame-by-frame IK in one call (see ``IKSolver.streams``), a
+    thin layer over the C++ ``gplvm_ik::IkStreams``."""
+
+    def __init__(self, solver: IKSolver, K: int, threads: Optional[int], x0, y0):
+        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 1:
+            raise ValueError(f"K (the avatars) must be a positive integer; got {K!r}")
+        self.solver = solver
+        self._core = _core.IkStreams(solver._core, int(K), as_vector("x0", x0), as_vector("y0", y0),
+                                     _thread_count(threads))
+
+    def step(self, targets, orientations=None) -> List[IKResult]:
+        """Every avatar's next frame: row k of targets [K, E, 3] (or [K, 3]
+        for one effector) is avatar k's; orientations as ``solve_trajectory``
+        takes them, a row per avatar."""
+        t = as_targets(targets, len(self.solver.effectors))
+        if len(t) != len(self):
+            raise ValueError(f"targets must have one row per avatar ({len(self)}); got {len(t)}")
+        o = as_orientations(orientations, len(t), self.solver.effectors)
+        return [IKResult._from_tuple(r) for r in self._core.step(t, self.solver.weights, o,
+                                                                 self.solver.orientation_weights)]
+
+    def reset(self) -> None:
+        """Every avatar back to the start, forgetting its path."""
+        self._core.reset()
+
+    @property
+    def threads(self) -> int:
+        """The threads a step spreads the avatars over (settable; None: every core)."""
+        return self._core.threads
+
+    @threads.setter
+    def threads(self, threads: Optional[int]) -> None:
+        self._core.threads = _thread_count(threads)
+
+    def __len__(self) -> int:
+        return len(self._core)
+
+    def frames(self, k: int) -> int:
+        """Frames avatar k stepped since the last reset."""
+        return self._core.frames(int(k))

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <random>
 
@@ -116,11 +117,63 @@ TEST(IkSolver, MeetsReachableTargetsAndFlagsUnreachableOnes) {
   EXPECT_EQ(r.status, IkStatus::Infeasible);
   EXPECT_GT(r.error, 4.0);
   EXPECT_TRUE(r.y.allFinite());
+  // Only moving the root 4.4 m meets it, which the reach margin (half the
+  // arm) refuses; a margin of 100 arms lets the root fly there.
+  IkOptions loose;
+  loose.reach_margin = 100;
+  const IkSolver flying(f.model, f.skeleton, {"tip"}, loose);
+  IkWorkspace wf(flying);
+  const IkResult flown = flying.solve({{Eigen::Vector3d(5.0, 0, 0), 0.0}}, x0, y0, wf);
+  EXPECT_EQ(flown.status, IkStatus::Reached);
+  EXPECT_GT(flown.y.head(3).norm(), 4.0);
   // A soft goal pulls toward the target without an equality.
   r = solver.solve({{Eigen::Vector3d(5.0, 0, 0), 10.0}}, x0, y0, ws);
   EXPECT_NE(r.status, IkStatus::Infeasible);
   EXPECT_THROW(solver.solve({{Eigen::Vector3d(NAN, 0, 0), 0.0}}, x0, y0, ws), std::invalid_argument);
   EXPECT_THROW(solver.solve({}, x0, y0, ws), std::invalid_argument);
+  IkOptions bad;
+  bad.reach_margin = -1;
+  EXPECT_THROW(IkSolver(f.model, f.skeleton, {"tip"}, bad), std::invalid_argument);
+  bad.reach_margin = NAN;
+  EXPECT_THROW(IkSolver(f.model, f.skeleton, {"tip"}, bad), std::invalid_argument);
+}
+
+TEST(IkSolver, AGoalBeyondThePoseBoundsThatClassicalIkMeetsIsReached) {
+  // The base turned 1.2 rad about z: far outside the training family, whose
+  // base turns by at most 0.4 rad about x, so beyond the search's pose
+  // bounds (the training range widened by itself), and within the arm's
+  // reach, which DLS meets.
+  Fixture f = make_fixture();
+  Vector far = f.model.Y().row(15).transpose();
+  far.segment<4>(3) << std::cos(0.6), 0.0, 0.0, std::sin(0.6);
+  const Eigen::Vector3d target = f.skeleton.effector_positions(far.transpose(), 0).row(0).transpose();
+  const DlsSolver dls(f.skeleton, f.model.mean(), {"tip"});
+  SkeletonWorkspace sw(f.skeleton);
+  const IkResult classical = dls.solve(target.transpose(), f.model.mean(), sw);
+  ASSERT_NE(classical.status, IkStatus::Infeasible);
+  for (const IkFormulation form : {IkFormulation::Reduced, IkFormulation::Joint}) {
+    IkOptions o;
+    o.formulation = form;
+    IkSolver solver(f.model, f.skeleton, {"tip"}, o);
+    IkWorkspace ws(solver);
+    const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+    const IkResult r = solver.solve({{target, 0.0}}, x0, y0, ws);
+    EXPECT_EQ(r.status, IkStatus::Reached) << to_string(r.status);
+    EXPECT_LT(r.error, 1e-5 * solver.scale());
+    const double met = (f.skeleton.effector_positions(r.y.transpose(), 0).row(0).transpose() - target).norm();
+    EXPECT_LT(met, 1e-5 * solver.scale());  // measured on the pose returned
+    EXPECT_TRUE(std::isfinite(r.objective));
+    // A training pose's goal is met; the reduced search meets it itself
+    // (the joint one's SLSQP ends short of it from home on this arm, which
+    // the classical step then finishes).
+    const Eigen::Vector3d inside = f.skeleton.effector_positions(f.model.Y().row(12), 0).row(0).transpose();
+    const IkResult in = solver.solve({{inside, 0.0}}, x0, y0, ws);
+    EXPECT_NE(in.status, IkStatus::Infeasible);
+    EXPECT_LT(in.error, 1e-5 * solver.scale());
+    if (form == IkFormulation::Reduced) {
+      EXPECT_NE(in.status, IkStatus::Reached);
+    }
+  }
 }
 
 TEST(IkSolver, MeetsOrientationGoalsInBothFormulations) {
@@ -282,4 +335,69 @@ TEST(IkStream, ATargetOfNanIsNoPositionGoal) {
   partly(1, 0) = 0.1;
   EXPECT_THROW(solver.solve_trajectory(partly, w, x0, y0, ws, orientations, ow), std::invalid_argument);
   EXPECT_THROW(dls.solve_trajectory(partly, Matrix(), orientations), std::invalid_argument);
+}
+
+TEST(IkStreams, EachAvatarGetsWhatItsOwnStreamGivesOnAnyThreadCount) {
+  // Four avatars on four different paths (training tips, each shifted a
+  // little), stepped together on 1, 2 and 3 threads: every answer is the
+  // one its own IkStream gives, bit for bit.
+  Fixture f = make_fixture();
+  const IkSolver solver(f.model, f.skeleton, {"tip"});
+  const Index K = 4, T = 6;
+  std::vector<Matrix> paths;
+  for (Index k = 0; k < K; ++k) {
+    Matrix p = true_goals(f, T, 3, k).targets;
+    p.col(1).array() += 0.01 * static_cast<double>(k);
+    paths.push_back(p);
+  }
+  std::vector<TrajectoryResult> alone;
+  for (Index k = 0; k < K; ++k) {
+    IkStream s(solver);
+    alone.push_back(s.steps(paths[static_cast<size_t>(k)], Vector::Zero(1)));
+  }
+  for (unsigned threads : {1u, 2u, 3u}) {
+    IkStreams streams(solver, K, threads);
+    EXPECT_EQ(streams.threads(), threads);
+    std::vector<IkResult> results;
+    for (int pass = 0; pass < 2; ++pass) {  // the second after reset(): the same again
+      for (Index t = 0; t < T; ++t) {
+        Matrix frame(K, 3);
+        for (Index k = 0; k < K; ++k) frame.row(k) = paths[static_cast<size_t>(k)].row(t);
+        streams.step(frame, Vector::Zero(1), Matrix(), Vector(), results);
+        ASSERT_EQ(results.size(), static_cast<size_t>(K));
+        for (Index k = 0; k < K; ++k) {
+          const TrajectoryResult& a = alone[static_cast<size_t>(k)];
+          EXPECT_EQ(results[static_cast<size_t>(k)].x, a.X.row(t).transpose()) << threads << " " << k << " " << t;
+          EXPECT_EQ(results[static_cast<size_t>(k)].y, a.Y.row(t).transpose());
+          EXPECT_EQ(results[static_cast<size_t>(k)].status, a.statuses[static_cast<size_t>(t)]);
+        }
+      }
+      EXPECT_EQ(streams[0].frames(), T);
+      streams.reset();
+      EXPECT_EQ(streams[0].frames(), 0);
+    }
+  }
+}
+
+TEST(IkStreams, BadShapesAndCountsAreRefusedNamingWhat) {
+  Fixture f = make_fixture();
+  const IkSolver solver(f.model, f.skeleton, {"tip"});
+  EXPECT_THROW(IkStreams(solver, 0), std::invalid_argument);
+  IkStreams streams(solver, 2, 2);
+  std::vector<IkResult> results;
+  try {
+    streams.step(Matrix::Zero(3, 3), Vector::Zero(1), Matrix(), Vector(), results);
+    FAIL() << "three rows for two avatars";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("one row per avatar"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(streams.step(Matrix::Zero(2, 6), Vector::Zero(1), Matrix(), Vector(), results), std::invalid_argument);
+  Matrix nan = Matrix::Zero(2, 3);
+  nan(1, 0) = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(streams.step(nan, Vector::Zero(1), Matrix(), Vector(), results), std::invalid_argument);
+  // A failed step changes no avatar; the next good one still runs on both threads.
+  const Matrix good = true_goals(f, 2, 5, 0).targets;
+  streams.step(good, Vector::Zero(1), Matrix(), Vector(), results);
+  EXPECT_EQ(streams[1].frames(), 1);
+  EXPECT_LT(results[1].error, 1e-6);
 }

@@ -51,7 +51,8 @@ struct IkOptions {
   // Besides the warm start, also start from the `restarts` training poses
   // whose effectors lie nearest the targets, and keep the best answer
   // (feasible first, then lowest L_IK). Seeds within one kernel length of
-  // the answer so far are skipped. 0 gives the paper's method exactly.
+  // the answer so far are skipped. 0 (with reach_margin 0) gives the
+  // paper's method exactly.
   int restarts = 2;
   // Objective evaluations each start after the warm start may take (the
   // restarts, the dynamics' mean, the back projection). A start that has
@@ -75,6 +76,15 @@ struct IkOptions {
   // own w_p^2: on the unseen paths of docs/guides/evaluation.md the fixed rule raised the pose
   // error by 3.3 degrees on average and the free one lowered it by 0.4.
   bool velocity_from_previous = false;
+  // A frame whose search ends missing a hard goal (the searches keep every
+  // pose entry within its training range widened by itself) is carried to
+  // the goals by damped least squares from its best answer, the least
+  // change from it that meets them (status Reached), if the root stays
+  // within reach_margin * scale() of those bounds: an unseen jump lifts the
+  // hips beyond every training frame, which the prior must not forbid, but
+  // a goal that only a flying body meets stays missed. 0.5: about 60 cm on
+  // an adult's rig. 0: no such step (the paper's method).
+  double reach_margin = 0.5;
 };
 
 // An effector goal: hard (weight 0: an equality constraint) or soft (a
@@ -128,6 +138,21 @@ struct VelocityCoupling {
 
 class IkSolver;
 class IkStream;
+namespace detail {
+class WorkerPool;
+}
+
+// A frame's goals from row t of a path's arrays (the layout of
+// IkSolver::solve_trajectory): targets[T, 3E] (three NaN: no position goal
+// for that effector), weights[E], orientations[T, 4E] or empty (four NaN:
+// no orientation goal), orientation_weights[E]. Fills goals[E] in place (no
+// allocation once sized); the caller checks the arrays' shapes
+// (check_path_goals).
+void frame_goals(const MatrixRef& targets, Index t, const VectorRef& weights, const MatrixRef& orientations,
+                 const VectorRef& orientation_weights, std::vector<IkGoal>& goals);
+// std::invalid_argument unless the arrays are a path's goals for E effectors.
+void check_path_goals(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+                      const VectorRef& orientation_weights, Index E);
 
 // Everything one solve needs; one per thread.
 class IkWorkspace {
@@ -232,6 +257,9 @@ class IkSolver {
   IkResult solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                        IkWorkspace& ws) const;
   IkResult project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const;
+  // A best answer that misses a hard goal, carried to the goals by damped
+  // least squares (status Reached) where the body can meet them.
+  void reach(const std::vector<IkGoal>& goals, const Vector& y0, IkResult& best, IkWorkspace::Impl& w) const;
   // Goals met first, then the lower objective (or, both unmet, the smaller
   // error: the larger of the position error over the scale and the angle).
   bool better(const IkResult& a, const IkResult& b) const;
@@ -241,6 +269,7 @@ class IkSolver {
   Matrix candidate_X_, candidate_Y_;  // [C, q], [C, D]
   Matrix train_effectors_;   // [C, 3E] effector positions of the candidates' poses
   std::shared_ptr<const DynamicsPredictor> dynamics_;  // null without dynamics
+  std::shared_ptr<const DlsSolver> reach_;  // classical IK for goals beyond the pose bounds (see reach)
 
   const ScaledGplvm* model_;
   const Skeleton* skeleton_;
@@ -253,6 +282,10 @@ class IkSolver {
   double objective_scale_ = 1.0;
   double latent_scale_ = 1.0;
   Vector pose_lower_, pose_upper_;
+  // Where a reach may put the root translation columns (see reach_margin):
+  // [3 R] for the skeleton's translated joints, in pose units.
+  Vector reach_lower_, reach_upper_;
+  Vector reach_home_;  // [D] the home pose, f(home_latent()): a reach's last start
   VelocityCoupling velocity_;
 };
 
@@ -292,6 +325,40 @@ class IkStream {
   LatentPrior prior_;  // the next frame's dynamics prior, and its scratch
   Vector scratch_;
   Index frames_ = 0;
+};
+
+// K avatars stepped together, for hosts with several characters a frame:
+// each avatar is an IkStream of its own (its warm start, recent frames and
+// workspace), and a step spreads the avatars over threads that wait between
+// frames (no thread is started per frame). Each avatar's answers equal its
+// stream stepped alone, exactly, whatever the thread count.
+class IkStreams {
+ public:
+  // K streams at home (or at (x0, y0)); threads 0: the hardware's.
+  IkStreams(const IkSolver& solver, Index K, unsigned threads = 0);
+  IkStreams(const IkSolver& solver, Index K, const VectorRef& x0, const VectorRef& y0, unsigned threads = 0);
+  ~IkStreams();
+  IkStreams(const IkStreams&) = delete;
+  IkStreams& operator=(const IkStreams&) = delete;
+
+  // The next frame of every avatar: row k of targets[K, 3E] and of
+  // orientations[K, 4E] (or empty) are avatar k's goals, weights as
+  // IkSolver::solve_trajectory takes them; results[k] its answer (resized to K).
+  void step(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+            const VectorRef& orientation_weights, std::vector<IkResult>& results);
+  // Every avatar back to its start, forgetting its path.
+  void reset();
+
+  Index size() const { return static_cast<Index>(streams_.size()); }
+  IkStream& operator[](Index k) { return *streams_[static_cast<size_t>(k)]; }
+  unsigned threads() const;
+  void set_threads(unsigned threads);  // 0: the hardware's
+
+ private:
+  const IkSolver* solver_;
+  std::vector<std::unique_ptr<IkStream>> streams_;
+  std::vector<std::vector<IkGoal>> goals_;  // [K][E], reused every step
+  std::unique_ptr<detail::WorkerPool> pool_;
 };
 
 }  // namespace gplvm_ik

@@ -13,6 +13,9 @@ enum class IkStatus {
   Infeasible,     // a hard goal could not be met (out of reach): best effort returned
   Deadline,       // the frame's budget (IkOptions::max_seconds) cut the search short; the goals are
                   // met: the best answer found by then (at least the warm start projected onto them)
+  Reached,        // the learned search could not meet a hard goal (it lies beyond the poses the model
+                  // bounds it to, the training range widened): damped least squares carried its best
+                  // answer the least distance that meets them, as classical IK would; the goals are met
 };
 const char* to_string(IkStatus status);
 

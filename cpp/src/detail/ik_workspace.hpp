@@ -64,6 +64,9 @@ struct IkWorkspace::Impl {
     aa_gprev.resize(da);
     offset_x.resize(s.likelihood().latent_dim());
     prior.mean = Vector::Zero(s.likelihood().latent_dim());
+    reach_saved.resize(s.skeleton().feature_dim());
+    reach_targets.resize(1, 3 * static_cast<Index>(s.effectors().size()));
+    reach_orientations.resize(1, 4 * static_cast<Index>(s.effectors().size()));
   }
   PoseLikelihood::Workspace likelihood;
   SkeletonWorkspace skeleton;
@@ -107,6 +110,9 @@ struct IkWorkspace::Impl {
   int projection_iterations = 0;
   // The frame's latent prior (inactive: none).
   LatentPrior prior;
+  // The hard goals as DlsSolver takes them, for IkSolver::reach: [1, 3E], [1, 4E].
+  Matrix reach_targets, reach_orientations;
+  Vector reach_saved;  // [D] the workspace's pose, kept while a reach uses y_full
   // The previous frame's solved pose [D], which fixes the velocity columns
   // (has_previous false, or a model without them: none).
   Vector previous;
