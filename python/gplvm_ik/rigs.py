@@ -20,6 +20,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from gplvm_ik import rotations
+from gplvm_ik._names import did_you_mean
 
 # A parent index per joint (-1: a root), as a list or an integer array.
 Parents = Union[Sequence[int], np.ndarray]
@@ -199,7 +200,7 @@ def select(names: Sequence[str], parents: Parents, joints=None, hand=None, tip=N
         try:
             return list(names).index(name)
         except ValueError:
-            raise ValueError(f"unknown {what} joint '{name}'; the joints are: " + ", ".join(names)) from None
+            raise ValueError(f"unknown {what} joint '{name}': {did_you_mean(name, names, 'joints')}") from None
 
     if joints is None or isinstance(joints, str):
         found = detect(names, parents, "upper" if joints is None else joints)
@@ -299,12 +300,13 @@ def resolve_effectors(spec, names: Sequence[str], parents: Parents, offsets, fix
                 sites.append(Site(name, list(names).index(name), np.zeros(3)))
             else:
                 raise ValueError(f"unknown effector '{name}': neither a common effector ("
-                                 + ", ".join(COMMON_EFFECTORS) + ") nor a joint of this rig; the joints are: "
-                                 + ", ".join(names))
+                                 + ", ".join(COMMON_EFFECTORS) + ") nor a joint of this rig; "
+                                 + did_you_mean(name, list(COMMON_EFFECTORS) + list(names), "effectors and joints"))
             continue
         joint_name, offset = (value, np.zeros(3)) if isinstance(value, str) else value
         if joint_name not in names:
-            raise ValueError(f"effector '{name}': unknown joint '{joint_name}'; the joints are: " + ", ".join(names))
+            raise ValueError(f"effector '{name}': unknown joint '{joint_name}': "
+                             + did_you_mean(joint_name, names, "joints"))
         off = np.asarray(offset, float)
         if off.shape != (3,) or not np.all(np.isfinite(off)):
             raise ValueError(f"effector '{name}': the offset must be 3 finite numbers; got {offset!r}")

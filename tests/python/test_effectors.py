@@ -11,6 +11,7 @@ import pytest
 import bvh_reference
 import gplvm_ik
 from gplvm_ik import rigs
+from gplvm_ik._names import near_matches
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.mocap import home_pose
 from rig_fixtures import RIG_NAMES, ROLE_ORDER, bvh_text, full_body
@@ -116,6 +117,32 @@ def test_effectors_must_be_modelled_and_known(tmp_path):
     with pytest.raises(ValueError, match="effector 'right_foot' is on joint 'mixamorig:RightFoot', which this "
                                          "skeleton does not model"):
         data.skeleton.with_effectors(["right_foot"])
+
+
+def test_an_unknown_name_gets_its_near_matches_not_every_joint(tmp_path):
+    motion = gplvm_ik.load_bvh(_rig_file(tmp_path, "character_creator"))
+    with pytest.raises(ValueError) as info:
+        motion.to_features(joints="arms", effectors=["right_hand", "lefthand"])
+    message = str(info.value)
+    assert message.endswith("nor a joint of this rig; did you mean 'left_hand'?"), message
+    with pytest.raises(ValueError) as info:
+        motion.to_features(joints="arms", effectors=["CC_Base_L_Hnad"])
+    message = str(info.value)
+    assert "did you mean 'CC_Base_L_Hand'" in message  # the closest first
+    named = [n for n in motion.joint_names if f"'{n}'" in message]
+    assert 1 <= len(named) <= 4 < len(motion.joint_names), message  # a few, not the rig's every joint
+    with pytest.raises(ValueError, match="effector 'x': unknown joint 'CC_Base_Haed': did you mean 'CC_Base_Head'"):
+        motion.to_features(joints="arms", effectors={"x": "CC_Base_Haed"})
+    with pytest.raises(ValueError, match="joints is close$"):
+        motion.to_features(joints="arms", effectors={"x": "banana"})
+
+
+def test_near_matches_ignore_case_separators_and_the_shared_prefix():
+    joints = ["CC_Base_Hip", "CC_Base_L_Hand", "CC_Base_R_Hand", "CC_Base_Head"]
+    assert near_matches("lhand", joints)[0] == "CC_Base_L_Hand"
+    assert near_matches("cc_base_r_hand", joints)[0] == "CC_Base_R_Hand"
+    assert near_matches("banana", joints) == []
+    assert len(near_matches("hand", [f"Hand{i}" for i in range(100)])) == 4
 
 
 def test_with_effectors_adds_replaces_and_round_trips(tmp_path):

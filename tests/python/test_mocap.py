@@ -249,8 +249,10 @@ def test_unknown_joints_and_rigs_name_what_exists(tmp_path):
     m = gplvm_ik.load_bvh(tmp_path / "ok.bvh")
     with pytest.raises(ValueError, match="cannot recognise this rig.*The joints are: Hips, Spine"):
         m.to_features()
-    with pytest.raises(ValueError, match="unknown modelled joint 'Chest'; the joints are: Hips, Spine"):
+    with pytest.raises(ValueError, match="unknown modelled joint 'Chest': none of its 2 joints is close"):
         m.to_features(joints=["Hips", "Chest"])
+    with pytest.raises(ValueError, match="unknown hand joint 'spine': did you mean 'Spine'"):
+        m.to_features(joints=["Hips", "Spine"], hand="spine")
     data = m.to_features(joints=["Hips", "Spine"], hand="Spine")
     assert data.skeleton.effectors == ["right_hand"]
     np.testing.assert_allclose(data.skeleton.effector("right_hand")[1], [0, 1, 0])
