@@ -52,12 +52,52 @@ def dask_client(address: Optional[str]):
     return require("distributed", "distributed", "--scheduler").Client(address)
 
 
+def add_training_arguments(p, latent_dim: bool = True, frames: bool = True,
+                           max_train_frames: Optional[int] = None) -> None:
+    """How a model is fitted: (with ``latent_dim``) --latent-dim, --max-iters,
+    (with ``frames``) --max-train-frames (default ``max_train_frames``, None:
+    every frame) and --seed."""
+    if latent_dim:
+        p.add_argument("--latent-dim", type=int, default=2, metavar="Q",
+                       help="the latent space's dimension q (default %(default)s, the paper's)")
+    p.add_argument("--max-iters", type=int, default=300, metavar="N",
+                   help="training iterations (SCG) at most (default %(default)s)")
+    if frames:
+        p.add_argument("--max-train-frames", type=int, default=max_train_frames, metavar="M",
+                       help="train on at most M frames, evenly spaced over the training files ("
+                            + ("default %(default)s" if max_train_frames else "default: every frame") + ")")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of every random choice (training's start, the synthetic catches): the same seed, "
+                        "the same model (default %(default)s)")
+
+
+def add_quiet_argument(p) -> None:
+    """--quiet: no progress bars."""
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bars on stderr (the closing summary still prints)")
+
+
+def add_model_argument(p, required: bool = True) -> None:
+    """--model FILE: a saved model (its skeleton beside it, .skel)."""
+    p.add_argument("--model", required=required, metavar="FILE",
+                   help="the model file, as gplvm-ik train or select saved it (its skeleton beside it, .skel)"
+                        + ("" if required else "; default: none, give --train instead"))
+
+
+def add_mm_per_unit_argument(p) -> None:
+    """--mm-per-unit F: the files' length unit."""
+    p.add_argument("--mm-per-unit", type=float, default=None, metavar="F",
+                   help="millimetres per length unit of the files, for errors in mm (default: inferred from the "
+                        "skeleton's size, a common unit when one is near, and printed)")
+
+
 def add_sparse_arguments(p) -> None:
     """--inducing M and --approximation: a sparse model."""
     p.add_argument("--inducing", type=int, default=None, metavar="M",
-                   help="a sparse model with M inducing points (for tens of thousands of frames)")
+                   help="a sparse model with M inducing points, for tens of thousands of frames (default: none, "
+                        "a dense model)")
     p.add_argument("--approximation", default="vfe", choices=["vfe", "dtc", "fitc"],
-                   help="the sparse likelihood with --inducing (default vfe)")
+                   help="the sparse likelihood with --inducing (default %(default)s)")
 
 
 def add_goal_arguments(p, orientation: bool = True) -> None:
@@ -71,7 +111,8 @@ def add_goal_arguments(p, orientation: bool = True) -> None:
                         "(arms and legs), or comma-separated joint names")
     if orientation:
         p.add_argument("--orientation", metavar="A,...", default=None,
-                       help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
+                       help="effectors whose world orientation is a goal too, e.g. head: a headset's rotation "
+                            "(default: none)")
 
 
 def add_gltf_argument(p, what: str) -> None:

@@ -97,4 +97,5 @@ def add_selection_arguments(p) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local threads for the folds (default: the machine's cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="run the folds on a dask.distributed scheduler (tcp://host:8786) instead")
+                   help="run the folds on a dask.distributed scheduler (tcp://host:8786) instead (default: none, "
+                        "this machine)")
