@@ -48,6 +48,15 @@ class Goals:
         """A short name of the goals, e.g. ``right_hand+head +head orientation``."""
         return "+".join(self.effectors) + "".join(f" +{n} orientation" for n in self.oriented)
 
+    @property
+    def columns(self) -> Tuple[str, ...]:
+        """The columns of a table of these goals, in order (``gplvm-ik solve
+        --targets`` reads them by these names or in this order): ``E_x, E_y,
+        E_z`` per effector E, then ``E_qw, E_qx, E_qy, E_qz`` (a unit
+        quaternion) per orientation goal."""
+        return tuple(f"{e}_{c}" for e in self.effectors for c in "xyz") + \
+            tuple(f"{e}_q{c}" for e in self.oriented for c in "wxyz")
+
     def targets(self, data: PoseData) -> np.ndarray:
         """The effectors' positions along ``data``'s poses [T, E, 3] (file units)."""
         return np.stack([data.skeleton.effector_positions(data.Y, e) for e in self.effectors], axis=1)

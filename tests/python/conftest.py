@@ -79,3 +79,15 @@ def demo_dir(tmp_path_factory):
     if not status.startswith("0\n"):
         pytest.fail(f"gplvm-ik demo failed:\n{status.split(chr(10), 1)[1]}")
     return out
+
+
+@pytest.fixture(scope="session")
+def catch_model_file(catch_files, tmp_path_factory):
+    """A model saved by `gplvm-ik train` on three of the catch files (30
+    iterations; its skeleton beside it, .skel, with the effectors right_hand
+    and head), made once per test run."""
+    from gplvm_ik.cli import main
+    path = tmp_path_factory.mktemp("model") / "m.gplvm"
+    assert main(["train", "--bvh", *map(str, catch_files[:3]), "--out", str(path), "--max-iters", "30",
+                 "--quiet"]) == 0
+    return path

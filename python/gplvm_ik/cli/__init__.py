@@ -3,8 +3,8 @@ experiment end to end. ``gplvm-ik SUBCOMMAND --help`` describes each.
 
 One module per subcommand (demo, train, select, solve and batch, pose,
 evaluate), the options they share (``options``), the command's files
-(``files``), its error (``errors``), the parser (``parser``) and ``main``
-(``command``). Only these modules import ``argparse`` or ``CommandError``:
+(``files``; solve's targets CSV: ``targets``), its error (``errors``), the
+parser (``parser``) and ``main`` (``command``). Only these modules import ``argparse`` or ``CommandError``:
 the library never depends on the command."""
 
 from gplvm_ik.cli.command import main

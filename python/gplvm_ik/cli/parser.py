@@ -76,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--skeleton", metavar="FILE", help="skeleton file (default: the model's .skel)")
     paths = solve.add_mutually_exclusive_group(required=True)
     paths.add_argument("--targets", metavar="CSV",
-                       help="one frame per row: x, y, z per effector, then w, x, y, z per orientation goal")
+                       help="one frame per row: x, y, z per effector, then w, x, y, z per orientation goal; or "
+                            "a header row naming the columns, in any order: right_hand_x, right_hand_y, ..., "
+                            "head_qw, head_qx, ... (with one effector also x, y, z, qw, ...)")
     paths.add_argument("--bvh", metavar="FILE", help="take the goals' path (and skeleton) of this BVH file")
     add_goal_arguments(solve)
     add_restarts_argument(solve)

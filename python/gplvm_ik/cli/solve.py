@@ -15,6 +15,7 @@ from gplvm_ik.bvh import write_bvh
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.cli.files import load_spec, parse_spec
 from gplvm_ik.cli.options import dask_client, gltf_wanted, parse_joints
+from gplvm_ik.cli.targets import read_targets
 from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.gltf import write_gltf
 from gplvm_ik.goals import Goals
@@ -58,25 +59,15 @@ def cmd_solve(args) -> int:
     if not os.path.isfile(skel_path):
         raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
     skeleton = Skeleton.load(skel_path)
-    n_pos, n_rot = len(goals.effectors), len(goals.oriented)
     orientations = None
     if args.targets:
         if not os.path.isfile(args.targets):
             raise CommandError(f"no such file: {args.targets}")
-        table = np.loadtxt(args.targets, delimiter=",", ndmin=2)
-        if table.shape[1] != 3 * n_pos + 4 * n_rot:
-            raise CommandError(f"{args.targets} must have {3 * n_pos + 4 * n_rot} columns (x, y, z per effector: "
-                               f"{', '.join(goals.effectors)}" + (f"; then w, x, y, z per orientation goal: "
-                                                                  f"{', '.join(goals.oriented)}" if n_rot else "")
-                               + f"); it has {table.shape[1]}")
+        targets, orientations = read_targets(args.targets, goals)
         missing = [e for e in goals.effectors if e not in skeleton.effectors]
         if missing:
             raise CommandError(f"the skeleton {skel_path} has no effector {', '.join(missing)}; its effectors are: "
                                f"{', '.join(skeleton.effectors)}")
-        targets = table[:, :3 * n_pos].reshape(len(table), n_pos, 3)
-        if n_rot:
-            q = table[:, 3 * n_pos:].reshape(len(table), n_rot, 4)
-            orientations = {name: q[:, k] for k, name in enumerate(goals.oriented)}
     elif args.bvh:
         truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
                           velocities=skeleton.has_velocities)
@@ -84,7 +75,7 @@ def cmd_solve(args) -> int:
         targets = goals.targets(truth)
         orientations = goals.orientations(truth)
     else:
-        raise CommandError("give --targets CSV or --bvh FILE")
+        raise CommandError("give --targets CSV or --bvh FILE")  # argparse asks for one; "" gets here
     if skeleton.feature_dim != model.Y.shape[1]:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
