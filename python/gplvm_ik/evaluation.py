@@ -71,6 +71,18 @@ def latent_jump_ratio(X_solved, X_train, trials) -> Optional[float]:
                  median_training_step(X_train, trials))
 
 
+def training_jump_ratio(X_train, trials) -> Optional[float]:
+    """The largest step within the training trajectories relative to their
+    median step: ``latent_jump_ratio`` of the training data itself, the
+    value a solved path that moves as the data moves stays near (None
+    without a trial of two frames)."""
+    X_train = np.asarray(X_train)
+    steps = [np.linalg.norm(np.diff(X_train[a:b], axis=0), axis=1) for a, b in trials if b - a > 1]
+    if not steps or X_train.shape[1] == 0:
+        return None
+    return float(np.max(np.concatenate(steps)) / median_training_step(X_train, trials))
+
+
 def _stats(values) -> dict:
     return {"mean": float(np.mean(values)), "max": float(np.max(values))} if len(values) else {"mean": 0.0, "max": 0.0}
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from browser import CHROMIUM, SKIP_REASON, Browser, host_of, load, off_machine
 
-from gplvm_ik import datasets, report
+from gplvm_ik import datasets, evaluation, report
 
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason=SKIP_REASON)
 
@@ -60,6 +60,28 @@ def test_the_viewer_record_holds_the_true_joint_positions():
     page = report.render(metrics, "a <test>", [view])
     assert "a </script> label" not in page and _viewer_data(page)["trajectories"][0]["label"] == "a </script> label"
     assert "a &lt;test&gt;" in page
+
+
+def test_the_latent_jump_ratio_is_explained_where_it_is_shown(demo_dir):
+    metrics = json.loads((demo_dir / "metrics.json").read_text())
+    own = metrics["train_jump_ratio"]
+    assert own > 1  # the training paths' largest step is more than their median
+    page = (demo_dir / "report.html").read_text()
+    table_end = page.index("</table>")
+    note = page[table_end:page.index("</p>", table_end)]
+    assert "latent jump ratio*" in page[:table_end] and "in units of the median step within the training paths" in note
+    assert f"The training paths' own largest step is {own:.3g} of their median step" in note
+    # Without the training paths' own ratio (a metrics file of before), still explained.
+    page = report.render({"latent_dim": 2, "train_frames": 1, "train_seconds": 0.0, "results": {}}, "x", [])
+    assert "in units of the median step within the training paths" in page and "own largest step" not in page
+
+
+def test_the_training_jump_ratio_is_the_largest_step_within_a_trial_over_the_median():
+    X = np.array([[0.0], [1.0], [2.0], [12.0], [100.0], [101.0], [103.0]])
+    trials = [(0, 4), (4, 7)]  # steps 1, 1, 10 | 1, 2; the jump between the trials is not a step
+    assert evaluation.training_jump_ratio(X, trials) == pytest.approx(10.0)
+    assert evaluation.latent_jump_ratio(X[:4], X, trials) == pytest.approx(10.0)
+    assert evaluation.training_jump_ratio(X, [(0, 1)]) is None
 
 
 @needs_chromium

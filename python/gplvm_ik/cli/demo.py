@@ -73,7 +73,8 @@ def cmd_demo(args) -> int:
     plots.latent_space(out / "fig1_latent.png", model, train.trials,
                        solved={"IK, training trial": runs["train"][3].X, "IK, held-out test": runs["test"][3].X})
     metrics = {"data": what, "mm_per_unit": mm, "unit": unit, "train_frames": int(len(train.Y)),
-               "train_seconds": seconds, "latent_dim": args.latent_dim, "results": {}}
+               "train_seconds": seconds, "latent_dim": args.latent_dim,
+               "train_jump_ratio": evaluation.training_jump_ratio(model.X, train.trials), "results": {}}
     units = "m" if unit == "metres" else "file units"
     for fig, name in [("fig2_train_ik.png", "train"), ("fig3_test_ik.png", "test")]:
         data, label, targets, ours, dls = runs[name]
@@ -109,6 +110,10 @@ def cmd_demo(args) -> int:
         print(f"{r['label']}: scaled GPLVM IK hand error max {s['hand_err_mm']['max']:.3g} mm, pose error "
               f"{s['pose_err_deg']['mean']:.3g} deg mean, latent jump ratio {s['latent_jump_ratio']:.3g}, "
               f"{s['ms_per_frame']['median']:.3g} ms/frame; DLS pose error {d['pose_err_deg']['mean']:.3g} deg")
+    if metrics["train_jump_ratio"] is not None:
+        print(f"latent jump ratio: the path's largest latent step over the training paths' median step; the training "
+              f"paths' own is {metrics['train_jump_ratio']:.3g} (near it: the path moves as the data does; far "
+              "above it: it jumps across the latent space)")
     print(f"wrote {out}/: fig1_latent.png fig2_train_ik.png fig3_test_ik.png fig4_poses.png metrics.json model.gplvm "
           f"model.skel *_ik.bvh *_dls.bvh *_truth.bvh{' (and .glb)' if args.gltf else ''} report.html")
     return 0

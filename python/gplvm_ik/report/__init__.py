@@ -86,6 +86,18 @@ def _rows(metrics: dict) -> str:
     return "\n".join(rows)
 
 
+def _jump_note(metrics: dict) -> str:
+    """What the table's latent jump ratio means, with the training paths' own as the yardstick."""
+    note = ("Latent jump ratio: the largest step |x<sub>t</sub> &minus; x<sub>t&minus;1</sub>| of the solved latent "
+            "path, in units of the median step within the training paths.")
+    own = metrics.get("train_jump_ratio")
+    if own is None:
+        return note + " Large values: the path jumps around the latent space, the paper's failure on new trajectories."
+    return note + (f" The training paths' own largest step is {own:.3g} of their median step: a ratio near that "
+                   "moves as the data moves; one far above it jumps around the latent space (the paper's failure "
+                   "on new trajectories).")
+
+
 def _figures(figures: Sequence[tuple]) -> str:
     parts = []
     for number, (path, title, caption) in enumerate(figures, start=1):
@@ -105,7 +117,8 @@ def render(metrics: dict, what: str, trajectories: Sequence[dict], figures: Sequ
     template = string.Template((_HERE / "template.html").read_text(encoding="utf-8"))
     return template.substitute(
         latent_dim=metrics["latent_dim"], train_frames=metrics["train_frames"], what=html.escape(what),
-        train_seconds=f"{metrics['train_seconds']:.1f}", rows=_rows(metrics), figures=_figures(figures),
+        train_seconds=f"{metrics['train_seconds']:.1f}", rows=_rows(metrics), jump_note=_jump_note(metrics),
+        figures=_figures(figures),
         viewer_data=data.replace("</", "<\\/"),  # no "</script>" inside the JSON
         viewer_script=script("scene.js") + "\n" + script("viewer.js"))
 
