@@ -6,6 +6,7 @@ the saved choice, and that the choice never depends on the test files."""
 import argparse
 import dataclasses
 import json
+import re
 import subprocess
 import sys
 import threading
@@ -282,7 +283,7 @@ def test_the_select_command_saves_a_model_that_solve_uses(catch_files, tmp_path)
                         "--kinds", "sgplvm,bc", "--latent-dims", "2", "--max-iters", "30", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "selection [" in r.stderr  # the progress bar
+    assert re.search(r"^selection 100% (\d+)/\1 ", r.stderr, re.M) and "\r" not in r.stderr  # its progress, as lines
     assert "<- chosen" in r.stdout and "3 folds: trial 0 left out" in r.stdout
     saved = json.loads((tmp_path / "auto.selection.json").read_text())
     assert len(saved["table"]) == 4 and saved["settings"]["max_iters"] == 30
