@@ -90,9 +90,16 @@ class TrajectoryResult:
         return cls(*(joined(f) for f in cls._FIELDS))
 
     @property
+    def missed(self) -> np.ndarray:
+        """True for each frame [T] that missed a hard goal (its status is
+        ``"infeasible"``, a hard goal farther from its target than the
+        solver's tolerance; ``gplvm_ik.frame_status`` says more)."""
+        return np.array([s == "infeasible" for s in self.statuses], dtype=bool)
+
+    @property
     def converged_fraction(self) -> float:
-        """Share of the frames whose status is not ``"infeasible"`` (0 for no frames)."""
-        return float(np.mean([s != "infeasible" for s in self.statuses])) if self.statuses else 0.0
+        """Share of the frames that met their hard goals (not ``missed``; 0 for no frames)."""
+        return float(1.0 - np.mean(self.missed)) if self.statuses else 0.0
 
 
 class IKSolver:

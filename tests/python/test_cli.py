@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+import solved_csv
 from gltf_reference import joint_positions
 from gplvm_ik import cli, load_bvh, methods, units
 from gplvm_ik.model import ScaledGPLVM
@@ -16,7 +17,7 @@ CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests",
         "effectors", "orientation_goals", "joints", "selection", "velocities"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
-             "ms_per_frame", "converged_fraction", "goals", "effectors"}
+             "ms_per_frame", "converged_fraction", "goals", "effectors", "goal_status"}
 
 
 def run(*args):
@@ -30,6 +31,10 @@ def check_schema(out):
         assert set(t["hand_err_mm"]) == {"mean", "max"} and set(t["pose_err_deg"]) == {"mean", "max"}
         assert set(t["pose_step_err_deg"]) == {"mean", "max"}
         assert set(t["ms_per_frame"]) == {"median", "p95", "p99", "max"}
+        assert set(t["goal_status"]) == {"frames", "missed", "missed_frames", "worst_miss"}
+        assert t["goal_status"]["frames"] == t["frames"]
+        assert t["goal_status"]["missed"] == len(t["goal_status"]["missed_frames"])
+        assert t["converged_fraction"] == pytest.approx(1 - t["goal_status"]["missed"] / t["frames"])
 
 
 @pytest.mark.parametrize("method", cli.EVALUATE_METHODS)
@@ -154,7 +159,7 @@ def test_solve_with_several_goals_from_a_csv(catch_files, tmp_path):
     r = run("solve", "--model", tmp_path / "m.gplvm", "--targets", tmp_path / "t.csv", "--effectors",
             "right_hand,head", "--orientation", "head", "--out", tmp_path / "solved", "--quiet")
     assert r.returncode == 0, r.stderr
-    solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1, ndmin=2)[:, 2:]
+    solved = solved_csv.poses(tmp_path / "solved.csv")[:, 2:]
     np.testing.assert_allclose(skeleton.effector_positions(solved, "head"), table[:, 3:6], atol=1e-6)
     np.testing.assert_allclose(skeleton.effector_positions(solved, "right_hand"), table[:, :3], atol=1e-6)
     np.savetxt(tmp_path / "short.csv", table[:, :6], delimiter=",")
@@ -196,7 +201,7 @@ def test_train_and_solve(catch_files, tmp_path):
     r = run("solve", "--model", tmp_path / "m.gplvm", "--targets", tmp_path / "t.csv", "--out",
             tmp_path / "solved", "--quiet")
     assert r.returncode == 0, r.stderr
-    solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1, ndmin=2)
+    solved = solved_csv.poses(tmp_path / "solved.csv")
     assert solved.shape[0] == 2 and (tmp_path / "solved.bvh").exists()
     r = run("solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out", tmp_path / "s2", "--quiet",
             "--gltf")
@@ -204,7 +209,7 @@ def test_train_and_solve(catch_files, tmp_path):
     assert "s2.glb" in r.stdout
     # s2.glb holds the solved poses of s2.csv, in metres (the files are).
     skeleton = load_bvh(catch_files[3]).to_features().skeleton
-    Y = np.loadtxt(tmp_path / "s2.csv", delimiter=",", skiprows=1, ndmin=2)[:, 2:]
+    Y = solved_csv.poses(tmp_path / "s2.csv")[:, 2:]
     P = skeleton.joint_positions(Y)
     np.testing.assert_allclose(joint_positions(tmp_path / "s2.glb", skeleton.joint_names), P, atol=1e-6 * np.ptp(P))
     r = _run_without("pygltflib", "solve", "--model", tmp_path / "m.gplvm", "--bvh", catch_files[3], "--out",

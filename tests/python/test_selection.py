@@ -15,6 +15,7 @@ import time
 import numpy as np
 import pytest
 
+import solved_csv
 import gplvm_ik
 from gplvm_ik import cli, datasets, evaluation, methods, selection
 from gplvm_ik.cli import files, solve
@@ -290,7 +291,7 @@ def test_the_select_command_saves_a_model_that_solve_uses(catch_files, tmp_path)
     r = subprocess.run([sys.executable, "-m", "gplvm_ik", "solve", "--model", str(out), "--bvh", str(catch_files[3]),
                         "--out", str(tmp_path / "solved"), "--quiet"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    solved = np.loadtxt(tmp_path / "solved.csv", delimiter=",", skiprows=1)
+    solved = solved_csv.poses(tmp_path / "solved.csv")
     truth = files.load_spec(files.parse_spec(str(catch_files[3])), effectors=("right_hand",))
     solver = gplvm_ik.IKSolver(gplvm_ik.ScaledGPLVM.load(out), truth.skeleton,
                                restarts=saved["chosen"]["restarts"])

@@ -6,6 +6,7 @@ previous answer; a stream gives the same frames)."""
 import numpy as np
 import pytest
 
+import solved_csv
 import gplvm_ik
 from gplvm_ik import methods
 from gplvm_ik.mocap import finite_difference_rates, home_pose
@@ -139,7 +140,7 @@ def test_the_commands_train_and_solve_with_velocity_columns(files, tmp_path):
         r = run("solve", "--model", out, "--bvh", files[3], "--velocity-rule", rule, "--out", tmp_path / rule,
                 "--quiet")
         assert r.returncode == 0, r.stderr
-    fixed, free = (np.loadtxt(tmp_path / f"{rule}.csv", delimiter=",", skiprows=1)[:, 2:]
+    fixed, free = (solved_csv.poses(tmp_path / f"{rule}.csv")[:, 2:]
                    for rule in ("fixed", "free"))
     ik = gplvm_ik.IKSolver(gplvm_ik.ScaledGPLVM.load(out), gplvm_ik.Skeleton.load(tmp_path / "v.skel"))
     assert velocity_residual(ik, fixed) < 1e-10 < velocity_residual(ik, free)

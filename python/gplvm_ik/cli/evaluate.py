@@ -12,13 +12,13 @@ from gplvm_ik import methods
 from gplvm_ik._extras import require
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.cli.files import load_spec, parse_spec, write_json
-from gplvm_ik.cli.options import parse_joints, sparse_kind
+from gplvm_ik.cli.options import length_unit, parse_joints, sparse_kind
 from gplvm_ik.cli.select import SELECTION_OPTIONS, run_selection, selection_grid
 from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.goals import Goals
 from gplvm_ik.methods import fit_model, solve_test
 from gplvm_ik.mocap import PoseData, check_same_layout, subsample
-from gplvm_ik.units import infer_mm_per_unit
 
 AUTO_SUMMARY = "the model gplvm-ik select would choose, by cross-validation on the training files only"
 EVALUATE_METHODS = tuple(methods.REGISTRY) + ("auto",)  # auto: the model chosen by cross-validation
@@ -54,15 +54,10 @@ def cmd_evaluate(args) -> int:
     tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
     for s, data in tests:
         check_same_layout(train, data, s.label)
-    if args.mm_per_unit is not None:
-        if not args.mm_per_unit > 0:
-            raise CommandError("--mm-per-unit must be > 0")
-        mm, how = args.mm_per_unit, "given"
-    else:
-        mm, unit = infer_mm_per_unit(train.skeleton)
-        how = f"inferred: {unit}"
-        print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({unit}); pass --mm-per-unit to set it",
-              file=sys.stderr)
+    mm, how = length_unit(args, train.skeleton)
+    if how != "given":
+        print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({how[len('inferred: '):]}); pass "
+              "--mm-per-unit to set it", file=sys.stderr)
     model, seconds, chosen, restarts = None, 0.0, None, None
     method, latent_dim = args.method, args.latent_dim
     if grid is not None:  # auto
@@ -82,21 +77,26 @@ def cmd_evaluate(args) -> int:
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm),
            "selection": None if chosen is None else chosen.to_dict(), "tests": []}
+    summaries = []  # per test path: which frames missed a hard goal
     for k, (spec, data) in enumerate(tests):
         result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
                                      restarts=restarts, velocity_from_previous=args.velocities == "fixed")
-        out["tests"].append(test_metrics(method, result, data, spec.label, mm, model, train, goals))
+        metrics = test_metrics(method, result, data, spec.label, mm, model, train, goals)
+        status = FrameStatus.of(result, data.skeleton, goals.effectors, targets, mm, goals.orientations(data))
+        metrics["goal_status"] = status.to_dict()
+        summaries.append(status.summary())
+        out["tests"].append(metrics)
         if args.plot:
             path = _plot_poses(args.plot, args.method, result, train, data, targets, spec.label,
                                None if len(tests) == 1 else k, goals)
             print(f"wrote {path}")
     write_json(args.json, out)
-    for t in out["tests"]:
+    for t, summary in zip(out["tests"], summaries):
         goal_errors = ", ".join(f"{n} {e['err_mm']['max']:.3g} mm" + (
             f" {e['orientation_err_deg']['max']:.3g} deg" if "orientation_err_deg" in e else "")
             for n, e in t["effectors"].items())
         print(f"{t['file']}: largest goal errors {goal_errors}, pose error {t['pose_err_deg']['mean']:.3g} deg "
-              f"mean, {t['ms_per_frame']['median']:.3g} ms/frame ({how} units)")
+              f"mean, {t['ms_per_frame']['median']:.3g} ms/frame ({how} units); {summary}")
     return 0
 
 

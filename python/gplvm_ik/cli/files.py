@@ -1,17 +1,21 @@
 """The command's files: BVH file specs (``path.bvh`` or
-``path.bvh:START-END``) read as poses, and JSON written for its results."""
+``path.bvh:START-END``) read as poses, and the JSON and CSV written for its
+results (among them each solved BVH's per-frame status, ``BVH.status.csv``)."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 import pathlib
 import re
 from dataclasses import dataclass
-from typing import Optional
+from typing import Iterable, Optional, Sequence
 
 from gplvm_ik._files import write_atomically
 from gplvm_ik.cli.errors import CommandError
+from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.mocap import PoseData, load_bvh
 
 
@@ -70,3 +74,28 @@ def write_json(path, obj) -> None:
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomically(path, (json.dumps(obj, indent=2) + "\n").encode())
+
+
+def write_csv(path, header: Sequence[str], rows: Iterable[Sequence], float_format: str = ".17g") -> None:
+    """Write a header row and ``rows`` as CSV to ``path`` atomically (a
+    failure leaves an existing file intact); floats as ``float_format``
+    (default: 17 significant digits, exact)."""
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([format(v, float_format) if isinstance(v, float) else v for v in row] for row in rows)
+    write_atomically(path, text.getvalue().encode())
+
+
+def status_path(bvh) -> pathlib.Path:
+    """The per-frame status file beside a solved BVH: ``BVH.status.csv``."""
+    bvh = pathlib.Path(bvh)
+    return bvh.with_name(bvh.name + ".status.csv")
+
+
+def write_status(bvh, status: FrameStatus) -> pathlib.Path:
+    """Write ``status`` beside the solved ``bvh`` (``status_path``): a row per
+    frame, ``frame`` (0-based) then ``FrameStatus.columns``; returns its path."""
+    path = status_path(bvh)
+    write_csv(path, ["frame"] + status.columns, ([i] + row for i, row in enumerate(status.rows())), ".6g")
+    return path

@@ -4,11 +4,13 @@ a Dask scheduler)."""
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Optional, Tuple
 
 from gplvm_ik import rigs
 from gplvm_ik._extras import require
-from gplvm_ik.cli.errors import CommandError
+from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
+from gplvm_ik.skeleton import Skeleton
+from gplvm_ik.units import infer_mm_per_unit
 
 
 def parse_joints(text: Optional[str]):
@@ -36,6 +38,18 @@ def sparse_kind(args, kind: dict) -> dict:
         raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with back "
                            "constraints or dynamics")
     return {"inducing": args.inducing, "approximation": args.approximation}
+
+
+def length_unit(args, skeleton: Skeleton) -> Tuple[float, str]:
+    """(millimetres per file unit, how it was got: "given" or "inferred:
+    UNIT"): --mm-per-unit (CommandError unless > 0), else inferred from
+    ``skeleton``'s size."""
+    if args.mm_per_unit is not None:
+        if not args.mm_per_unit > 0:
+            raise CommandError(f"--mm-per-unit must be > 0; got {args.mm_per_unit:g}")
+        return float(args.mm_per_unit), "given"
+    mm, unit = infer_mm_per_unit(skeleton)
+    return mm, f"inferred: {unit}"
 
 
 def gltf_wanted(args) -> bool:
@@ -89,6 +103,13 @@ def add_mm_per_unit_argument(p) -> None:
     p.add_argument("--mm-per-unit", type=float, default=None, metavar="F",
                    help="millimetres per length unit of the files, for errors in mm (default: inferred from the "
                         "skeleton's size, a common unit when one is near, and printed)")
+
+
+def add_allow_missed_argument(p) -> None:
+    """--allow-missed: exit 0 even when a frame missed a hard goal."""
+    p.add_argument("--allow-missed", action="store_true",
+                   help=f"exit 0 even when a frame missed a hard goal (without it: exit {EXIT_MISSED}, every file "
+                        "written); the summary and the per-frame status are written either way")
 
 
 def add_sparse_arguments(p) -> None:

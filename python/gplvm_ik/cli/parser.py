@@ -8,9 +8,10 @@ import sys
 
 from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
-from gplvm_ik.cli.options import (add_gltf_argument, add_goal_arguments, add_mm_per_unit_argument, add_model_argument,
-                                  add_quiet_argument, add_restarts_argument, add_sparse_arguments,
-                                  add_training_arguments, add_velocity_argument, add_velocity_rule_argument)
+from gplvm_ik.cli.options import (add_allow_missed_argument, add_gltf_argument, add_goal_arguments,
+                                  add_mm_per_unit_argument, add_model_argument, add_quiet_argument,
+                                  add_restarts_argument, add_sparse_arguments, add_training_arguments,
+                                  add_velocity_argument, add_velocity_rule_argument)
 from gplvm_ik.cli.pose import cmd_pose
 from gplvm_ik.cli.select import add_selection_arguments, cmd_select
 from gplvm_ik.cli.solve import cmd_batch, cmd_solve
@@ -71,7 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_quiet_argument(sel)
     sel.set_defaults(func=cmd_select)
 
-    solve = sub.add_parser("solve", help="solve IK for hand targets (CSV) or a BVH's hand path")
+    solve = sub.add_parser("solve", help="solve IK for hand targets (CSV) or a BVH's hand path",
+                           description="Solve IK for hand targets (CSV) or a BVH's hand path. Exits 3 when a frame "
+                                       "missed a hard goal (every file still written; --allow-missed: 0), 2 for bad "
+                                       "input.")
     add_model_argument(solve)
     solve.add_argument("--skeleton", metavar="FILE", help="skeleton file (default: the model's .skel)")
     paths = solve.add_mutually_exclusive_group(required=True)
@@ -84,17 +88,24 @@ def build_parser() -> argparse.ArgumentParser:
     add_restarts_argument(solve)
     add_velocity_rule_argument(solve)
     solve.add_argument("--out", default="solved", metavar="STEM",
-                       help="output stem: writes STEM.csv and STEM.bvh (default %(default)s)")
+                       help="output stem: writes STEM.csv (per frame the latent point, the pose and its status: ok "
+                            "or missed), STEM.bvh and STEM.bvh.status.csv (default %(default)s)")
     add_gltf_argument(solve, "also write STEM.glb (glTF 2.0)")
+    add_mm_per_unit_argument(solve)
+    add_allow_missed_argument(solve)
     add_quiet_argument(solve)
     solve.set_defaults(func=cmd_solve)
 
-    batch = sub.add_parser("batch", help="solve many clips' hand paths with a model, locally or on a Dask cluster")
+    batch = sub.add_parser("batch", help="solve many clips' hand paths with a model, locally or on a Dask cluster",
+                           description="Solve many clips' hand paths with a model, locally or on a Dask cluster. "
+                                       "Exits 3 when a frame missed a hard goal (every file still written; "
+                                       "--allow-missed: 0), 2 for bad input.")
     add_model_argument(batch)
     batch.add_argument("--bvh", nargs="+", required=True, metavar="FILE",
                        help="clips (path.bvh or path.bvh:START-END), each solved with its own skeleton")
     batch.add_argument("--out", required=True, metavar="DIR",
-                       help="writes DIR/STEM_ik.bvh per clip and DIR/metrics.csv")
+                       help="writes DIR/STEM_ik.bvh and its per-frame status DIR/STEM_ik.bvh.status.csv per clip, "
+                            "and DIR/metrics.csv")
     batch.add_argument("--scheduler", metavar="ADDRESS",
                        help="a dask.distributed scheduler, tcp://host:8786 (default: none, this machine's cores)")
     add_mm_per_unit_argument(batch)
@@ -102,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_gltf_argument(batch, "also write DIR/STEM_ik.glb (glTF 2.0) per clip")
     add_restarts_argument(batch)
     add_velocity_rule_argument(batch)
+    add_allow_missed_argument(batch)
     add_quiet_argument(batch)
     batch.set_defaults(func=cmd_batch)
 

@@ -6,23 +6,27 @@ from __future__ import annotations
 
 import os
 import pathlib
+import sys
 
 import numpy as np
 
 from gplvm_ik import selection
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.bvh import write_bvh
-from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import load_spec, parse_spec
-from gplvm_ik.cli.options import dask_client, gltf_wanted, parse_joints
+from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
+from gplvm_ik.cli.files import load_spec, parse_spec, status_path, write_csv, write_status
+from gplvm_ik.cli.options import dask_client, gltf_wanted, length_unit, parse_joints
 from gplvm_ik.cli.targets import read_targets
 from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.gltf import write_gltf
 from gplvm_ik.goals import Goals
 from gplvm_ik.ik import IKSolver
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
-from gplvm_ik.units import infer_mm_per_unit
+
+
+_LISTED = 10  # the clips that missed a hard goal batch names on stdout; metrics.csv has every one
 
 
 def _ik_restarts(args) -> int:
@@ -63,11 +67,11 @@ def cmd_solve(args) -> int:
     if args.targets:
         if not os.path.isfile(args.targets):
             raise CommandError(f"no such file: {args.targets}")
-        targets, orientations = read_targets(args.targets, goals)
         missing = [e for e in goals.effectors if e not in skeleton.effectors]
         if missing:
             raise CommandError(f"the skeleton {skel_path} has no effector {', '.join(missing)}; its effectors are: "
                                f"{', '.join(skeleton.effectors)}")
+        targets, orientations = read_targets(args.targets, goals)
     elif args.bvh:
         truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
                           velocities=skeleton.has_velocities)
@@ -79,22 +83,35 @@ def cmd_solve(args) -> int:
     if skeleton.feature_dim != model.Y.shape[1]:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
+    mm, unit = length_unit(args, skeleton)
     result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
                       velocity_from_previous=_velocity_rule(args)).solve_trajectory(
         targets, progress=not args.quiet, orientations=orientations)
+    status = FrameStatus.of(result, skeleton, goals.effectors, targets, mm, orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(out.with_suffix(".csv"), np.hstack([result.X, result.Y]), delimiter=",", fmt="%.17g",
-               header=",".join([f"x{i}" for i in range(result.X.shape[1])] + skeleton.feature_names()),
-               comments="")
-    write_bvh(out.with_suffix(".bvh"), skeleton, result.Y, 1.0 / 25.0)
-    written = [out.with_suffix(".csv"), out.with_suffix(".bvh")]
+    csv_path, bvh_path = out.with_suffix(".csv"), out.with_suffix(".bvh")
+    write_csv(csv_path, [f"x{i}" for i in range(result.X.shape[1])] + skeleton.feature_names() + status.columns,
+              (list(x) + list(y) + row for x, y, row in zip(result.X.tolist(), result.Y.tolist(), status.rows())))
+    write_bvh(bvh_path, skeleton, result.Y, 1.0 / 25.0)
+    written = [csv_path, bvh_path, write_status(bvh_path, status)]
     if args.gltf:
-        write_gltf(out.with_suffix(".glb"), skeleton, result.Y, 1.0 / 25.0, infer_mm_per_unit(skeleton)[0] / 1000)
+        write_gltf(out.with_suffix(".glb"), skeleton, result.Y, 1.0 / 25.0, mm / 1000)
         written.append(out.with_suffix(".glb"))
-    print(f"solved {len(targets)} frames: largest goal error {result.errors.max():.3g} (file units), "
+    print(f"solved {len(targets)} frames: largest goal error {result.errors.max() * mm:.4g} mm (file units {unit}), "
           f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {', '.join(map(str, written))}")
-    return 0
+    print(status.summary())
+    return _missed_exit(args, "solve", len(status.missed_frames), f"the status column of {csv_path}")
+
+
+def _missed_exit(args, command: str, missed: int, where: str) -> int:
+    """The exit status: 0, or EXIT_MISSED (said on stderr) when ``missed``
+    frames missed a hard goal and --allow-missed was not given."""
+    if not missed or args.allow_missed:
+        return 0
+    print(f"gplvm-ik {command}: {missed} frame{'s' if missed != 1 else ''} missed a hard goal (see {where}): exit "
+          f"{EXIT_MISSED}; --allow-missed exits 0", file=sys.stderr)
+    return EXIT_MISSED
 
 
 def cmd_batch(args) -> int:
@@ -115,6 +132,7 @@ def cmd_batch(args) -> int:
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
                                "it was trained on another rig or joint set (see --joints)")
+    mms = [length_unit(args, c.skeleton)[0] for c in clips]  # a bad --mm-per-unit fails before any work
     client = dask_client(args.scheduler)
     targets = [goals.targets(c) for c in clips]
     orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
@@ -130,26 +148,40 @@ def cmd_batch(args) -> int:
     stems = [pathlib.Path(s.path).stem + (f"_{s.start}-{s.stop}" if s.start is not None else "") for s in specs]
     if len(set(stems)) < len(stems):  # the same file twice: number them
         stems = [f"{i:03d}_{stem}" for i, stem in enumerate(stems)]
-    rows = []
-    for spec, clip, r, stem in zip(specs, clips, results, stems):
-        mm = args.mm_per_unit if args.mm_per_unit is not None else infer_mm_per_unit(clip.skeleton)[0]
+    rows, missed = [], []
+    for spec, clip, r, stem, mm, t, o in zip(specs, clips, results, stems, mms, targets, orientations or
+                                            [None] * len(clips)):
         clip.to_bvh(out / f"{stem}_ik.bvh", r.Y)
+        status = FrameStatus.of(r, clip.skeleton, goals.effectors, t, mm, o)
+        write_status(out / f"{stem}_ik.bvh", status)
         if args.gltf:
             clip.to_gltf(out / f"{stem}_ik.glb", r.Y, mm / 1000)
         m = test_metrics("sgplvm", r, clip, spec.label, mm, model, None, goals)
+        worst = status.worst_miss()
+        if worst is not None:
+            missed.append((spec.label, status))
         rows.append([spec.label, m["frames"], m["hand_err_mm"]["max"], m["pose_err_deg"]["mean"],
                      m["pose_step_err_deg"]["mean"], m["ms_per_frame"]["median"], m["ms_per_frame"]["p99"],
-                     m["converged_fraction"], f"{stem}_ik.bvh"]
+                     m["converged_fraction"], f"{stem}_ik.bvh", len(status.missed_frames),
+                     "" if worst is None else worst["err_mm"], "" if worst is None else worst["effector"],
+                     status_path(f"{stem}_ik.bvh").name]
                     + [m["effectors"][e]["err_mm"]["max"] for e in goals.effectors]
                     + [m["effectors"][e]["orientation_err_deg"]["max"] for e in goals.oriented])
     header = ["file", "frames", "hand_err_mm_max", "pose_err_deg_mean", "pose_step_err_deg_mean", "ms_median",
-              "ms_p99", "converged_fraction", "solved_bvh"] + [f"{e}_err_mm_max" for e in goals.effectors] + \
+              "ms_p99", "converged_fraction", "solved_bvh", "missed_frames", "worst_miss_mm", "worst_miss_effector",
+              "status_csv"] + [f"{e}_err_mm_max" for e in goals.effectors] + \
         [f"{e}_orientation_err_deg_max" for e in goals.oriented]
-    tmp = out / "metrics.csv.tmp"
-    tmp.write_text("\n".join(",".join(str(v) if not isinstance(v, float) else f"{v:.6g}" for v in row)
-                             for row in [header] + rows) + "\n")
-    os.replace(tmp, out / "metrics.csv")
+    write_csv(out / "metrics.csv", header, rows, ".6g")
     print(f"solved {len(clips)} clips ({sum(len(c.Y) for c in clips)} frames) "
           f"{'on ' + args.scheduler if args.scheduler else 'on this machine'}; wrote {out}/metrics.csv and "
-          f"{len(clips)} *_ik.bvh{' and *_ik.glb' if args.gltf else ''}")
-    return 0
+          f"{len(clips)} *_ik.bvh (each with its .status.csv){' and *_ik.glb' if args.gltf else ''}")
+    for label, status in missed[:_LISTED]:
+        print(f"{label}: {status.summary()}")
+    frames = sum(len(s.missed_frames) for _, s in missed)
+    if missed:
+        more = f"; {len(missed) - _LISTED} more clips in metrics.csv" if len(missed) > _LISTED else ""
+        print(f"{len(missed)} of {len(clips)} clips missed a hard goal ({frames} frame{'s' if frames != 1 else ''}"
+              f"{more})")
+    else:
+        print(f"all {len(clips)} clips met their hard goals")
+    return _missed_exit(args, "batch", frames, f"{out}/metrics.csv and the *_ik.bvh.status.csv files")
