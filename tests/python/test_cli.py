@@ -108,6 +108,7 @@ def test_mm_per_unit_inference_on_real_rigs():
     (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--joints", "full", "--json", "o.json"],
      "cannot recognise this rig for joints='full' (no joint for: right_thigh"),
     (["solve", "--model", "{f}", "--effectors", "right_hand,,head", "--targets", "t.csv"], "empty effector name"),
+    (["solve", "--model", "{f}"], "one of the arguments --targets --bvh is required"),
     (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "nn", "--folds", "3", "--json", "o.json"],
      "--folds choose among models for --method auto only"),
     (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "auto", "--kinds", "bc,magic", "--json", "o.json"],

@@ -67,6 +67,16 @@ def test_allow_missed_exits_0_and_still_tells(catch_model_file, targets_csv, tmp
     assert solved_csv.read(tmp_path / "s.csv")[1]["status"].count("missed") == 2
 
 
+def test_a_bad_length_unit_is_bad_input_and_writes_nothing(catch_model_file, targets_csv, catch_files, tmp_path,
+                                                           capsys):
+    for command in (["solve", "--targets", str(targets_csv[0]), "--out", str(tmp_path / "s")],
+                    ["batch", "--bvh", str(catch_files[3]), "--out", str(tmp_path / "b")]):
+        assert main(command + ["--model", str(catch_model_file), "--mm-per-unit", "0", "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--mm-per-unit must be > 0; got 0" in err, err
+    assert not list(tmp_path.glob("s*")) and not list(tmp_path.glob("b/*"))
+
+
 def test_reachable_targets_exit_0_with_every_frame_ok(catch_model_file, catch_files, tmp_path, capsys):
     assert main(["solve", "--model", str(catch_model_file), "--bvh", str(catch_files[3]), "--out",
                  str(tmp_path / "s"), "--quiet"]) == 0
