@@ -4,11 +4,13 @@ a Dask scheduler)."""
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Optional, Tuple
 
 from gplvm_ik import rigs
 from gplvm_ik._extras import require
-from gplvm_ik.cli.errors import CommandError
+from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
+from gplvm_ik.skeleton import Skeleton
+from gplvm_ik.units import infer_mm_per_unit
 
 
 def parse_joints(text: Optional[str]):
@@ -38,6 +40,18 @@ def sparse_kind(args, kind: dict) -> dict:
     return {"inducing": args.inducing, "approximation": args.approximation}
 
 
+def length_unit(args, skeleton: Skeleton) -> Tuple[float, str]:
+    """(millimetres per file unit, how it was got: "given" or "inferred:
+    UNIT"): --mm-per-unit (CommandError unless > 0), else inferred from
+    ``skeleton``'s size."""
+    if args.mm_per_unit is not None:
+        if not args.mm_per_unit > 0:
+            raise CommandError(f"--mm-per-unit must be > 0; got {args.mm_per_unit:g}")
+        return float(args.mm_per_unit), "given"
+    mm, unit = infer_mm_per_unit(skeleton)
+    return mm, f"inferred: {unit}"
+
+
 def gltf_wanted(args) -> bool:
     """--gltf, checked before any work: glTF export needs the gltf extra."""
     if args.gltf:
@@ -52,12 +66,59 @@ def dask_client(address: Optional[str]):
     return require("distributed", "distributed", "--scheduler").Client(address)
 
 
+def add_training_arguments(p, latent_dim: bool = True, frames: bool = True,
+                           max_train_frames: Optional[int] = None) -> None:
+    """How a model is fitted: (with ``latent_dim``) --latent-dim, --max-iters,
+    (with ``frames``) --max-train-frames (default ``max_train_frames``, None:
+    every frame) and --seed."""
+    if latent_dim:
+        p.add_argument("--latent-dim", type=int, default=2, metavar="Q",
+                       help="the latent space's dimension q (default %(default)s, the paper's)")
+    p.add_argument("--max-iters", type=int, default=300, metavar="N",
+                   help="training iterations (SCG) at most (default %(default)s)")
+    if frames:
+        p.add_argument("--max-train-frames", type=int, default=max_train_frames, metavar="M",
+                       help="train on at most M frames, evenly spaced over the training files ("
+                            + ("default %(default)s" if max_train_frames else "default: every frame") + ")")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of every random choice (training's start, the synthetic catches): the same seed, "
+                        "the same model (default %(default)s)")
+
+
+def add_quiet_argument(p) -> None:
+    """--quiet: no progress bars."""
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bars on stderr (the closing summary still prints)")
+
+
+def add_model_argument(p, required: bool = True) -> None:
+    """--model FILE: a saved model (its skeleton beside it, .skel)."""
+    p.add_argument("--model", required=required, metavar="FILE",
+                   help="the model file, as gplvm-ik train or select saved it (its skeleton beside it, .skel)"
+                        + ("" if required else "; default: none, give --train instead"))
+
+
+def add_mm_per_unit_argument(p) -> None:
+    """--mm-per-unit F: the files' length unit."""
+    p.add_argument("--mm-per-unit", type=float, default=None, metavar="F",
+                   help="millimetres per length unit of the files, for errors in mm (default: inferred from the "
+                        "skeleton's size, a common unit when one is near, and printed)")
+
+
+def add_allow_missed_argument(p) -> None:
+    """--allow-missed: exit 0 even when a frame missed a hard goal."""
+    p.add_argument("--allow-missed", action="store_true",
+                   help=f"exit 0 even when a frame missed a hard goal (without it: exit {EXIT_MISSED}, every file "
+                        "written); the summary and the per-frame status are written either way")
+
+
 def add_sparse_arguments(p) -> None:
     """--inducing M and --approximation: a sparse model."""
     p.add_argument("--inducing", type=int, default=None, metavar="M",
-                   help="a sparse model with M inducing points (for tens of thousands of frames)")
+                   help="a sparse model with M inducing points, for tens of thousands of frames (default: none, "
+                        "a dense model)")
     p.add_argument("--approximation", default="vfe", choices=["vfe", "dtc", "fitc"],
-                   help="the sparse likelihood with --inducing (default vfe)")
+                   help="the sparse likelihood with --inducing (default %(default)s)")
 
 
 def add_goal_arguments(p, orientation: bool = True) -> None:
@@ -71,7 +132,8 @@ def add_goal_arguments(p, orientation: bool = True) -> None:
                         "(arms and legs), or comma-separated joint names")
     if orientation:
         p.add_argument("--orientation", metavar="A,...", default=None,
-                       help="effectors whose world orientation is a goal too (e.g. head: a headset's rotation)")
+                       help="effectors whose world orientation is a goal too, e.g. head: a headset's rotation "
+                            "(default: none)")
 
 
 def add_gltf_argument(p, what: str) -> None:
