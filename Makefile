@@ -73,6 +73,8 @@ bench: install
 	$(PY) bench/bench_fit.py
 	$(PY) bench/bench_sparse.py
 	$(PY) bench/bench_goals.py
+	$(PY) bench/bench_reach.py
+	$(PY) bench/bench_streams.py
 	bash tools/system_deps.sh --browser
 	$(PY) bench/bench_pose.py
 	$(PY) bench/bench_select.py

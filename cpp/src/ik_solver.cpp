@@ -176,6 +176,17 @@ void reset(Impl& w, const IkSolver& solver, const std::vector<IkGoal>& goals) {
   w.error = nullptr;
 }
 
+// A start's status from how SLSQP ended: unmet goals first, then the
+// budget, the evaluation limit, roundoff (and NLopt's failures, whose
+// answer still meets the goals), else converged.
+IkStatus status_of(nlopt_result code, bool unmet, bool cut) {
+  if (unmet) return IkStatus::Infeasible;
+  if (code == NLOPT_MAXTIME_REACHED || (code == NLOPT_FORCED_STOP && cut)) return IkStatus::Deadline;
+  if (code == NLOPT_MAXEVAL_REACHED) return IkStatus::MaxIterations;
+  if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) return IkStatus::Roundoff;
+  return IkStatus::Converged;
+}
+
 // NLopt's SLSQP on n variables with bounds and the stopping rules; run()
 // then optimises z in place, destroys it, and rethrows what a callback threw.
 nlopt_opt make_slsqp(unsigned n, nlopt_func f, Impl& w, const double* lower, const double* upper,
@@ -652,11 +663,7 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   const GoalEval ev = evaluate_goals(*this, w, false);
   r.error = ev.position_error;
   r.orientation_error = ev.orientation_error;
-  if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
-  else if (code == NLOPT_MAXTIME_REACHED || (code == NLOPT_FORCED_STOP && w.cut)) r.status = IkStatus::Deadline;
-  else if (code == NLOPT_MAXEVAL_REACHED) r.status = IkStatus::MaxIterations;
-  else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
-  else r.status = IkStatus::Converged;
+  r.status = status_of(code, ev.hard > options_.feasible_tol, w.cut);
   r.objective = w.last_value;  // L_IK + soft terms at (x, y*), from the last evaluation (at z)
   r.iterations = evaluations;
   return r;
@@ -715,11 +722,7 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   scatter(*this, w.z.data(), w.y_full);
   detail::couple_full(*this, w, w.y_full);
   const GoalEval ev = evaluate_goals(*this, w, false);
-  if (ev.hard > options_.feasible_tol) r.status = IkStatus::Infeasible;
-  else if (code == NLOPT_MAXTIME_REACHED || (code == NLOPT_FORCED_STOP && w.cut)) r.status = IkStatus::Deadline;
-  else if (code == NLOPT_MAXEVAL_REACHED) r.status = IkStatus::MaxIterations;
-  else if (code == NLOPT_ROUNDOFF_LIMITED || code < 0) r.status = IkStatus::Roundoff;
-  else r.status = IkStatus::Converged;
+  r.status = status_of(code, ev.hard > options_.feasible_tol, w.cut);
   r.error = ev.position_error;
   r.orientation_error = ev.orientation_error;
   r.x = Eigen::Map<const Vector>(w.z.data(), q) / latent_scale_;

@@ -139,37 +139,25 @@ void bind_ik(py::module_& m) {
             // One projection per row of X[T, q] onto that frame's targets[T, 3E]
             // (and orientations[T, 4E], rows of NaN: none; empty: no orientation goals).
             const Index E = static_cast<Index>(s.effectors().size());
-            if (targets.cols() != 3 * E || X.rows() != targets.rows())
+            check_path_goals(targets, weights, orientations, orientation_weights, E);
+            if (X.rows() != targets.rows())
               throw std::invalid_argument("project needs targets [T, 3E] and X [T, q] with the same T");
-            const bool oriented = orientations.size() > 0;
-            if (oriented) {
-              if (orientations.rows() != targets.rows() || orientations.cols() != 4 * E)
-                throw std::invalid_argument("orientations must be [T, 4E]");
-              if (orientation_weights.size() != E)
-                throw std::invalid_argument("orientation_weights must have one entry per effector");
-            }
             Matrix Y(X.rows(), s.skeleton().feature_dim());
             Vector errors(X.rows()), angles(X.rows());
+            std::vector<IkStatus> statuses;
             py::gil_scoped_release release;
             IkWorkspace ws(s);
+            std::vector<IkGoal> goals;
             for (Index t = 0; t < X.rows(); ++t) {
-              Matrix tr(E, 3);
-              for (Index e = 0; e < E; ++e) tr.row(e) = targets.row(t).segment<3>(3 * e);
-              std::vector<IkGoal> goals = goals_from(tr, weights, Matrix(), Vector());
-              for (Index e = 0; oriented && e < E; ++e) {
-                const auto o = orientations.row(t).segment<4>(4 * e);
-                if (o.array().isNaN().all()) continue;
-                goals[static_cast<size_t>(e)].has_orientation = true;
-                goals[static_cast<size_t>(e)].orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
-                goals[static_cast<size_t>(e)].orientation_weight = orientation_weights[e];
-              }
+              frame_goals(targets, t, weights, orientations, orientation_weights, goals);
               const IkResult r = s.project(goals, X.row(t).transpose(), ws);
               Y.row(t) = r.y.transpose();
               errors[t] = r.error;
               angles[t] = r.orientation_error;
+              statuses.push_back(r.status);
             }
             py::gil_scoped_acquire gil;
-            return py::make_tuple(Y, errors, angles);
+            return py::make_tuple(Y, errors, angles, status_names(statuses));
           },
           py::arg("targets"), py::arg("weights"), py::arg("X"), py::arg("orientations") = Matrix(),
           py::arg("orientation_weights") = Vector())

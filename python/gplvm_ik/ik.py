@@ -278,11 +278,9 @@ class IKSolver:
         o = as_orientations(orientations, len(t), self.effectors)
         Xf = as_matrix("X", X, shape_hint="[T, q]")
         t0 = time.perf_counter()
-        Y, errors, angles = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
+        Y, errors, angles, statuses = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
         ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         T = len(t)
-        statuses = ["converged" if e <= 1e-5 * self.scale and a <= 1e-5 else "infeasible"
-                    for e, a in zip(errors, angles)]
         return TrajectoryResult(X=np.asarray(Xf), Y=np.asarray(Y), errors=np.asarray(errors), statuses=statuses,
                                 iterations=np.ones(T, int), objectives=np.full(T, np.nan),
                                 ms_per_frame=np.full(T, ms), orientation_errors=np.asarray(angles))
@@ -378,7 +376,7 @@ class IKStreams:
 
     @property
     def threads(self) -> int:
-        """The threads a step spreads the avatars over (settable; None: every core)."""
+        """How many threads a step spreads the avatars over; settable, None meaning every core."""
         return self._core.threads
 
     @threads.setter

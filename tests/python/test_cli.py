@@ -46,6 +46,10 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
     assert "assuming 1000 mm per file unit (metres)" in r.stderr
     out = json.loads((tmp_path / "out.json").read_text())
     check_schema(out)
+    # The frame time by its tail, as the JSON has it.
+    for t in out["tests"]:
+        ms = t["ms_per_frame"]
+        assert f"ms/frame median {ms['median']:.3g}, p99 {ms['p99']:.3g}, max {ms['max']:.3g}" in r.stdout, r.stdout
     assert out["method"] == method and out["mm_per_unit"] == 1000.0 and len(out["tests"]) == 2
     assert (out["selection"] is None) == (method != "auto")
     assert out["tests"][1]["file"] == "catch0.bvh:5-25" and out["tests"][1]["frames"] == 20

@@ -96,7 +96,7 @@ def cmd_evaluate(args) -> int:
             f" {e['orientation_err_deg']['max']:.3g} deg" if "orientation_err_deg" in e else "")
             for n, e in t["effectors"].items())
         print(f"{t['file']}: largest goal errors {goal_errors}, pose error {t['pose_err_deg']['mean']:.3g} deg "
-              f"mean, {t['ms_per_frame']['median']:.3g} ms/frame ({how} units); {summary}")
+              f"mean, {_latency(t['ms_per_frame'])} ({how} units); {summary}")
     return 0
 
 
@@ -113,3 +113,10 @@ def _plot_poses(folder, method, result, train, test, targets, label, index=None,
     name = "fig4_poses.png" if index is None else f"fig4_poses_{index + 1}_{safe}.png"
     plots.pose_strip(folder / name, test.skeleton, figures, targets, title=f"Poses on {label} ({method})")
     return folder / name
+
+
+def _latency(ms: dict) -> str:
+    """A frame's time by its tail: the median, p99 and max, and the tail over the median."""
+    m = ms["median"]
+    ratios = f" ({ms['p99'] / m:.1f}x, {ms['max'] / m:.1f}x the median)" if m > 0 else ""
+    return f"ms/frame median {m:.3g}, p99 {ms['p99']:.3g}, max {ms['max']:.3g}{ratios}"
