@@ -505,6 +505,17 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
       const int cap = std::min({options_.max_evaluations, options_.restart_evaluations, restart_budget - restart_used});
       if (cap < 1) return;
+      if (options_.screen_restarts && !joint && best.status != IkStatus::Infeasible) {
+        // One evaluation at the seed, as the reduced search's first would be.
+        reset(w, *this, goals);
+        std::copy(xs.data(), xs.data() + xs.size(), w.seed_z.begin());
+        for (double& v : w.seed_z) v *= latent_scale_;
+        const double seed = reduced_objective(static_cast<unsigned>(xs.size()), w.seed_z.data(), nullptr, &w);
+        if (w.error) std::rethrow_exception(w.error);
+        ++evaluations;
+        ++restart_used;
+        if (seed >= objective_scale_ * best.objective) return;
+      }
       w.start_options.max_evaluations = cap;
       IkResult r = solve_from(goals, xs, ys, workspace);
       restart_used += r.iterations;

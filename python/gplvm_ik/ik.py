@@ -162,7 +162,8 @@ class IKSolver:
                  weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
                  restarts: int = 2, restart_evaluations: int = 15, shared_restart_budget: bool = False,
                  formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
-                 dynamics_weight: float = 1.0, velocity_from_previous: bool = False, reach_margin: float = 0.5):
+                 dynamics_weight: float = 1.0, velocity_from_previous: bool = False, reach_margin: float = 0.5,
+                 screen_restarts: bool = False):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -177,6 +178,7 @@ class IKSolver:
         opts.restarts = int(restarts)
         opts.restart_evaluations = int(restart_evaluations)
         opts.shared_restart_budget = bool(shared_restart_budget)
+        opts.screen_restarts = bool(screen_restarts)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         opts.velocity_from_previous = bool(velocity_from_previous)

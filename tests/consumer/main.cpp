@@ -20,9 +20,11 @@
 //   gplvm_ik_consumer parallel MODEL SKELETON TARGETS.csv THREADS
 //       THREADS paths (the targets, each shifted a little), solved one by
 //       one, then at once: by IkSolver::solve_trajectories and by THREADS
-//       std::threads sharing one solver, each with its own IkStream. Exit 0
-//       when every answer is bit-identical to the serial one (the
-//       ThreadSanitizer run of `make sanitize` uses this).
+//       std::threads sharing one solver, each with its own IkStream, and as
+//       THREADS avatars of one scene stepped together by an IkStreams (its
+//       per-frame latency printed). Exit 0 when every answer is
+//       bit-identical to the serial one (the ThreadSanitizer run of
+//       `make sanitize` uses this).
 // Numbers are written with 17 significant digits (exact).
 #include <gplvm_ik/gplvm_ik.hpp>
 
@@ -197,12 +199,32 @@ int main(int argc, char** argv) {
           streamed[i] = stream.steps(paths[i], w);
         });
       for (auto& th : pool) th.join();
-      bool same = true;
+      // The same paths as avatars of one scene: an IkStreams stepped once a
+      // frame for all of them, on THREADS threads that wait between frames.
+      const auto K = static_cast<gplvm_ik::Index>(paths.size()), T = targets.rows();
+      gplvm_ik::IkStreams avatars(solver, K, static_cast<unsigned>(threads));
+      std::vector<gplvm_ik::IkResult> results;
+      std::vector<double> frame_ms;
+      gplvm_ik::Matrix frame(K, 3);
+      bool same_avatars = true;
+      for (gplvm_ik::Index t = 0; t < T; ++t) {
+        for (gplvm_ik::Index k = 0; k < K; ++k) frame.row(k) = paths[static_cast<size_t>(k)].row(t);
+        const auto start = std::chrono::steady_clock::now();
+        avatars.step(frame, w, gplvm_ik::Matrix(), gplvm_ik::Vector(), results);
+        frame_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        for (gplvm_ik::Index k = 0; k < K; ++k)
+          same_avatars = same_avatars && results[static_cast<size_t>(k)].y == serial[static_cast<size_t>(k)].Y.row(t).transpose();
+      }
+      std::sort(frame_ms.begin(), frame_ms.end());
+      bool same = same_avatars;
       for (size_t i = 0; i < paths.size(); ++i)
         same = same && serial[i].Y == pooled[i].Y && serial[i].X == pooled[i].X && serial[i].Y == streamed[i].Y &&
                serial[i].X == streamed[i].X;
       std::printf("gplvm_ik %s: %d paths of %lld frames on %d threads: parallel = serial %s\n", gplvm_ik::kVersion,
                   threads, static_cast<long long>(targets.rows()), threads, same ? "(bit-identical)" : "DIFFER");
+      std::printf("%lld avatars stepped together (IkStreams, %u threads): per frame p50 %.3f  p99 %.3f  max %.3f ms\n",
+                  static_cast<long long>(K), avatars.threads(), frame_ms[frame_ms.size() / 2],
+                  frame_ms[static_cast<size_t>(0.99 * static_cast<double>(frame_ms.size() - 1) + 0.5)], frame_ms.back());
       return same ? 0 : 1;
     }
     std::cerr << "usage: gplvm_ik_consumer predict MODEL X.csv OUT.csv\n"

@@ -112,3 +112,19 @@ def test_a_refused_step_changes_no_avatar(avatars):
     want = alone(solver, paths)
     for k in range(K):
         assert_same(got[k], want[k][1])
+
+
+def test_a_cpp_host_steps_avatars_together_as_it_steps_them_alone(avatars, tmp_path, consumer_binary):
+    """tests/consumer's parallel mode: K paths solved one by one, on threads,
+    and as K avatars of one IkStreams, bit for bit; it prints the per-frame
+    latency of the avatars' step."""
+    import subprocess
+    model, sk, _, paths, _ = avatars
+    model.save(tmp_path / "m.gplvm")
+    sk.save(tmp_path / "m.skel")
+    np.savetxt(tmp_path / "targets.csv", paths[0, :, 0], delimiter=",")
+    r = subprocess.run([consumer_binary, "parallel", tmp_path / "m.gplvm", tmp_path / "m.skel",
+                        tmp_path / "targets.csv", "3"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "parallel = serial (bit-identical)" in r.stdout
+    assert "3 avatars stepped together (IkStreams, 3 threads): per frame p50" in r.stdout, r.stdout
