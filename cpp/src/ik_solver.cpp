@@ -234,6 +234,7 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
   }
   if (options_.max_evaluations < 1) detail::fail("max_evaluations must be >= 1");
   if (options_.restart_evaluations < 1) detail::fail("restart_evaluations must be >= 1");
+  if (options_.screen_evaluations < 0) detail::fail("screen_evaluations must be >= 0");
   y_fixed_ = model.mean();
   // Bounds on z = [x, ya]: the latent cloud and the pose range, widened.
   const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim();
@@ -505,22 +506,21 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
       const int cap = std::min({options_.max_evaluations, options_.restart_evaluations, restart_budget - restart_used});
       if (cap < 1) return;
-      if (options_.screen_restarts && !joint && best.status != IkStatus::Infeasible) {
-        // One evaluation at the seed, as the reduced search's first would be.
-        reset(w, *this, goals);
-        std::copy(xs.data(), xs.data() + xs.size(), w.seed_z.begin());
-        for (double& v : w.seed_z) v *= latent_scale_;
-        const double seed = reduced_objective(static_cast<unsigned>(xs.size()), w.seed_z.data(), nullptr, &w);
-        if (w.error) std::rethrow_exception(w.error);
-        ++evaluations;
-        ++restart_used;
-        if (seed >= objective_scale_ * best.objective) return;
-      }
-      w.start_options.max_evaluations = cap;
+      const int trial = options_.screen_evaluations;
+      w.start_options.max_evaluations = trial > 0 ? std::min(trial, cap) : cap;
       IkResult r = solve_from(goals, xs, ys, workspace);
       restart_used += r.iterations;
       evaluations += r.iterations;
-      if (better(r, best)) best = std::move(r);
+      if (!better(r, best)) return;  // (a trial that does not beat the answer so far ends here)
+      if (trial > 0 && trial < cap && r.status == IkStatus::MaxIterations && time_left()) {
+        // A promising trial: its search goes on from where it stopped.
+        w.start_options.max_evaluations = cap - r.iterations;
+        IkResult more = solve_from(goals, r.x, r.y, workspace);
+        restart_used += more.iterations;
+        evaluations += more.iterations;
+        if (better(more, r)) r = std::move(more);
+      }
+      best = std::move(r);
     };
     // Where the motion would go next (the dynamics' mean) and where the
     // learned pose-to-latent map puts the previous pose: starts that know

@@ -83,7 +83,7 @@ void bind_ik(py::module_& m) {
       .def_readwrite("restarts", &IkOptions::restarts)
       .def_readwrite("restart_evaluations", &IkOptions::restart_evaluations)
       .def_readwrite("shared_restart_budget", &IkOptions::shared_restart_budget)
-      .def_readwrite("screen_restarts", &IkOptions::screen_restarts)
+      .def_readwrite("screen_evaluations", &IkOptions::screen_evaluations)
       .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
       .def_readwrite("velocity_from_previous", &IkOptions::velocity_from_previous)
       .def_readwrite("reach_margin", &IkOptions::reach_margin)

@@ -120,6 +120,10 @@ class IKSolver:
     (or the warm start's own count, if more), so a frame costs at most about
     twice its warm start: a tighter tail for interactive hosts, at some cost
     in poses (bc on the unseen shot: 10.60 -> 12.19 degrees).
+    ``screen_evaluations=k`` gives every restart a trial of k evaluations
+    first, and searches on only from trials that already beat the answer so
+    far: 1.3-2.2x faster frames, but on the unseen rig trials the pose error
+    rose by up to 13% with k = 5 (docs/benchmarks), so off by default.
     ``weights`` (one per effector, default 0): 0 makes a goal a hard
     equality constraint, w > 0 a soft penalty w |p - target|^2 (for targets
     that may be out of reach); ``orientation_weights`` do the same for
@@ -163,7 +167,7 @@ class IKSolver:
                  restarts: int = 2, restart_evaluations: int = 15, shared_restart_budget: bool = False,
                  formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
                  dynamics_weight: float = 1.0, velocity_from_previous: bool = False, reach_margin: float = 0.5,
-                 screen_restarts: bool = False):
+                 screen_evaluations: int = 0):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -178,7 +182,7 @@ class IKSolver:
         opts.restarts = int(restarts)
         opts.restart_evaluations = int(restart_evaluations)
         opts.shared_restart_budget = bool(shared_restart_budget)
-        opts.screen_restarts = bool(screen_restarts)
+        opts.screen_evaluations = int(screen_evaluations)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         opts.velocity_from_previous = bool(velocity_from_previous)

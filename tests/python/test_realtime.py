@@ -142,3 +142,19 @@ def test_the_starts_after_the_warm_one_share_one_budget_per_frame(catches, cap):
     assert np.sum(free.iterations) >= np.sum(path.iterations)
     if cap == 15:  # four restarts of up to 15 each, against max(15, the warm start's) together
         assert np.max(free.iterations) > np.max(path.iterations)
+
+
+def test_restart_trials_meet_the_goals_with_fewer_evaluations(catches, model):
+    """screen_evaluations: restarts that do not beat the answer after a short
+    trial stop there; the goals are still met, and no frame takes more
+    evaluations than the full restarts would."""
+    sk = catches.skeleton
+    targets = sk.effector_positions(datasets.synthetic_catches(n_trials=1, seed=3).poses.Y[:30])
+    full = gplvm_ik.IKSolver(model, sk).solve_trajectory(targets)
+    trial = gplvm_ik.IKSolver(model, sk, screen_evaluations=2).solve_trajectory(targets)
+    assert "infeasible" not in trial.statuses and np.max(trial.errors) < 1e-6
+    assert np.sum(trial.iterations) < np.sum(full.iterations)
+    same = gplvm_ik.IKSolver(model, sk, screen_evaluations=0).solve_trajectory(targets)
+    np.testing.assert_array_equal(same.Y, full.Y)
+    with pytest.raises(ValueError, match="screen_evaluations must be >= 0"):
+        gplvm_ik.IKSolver(model, sk, screen_evaluations=-1)

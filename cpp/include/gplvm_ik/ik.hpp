@@ -65,12 +65,14 @@ struct IkOptions {
   // page), at some cost in poses (the shot with back constraints: 10.60 ->
   // 12.19 degrees), so off by default.
   bool shared_restart_budget = false;
-  // Before a restart's search (reduced formulation), one evaluation at its
-  // seed: a seed whose projected pose already scores worse than the answer
-  // so far (L_IK, goals met) is not searched from. Most restarts end above
-  // the warm start's answer on a smooth path, and they are most of a
-  // frame's time; the screen keeps the ones that start better.
-  bool screen_restarts = false;
+  // A trial of each restart before its search: the restart first runs
+  // screen_evaluations objective evaluations, and goes on (from where the
+  // trial ended, with the rest of its restart_evaluations) only if its
+  // answer already beats the answer so far (goals met first, then L_IK).
+  // Most restarts end above the warm start's answer on a smooth path, and
+  // they are most of a frame's time. 0: no trial (each restart searches its
+  // full budget).
+  int screen_evaluations = 0;
   // Scales the dynamics prior of a model with dynamics in solve_trajectory
   // (1: the model's own predictive density; 0: dynamics ignored).
   double dynamics_weight = 1.0;

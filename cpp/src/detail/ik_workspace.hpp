@@ -32,7 +32,6 @@ struct IkWorkspace::Impl {
         x(s.likelihood().latent_dim()),
         z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
         best_z(z.size()),
-        seed_z(static_cast<size_t>(s.likelihood().latent_dim())),
         distance(static_cast<size_t>(s.num_candidates())),
         // Sized in place: copying a fresh LDLT reads its unset info field.
         soft_ldlt(6 * static_cast<Index>(s.effectors().size())),
@@ -75,7 +74,6 @@ struct IkWorkspace::Impl {
   Matrix J;       // [3, D]
   Vector gx, gy, ya, x;
   std::vector<double> z, best_z;
-  std::vector<double> seed_z;  // [q] a restart's seed, screened (IkOptions::screen_restarts)
   std::vector<std::pair<double, Index>> distance;  // restart candidates
   // Reduced formulation: the projection of f(x) onto the goals.
   Matrix Jh, Js, B;       // [3H, Da], [3S, Da], [Da, 3H]
