@@ -23,6 +23,15 @@ DlsSolver::DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::
     detail::fail("home_pose must have D = " + std::to_string(skeleton.feature_dim()) + " entries; got " +
                  std::to_string(home_.size()));
   detail::require_finite("home_pose", home_);
+  const Index D = skeleton.feature_dim();
+  if (options_.lower.size() != options_.upper.size() || (options_.lower.size() != 0 && options_.lower.size() != D))
+    detail::fail("the pose box (lower, upper) must be empty or have D = " + std::to_string(D) + " entries each");
+  if (options_.lower.size() > 0) {
+    if (options_.lower.array().isNaN().any() || options_.upper.array().isNaN().any())
+      detail::fail("the pose box must not hold NaN (use +-infinity for a free side)");
+    if ((options_.lower.array() > options_.upper.array()).any())
+      detail::fail("the pose box must have lower <= upper in every entry");
+  }
   if (effectors.empty()) detail::fail("IK needs at least one effector");
   for (const std::string& name : effectors) {
     effectors_.push_back(skeleton.effector_index(name));
@@ -37,6 +46,12 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, Skel
 
 IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, const VectorRef& home,
                           SkeletonWorkspace& ws, const MatrixRef& orientation_row) const {
+  return solve_within(target_row, y0, home, ws, orientation_row, options_.lower, options_.upper);
+}
+
+IkResult DlsSolver::solve_within(const MatrixRef& target_row, const VectorRef& y0, const VectorRef& home,
+                                 SkeletonWorkspace& ws, const MatrixRef& orientation_row, const VectorRef& lower,
+                                 const VectorRef& upper) const {
   const auto start = std::chrono::steady_clock::now();
   const Index E = static_cast<Index>(effectors_.size()), D = skeleton_->feature_dim();
   // Which effectors carry an orientation goal this frame (all four entries NaN: none).
@@ -51,7 +66,8 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, cons
     }
   }
   const Index O = static_cast<Index>(oriented.size()), rows = 3 * (E + O);
-  Vector y = y0, err(rows), step(D);
+  const bool boxed = lower.size() > 0;
+  Vector y = boxed ? Vector(Vector(y0).cwiseMax(lower).cwiseMin(upper)) : Vector(y0), err(rows), step(D);
   Matrix J(rows, D), Je(3, D), Jw(3, D);
   const double lambda2 = std::pow(options_.damping * scale_, 2);
   // Orientation rows in length units (angle times the skeleton's size), so
@@ -121,6 +137,10 @@ IkResult DlsSolver::solve(const MatrixRef& target_row, const VectorRef& y0, cons
       const Eigen::LDLT<Matrix> ldlt(JJt);
       step = J.transpose() * ldlt.solve(err) + to_home - J.transpose() * ldlt.solve(J * to_home);
       trial = y + step;
+      if (boxed) {
+        trial = trial.cwiseMax(lower).cwiseMin(upper);
+        step = trial - y;
+      }
       residual(trial, trial_err, false);
       const double next = trial_err.squaredNorm();
       accepted = next <= current || (met && next <= met_sq);

@@ -75,8 +75,8 @@ double project(const IkSolver& s, Impl& w, double s2) {
   // length) the start is f(x) plus its correction y* - f: the same
   // solution, a few Gauss-Newton iterations sooner.
   const bool near = w.have_offset && s.model().kernel().gamma * (w.x - w.offset_x).squaredNorm() < 0.04;
-  if (near) w.ya = (w.likelihood.f + w.offset).cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
-  else w.ya = w.likelihood.f.cwiseMax(s.pose_lower()).cwiseMin(s.pose_upper());
+  if (near) w.ya = (w.likelihood.f + w.offset).cwiseMax(w.pose_lower).cwiseMin(w.pose_upper);
+  else w.ya = w.likelihood.f.cwiseMax(w.pose_lower).cwiseMin(w.pose_upper);
   couple_velocities(s, w, w.ya);  // a path's velocity entries follow the pose (ik_velocity.cpp)
   double best_hard = std::numeric_limits<double>::infinity(), best_phi = 0;
   w.best_ya = w.ya;
@@ -147,7 +147,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
       }
       bool held = false;
       for (Index k = 0; k < da; ++k) {
-        const bool low = w.ya[k] <= s.pose_lower()[k] && w.step[k] < 0, high = w.ya[k] >= s.pose_upper()[k] && w.step[k] > 0;
+        const bool low = w.ya[k] <= w.pose_lower[k] && w.step[k] < 0, high = w.ya[k] >= w.pose_upper[k] && w.step[k] > 0;
         if ((low || high) && w.P[k] != 0.0) {
           w.P[k] = 0.0;
           held = true;
@@ -194,10 +194,10 @@ double project(const IkSolver& s, Impl& w, double s2) {
     const bool done = (nh == 0 || met) && size <= tol * std::sqrt(2.0 * phi) + rounding;
     w.col = w.ya;  // this iterate
     w.ya += w.step;
-    for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], s.pose_lower()[k], s.pose_upper()[k]);
+    for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], w.pose_lower[k], w.pose_upper[k]);
     couple_velocities(s, w, w.ya);
     if (done) break;
-    anderson(w, w2, s2, it, s.pose_lower(), s.pose_upper());
+    anderson(w, w2, s2, it, w.pose_lower, w.pose_upper);
     couple_velocities(s, w, w.ya);
   }
   // The final iterate's goals were not measured yet: measure once more.

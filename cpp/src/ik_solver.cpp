@@ -21,6 +21,22 @@ const char* to_string(IkStatus status) {
   return "unknown";
 }
 
+const char* to_string(RootMode mode) {
+  switch (mode) {
+    case RootMode::Free: return "free";
+    case RootMode::Bounded: return "bounded";
+    case RootMode::Fixed: return "fixed";
+  }
+  return "unknown";
+}
+
+RootMode root_mode_from_string(const std::string& name) {
+  if (name == "free") return RootMode::Free;
+  if (name == "bounded") return RootMode::Bounded;
+  if (name == "fixed") return RootMode::Fixed;
+  throw std::invalid_argument("root must be one of 'free', 'bounded', 'fixed'; got '" + name + "'");
+}
+
 IkWorkspace::IkWorkspace(const IkSolver& solver) : impl_(std::make_unique<Impl>(solver)) {}
 IkWorkspace::~IkWorkspace() = default;
 
@@ -253,6 +269,47 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     lower_[q + k] = (lo - pad - mu) * wk;
     upper_[q + k] = (hi + pad - mu) * wk;
   }
+  // The bounds from the data (IkOptions::root, joint_limits): the root's
+  // entries (its translation and quaternion columns) and the other rotated
+  // joints' quaternion columns.
+  if (!(std::isfinite(options_.root_margin) && options_.root_margin >= 0))
+    detail::fail("root_margin must be finite and >= 0");
+  if (!(std::isfinite(options_.root_pad) && options_.root_pad >= 0)) detail::fail("root_pad must be finite and >= 0");
+  if (!(std::isfinite(options_.limit_margin) && options_.limit_margin >= 0))
+    detail::fail("limit_margin must be finite and >= 0");
+  {
+    const Index D = skeleton.feature_dim();
+    // Per column: 0 not bounded, 1 a root translation, 2 a root rotation, 3 a joint's rotation.
+    std::vector<int> kind(static_cast<size_t>(D), 0);
+    for (Index j = 0; j < skeleton.num_joints(); ++j) {
+      const bool root = skeleton.parents()[static_cast<size_t>(j)] == -1;
+      if (root && skeleton.translation_slot(j) >= 0)
+        for (Index c = 0; c < 3; ++c) kind[static_cast<size_t>(skeleton.translation_slot(j) + c)] = 1;
+      if (skeleton.rotation_slot(j) >= 0)
+        for (Index c = 0; c < 4; ++c) kind[static_cast<size_t>(skeleton.rotation_slot(j) + c)] = root ? 2 : 3;
+    }
+    std::vector<Index> active_of(static_cast<size_t>(D), -1);
+    for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(likelihood_.active()[static_cast<size_t>(k)])] = k;
+    const bool root_boxed = options_.root != RootMode::Free;
+    for (Index col = 0; col < D; ++col) {
+      const int c = kind[static_cast<size_t>(col)];
+      const Index k = active_of[static_cast<size_t>(col)];
+      if (c == 0) continue;
+      const bool boxed = c == 3 ? options_.joint_limits : root_boxed;
+      if (c != 3 && k >= 0) root_active_.push_back(k);
+      if (!boxed) continue;
+      boxed_columns_.emplace_back(col, k);
+      if (k < 0 || (c != 3 && options_.root != RootMode::Bounded)) continue;  // constant, or set per frame (Fixed)
+      // The training range widened by the margin of itself (and root_pad on
+      // the root's translation), tighter than the search's own bounds.
+      const double lo = model.Y().col(col).minCoeff(), hi = model.Y().col(col).maxCoeff();
+      const double pad = c == 3 ? options_.limit_margin * (hi - lo)
+                                : options_.root_margin * (hi - lo) + (c == 1 ? options_.root_pad : 0.0);
+      const double wk = model.w()[col], mu = model.mean()[col];
+      lower_[q + k] = (lo - pad - mu) * wk;
+      upper_[q + k] = (hi + pad - mu) * wk;
+    }
+  }
   // sigma^2 >= 1/beta: scaling L_IK by 1/beta keeps its curvature near 1.
   objective_scale_ = 1.0 / model.kernel().beta;
   pose_lower_.resize(da);
@@ -356,6 +413,11 @@ IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRe
   if (x.size() != q) detail::fail("x must have q = " + std::to_string(q) + " entries; got " + std::to_string(x.size()));
   detail::require_finite("x", x);
   reset(w, *this, goals);
+  // No start pose: a Fixed root is the model's (within the solver's bounds).
+  w.lower = lower_;
+  w.upper = upper_;
+  w.pose_lower = pose_lower_;
+  w.pose_upper = pose_upper_;
   w.final_projection = true;
   std::vector<double> z(static_cast<size_t>(q));
   for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * latent_scale_;
@@ -442,6 +504,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
                          IkWorkspace& workspace, const LatentPrior& prior, const Vector* previous) const {
   const auto start = std::chrono::steady_clock::now();
   check_goals(goals);
+  frame_bounds(y0, *workspace.impl_);
   Impl& w = *workspace.impl_;
   set_previous(w, previous);
   const Index q = likelihood_.latent_dim();
@@ -585,6 +648,27 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   return best;
 }
 
+void IkSolver::frame_bounds(const VectorRef& y0, IkWorkspace::Impl& w) const {
+  if (boxed_columns_.empty()) return;
+  if (w.lower.size() != lower_.size() || w.reach_lower.size() != skeleton_->feature_dim())
+    detail::fail("the workspace belongs to another solver");
+  if (y0.size() != skeleton_->feature_dim())
+    detail::fail("y0 must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " +
+                 std::to_string(y0.size()));
+  const Index q = likelihood_.latent_dim();
+  if (options_.root == RootMode::Fixed)
+    for (const Index k : root_active_) {
+      const Index col = likelihood_.active()[static_cast<size_t>(k)];
+      w.pose_lower[k] = w.pose_upper[k] = y0[col];
+      w.lower[q + k] = w.upper[q + k] = (y0[col] - model_->mean()[col]) * model_->w()[col];
+    }
+  // A reach keeps to the same box (a constant entry at its value).
+  for (const auto& [col, k] : boxed_columns_) {
+    w.reach_lower[col] = k < 0 ? y_fixed_[col] : w.pose_lower[k];
+    w.reach_upper[col] = k < 0 ? y_fixed_[col] : w.pose_upper[k];
+  }
+}
+
 void IkSolver::reach(const std::vector<IkGoal>& goals, const Vector& y0, IkResult& best,
                      IkWorkspace::Impl& w) const {
   // The hard goals only, in DlsSolver's rows (NaN: none); soft goals stay
@@ -617,11 +701,16 @@ void IkSolver::reach(const std::vector<IkGoal>& goals, const Vector& y0, IkResul
   // DLS moves every entry, the model's constant ones too; the workspace's
   // pose keeps those at their values for the solves that follow.
   w.reach_saved = w.y_full;
+  const bool free = options_.root == RootMode::Free, boxed = !boxed_columns_.empty();
   for (const Vector* from : starts) {
-    const IkResult r = oriented ? reach_->solve(w.reach_targets, *from, best.y, w.skeleton, w.reach_orientations)
-                                : reach_->solve(w.reach_targets, *from, best.y, w.skeleton);
-    // A reach that flies the root beyond the margin is no reach of the body.
-    if ((r.y.head(R).array() < reach_lower_.array()).any() || (r.y.head(R).array() > reach_upper_.array()).any())
+    // A Bounded or Fixed root and limited joints stay in their box; a Free
+    // root may not leave the search's bounds by more than the margin: such
+    // a reach is no reach of the body.
+    const Matrix none;
+    const IkResult r = reach_->solve_within(w.reach_targets, *from, best.y, w.skeleton,
+                                            oriented ? MatrixRef(w.reach_orientations) : MatrixRef(none),
+                                            boxed ? w.reach_lower : Vector(), boxed ? w.reach_upper : Vector());
+    if (free && ((r.y.head(R).array() < reach_lower_.array()).any() || (r.y.head(R).array() > reach_upper_.array()).any()))
       continue;
     w.y_full = r.y;
     detail::couple_full(*this, w, w.y_full);
@@ -653,10 +742,10 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
   reset(w, *this, goals);
   double z[16];  // q is small (the model's latent dimension)
   if (q > 16) detail::fail("the reduced IK formulation supports latent dimensions up to 16");
-  for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
+  for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, w.lower[c], w.upper[c]);
   std::copy(z, z + q, w.best_z.begin());
   const nlopt_result code =
-      run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, lower_.data(), upper_.data(), w.start_options), z, w);
+      run(make_slsqp(static_cast<unsigned>(q), reduced_objective, w, w.lower.data(), w.upper.data(), w.start_options), z, w);
   // The pose at the answer; an infeasible end falls back to the closest point seen.
   const int evaluations = w.evaluations;
   w.final_projection = true;
@@ -700,18 +789,18 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   Impl& w = *workspace.impl_;
   reset(w, *this, goals);
   for (Index c = 0; c < q; ++c)
-    w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * latent_scale_, lower_[c], upper_[c]);
+    w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * latent_scale_, w.lower[c], w.upper[c]);
   for (Index k = 0; k < da; ++k) {
     const Index col = likelihood_.active()[static_cast<size_t>(k)];
     w.z[static_cast<size_t>(q + k)] =
-        std::clamp((y0[col] - model_->mean()[col]) * model_->w()[col], lower_[q + k], upper_[q + k]);
+        std::clamp((y0[col] - model_->mean()[col]) * model_->w()[col], w.lower[q + k], w.upper[q + k]);
   }
   w.best_z = w.z;
 
   unsigned hard = 0;
   for (const IkGoal& g : goals)
     hard += (g.has_position && g.weight <= 0 ? 3 : 0) + (g.has_orientation && g.orientation_weight <= 0 ? 3 : 0);
-  nlopt_opt opt = make_slsqp(static_cast<unsigned>(n), objective, w, lower_.data(), upper_.data(), options_);
+  nlopt_opt opt = make_slsqp(static_cast<unsigned>(n), objective, w, w.lower.data(), w.upper.data(), options_);
   if (hard > 0) {
     // Position rows in file units, orientation rows in (half-angle) radians.
     std::vector<double> tol;

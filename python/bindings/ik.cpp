@@ -84,6 +84,13 @@ void bind_ik(py::module_& m) {
       .def_readwrite("restart_evaluations", &IkOptions::restart_evaluations)
       .def_readwrite("shared_restart_budget", &IkOptions::shared_restart_budget)
       .def_readwrite("screen_evaluations", &IkOptions::screen_evaluations)
+      .def_property(
+          "root", [](const IkOptions& o) { return std::string(to_string(o.root)); },
+          [](IkOptions& o, const std::string& name) { o.root = root_mode_from_string(name); })
+      .def_readwrite("root_margin", &IkOptions::root_margin)
+      .def_readwrite("root_pad", &IkOptions::root_pad)
+      .def_readwrite("joint_limits", &IkOptions::joint_limits)
+      .def_readwrite("limit_margin", &IkOptions::limit_margin)
       .def_readwrite("dynamics_weight", &IkOptions::dynamics_weight)
       .def_readwrite("velocity_from_previous", &IkOptions::velocity_from_previous)
       .def_readwrite("reach_margin", &IkOptions::reach_margin)
@@ -233,14 +240,17 @@ void bind_ik(py::module_& m) {
 
   py::class_<DlsSolver>(m, "DlsSolver")
       .def(py::init([](const Skeleton& skel, const VectorRef& home, std::vector<std::string> effectors, double damping,
-                       int max_iterations) {
+                       int max_iterations, const VectorRef& lower, const VectorRef& upper) {
              DlsSolver::Options o;
+             o.lower = lower;
+             o.upper = upper;
              o.damping = damping;
              o.max_iterations = max_iterations;
              return DlsSolver(skel, home, std::move(effectors), o);
            }),
            py::arg("skeleton"), py::arg("home_pose"), py::arg("effectors"), py::arg("damping") = 1e-3,
-           py::arg("max_iterations") = 200, py::keep_alive<1, 2>())
+           py::arg("max_iterations") = 200, py::arg("lower") = Vector(), py::arg("upper") = Vector(),
+           py::keep_alive<1, 2>())
       .def("solve_trajectory", py::overload_cast<const MatrixRef&>(&DlsSolver::solve_trajectory, py::const_),
            py::arg("targets"), py::call_guard<py::gil_scoped_release>())
       .def("solve_trajectory",

@@ -4,6 +4,7 @@ reference (method.md section 6), and the oracle diagnostic."""
 from __future__ import annotations
 
 import time
+from typing import Optional
 
 import numpy as np
 from scipy.optimize import minimize
@@ -12,7 +13,19 @@ from gplvm_ik import _core
 from gplvm_ik._arrays import as_matrix, as_vector
 from gplvm_ik._goal_arrays import as_orientations, as_targets
 from gplvm_ik.ik import IKSolver, TrajectoryResult
+from gplvm_ik.bounds import LIMIT_MARGIN, ROOT_MARGIN, ROOT_PAD_MM, pose_box
 from gplvm_ik.skeleton import Skeleton
+
+
+def _pose_box(skeleton, train_poses, start_pose, **bounds):
+    """gplvm_ik.bounds.pose_box, the training poses checked (and asked for when a bound needs their range)."""
+    if train_poses is None and (bounds["root"] == "bounded" or bounds["limits"] == "data"):
+        raise ValueError(f"root={bounds['root']!r}, limits={bounds['limits']!r} need the training poses "
+                         "(train_poses) whose ranges they keep to")
+    Y = None if train_poses is None else as_matrix("train_poses", train_poses, shape_hint="[N, D]")
+    if Y is not None and Y.shape[1] != skeleton.feature_dim:
+        raise ValueError(f"train_poses have D = {Y.shape[1]} entries; the skeleton's poses {skeleton.feature_dim}")
+    return pose_box(skeleton, Y, start_pose, **bounds)
 
 
 class DLSSolver:
@@ -22,12 +35,20 @@ class DLSSolver:
     Same skeleton, targets and result type as ``IKSolver``."""
 
     def __init__(self, skeleton: Skeleton, home_pose, effectors=("right_hand",), *,
-                 damping: float = 1e-3, max_iterations: int = 200):
+                 damping: float = 1e-3, max_iterations: int = 200, root: str = "free", limits: str = "off",
+                 train_poses=None, root_margin: float = ROOT_MARGIN, root_pad_mm: float = ROOT_PAD_MM,
+                 limit_margin: float = LIMIT_MARGIN, mm_per_unit: Optional[float] = None):
+        """``root`` and ``limits`` as ``IKSolver`` takes them (gplvm_ik.bounds;
+        "bounded" and "data" need ``train_poses`` [N, D], whose ranges they
+        keep to; "fixed" keeps home's root): every step stays in that box."""
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
         self.home_pose = as_vector("home_pose", home_pose)
+        lower, upper = _pose_box(skeleton, train_poses, self.home_pose, root=root, limits=limits,
+                                 root_margin=root_margin, root_pad_mm=root_pad_mm, limit_margin=limit_margin,
+                                 mm_per_unit=mm_per_unit)
         self._core = _core.DlsSolver(skeleton.core, self.home_pose, self.effectors, float(damping),
-                                     int(max_iterations))
+                                     int(max_iterations), lower, upper)
 
     def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:
         """Targets [T, 3] (or [T, E, 3]); ``orientations`` as
@@ -45,7 +66,9 @@ class NearestPoseSolver:
     The lookup is a brute-force search; its time is added to each frame's."""
 
     def __init__(self, data, skeleton: Skeleton, effectors=("right_hand",), *, damping: float = 1e-3,
-                 max_iterations: int = 200):
+                 max_iterations: int = 200, root: str = "free", limits: str = "off",
+                 root_margin: float = ROOT_MARGIN, root_pad_mm: float = ROOT_PAD_MM,
+                 limit_margin: float = LIMIT_MARGIN, mm_per_unit: Optional[float] = None):
         Y = data.Y if hasattr(data, "Y") else data
         self.Y = as_matrix("Y", Y, shape_hint="[N, D]")
         if self.Y.shape[1] != skeleton.feature_dim:
@@ -55,7 +78,13 @@ class NearestPoseSolver:
         self.effectors = [str(e) for e in effectors]
         # [N, 3E] training effector positions under this skeleton.
         self._points = np.hstack([skeleton.effector_positions(self.Y, e) for e in self.effectors])
-        self._core = _core.DlsSolver(skeleton.core, self.Y[0], self.effectors, float(damping), int(max_iterations))
+        # root and limits as DLSSolver takes them, the ranges from ``data``;
+        # "fixed": the training data's mean root (the lookup's poses each bring their own).
+        lower, upper = _pose_box(skeleton, self.Y, self.Y.mean(axis=0), root=root, limits=limits,
+                                 root_margin=root_margin, root_pad_mm=root_pad_mm, limit_margin=limit_margin,
+                                 mm_per_unit=mm_per_unit)
+        self._core = _core.DlsSolver(skeleton.core, self.Y[0], self.effectors, float(damping), int(max_iterations),
+                                     lower, upper)
 
     def lookup(self, targets) -> np.ndarray:
         """Indices [T] of the training poses whose stacked effector positions

@@ -14,6 +14,8 @@ from gplvm_ik._arrays import as_float, as_matrix, as_vector
 from gplvm_ik._goal_arrays import as_frame_goals, as_orientations, as_targets
 from gplvm_ik._progress import ProgressBar
 from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.bounds import (LIMIT_MARGIN, ROOT_MARGIN, ROOT_PAD_MM, check_limits, check_margin, check_root_mode,
+                             root_pad)
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -147,6 +149,16 @@ class IKSolver:
     ``restarts=0`` is the paper's method exactly). A goal only a flying
     body would meet stays ``"infeasible"``.
 
+    ``root`` ("free", "bounded" or "fixed"; see ``gplvm_ik.bounds``) says
+    where the root may go: free as any other entry (the default), within its
+    training range widened by ``root_margin`` of it and ``root_pad_mm``
+    (converted with ``mm_per_unit``, inferred from the skeleton's size when
+    None) on the translation, or fixed at each frame's start pose.
+    ``limits="data"`` keeps each modelled joint's quaternion within its
+    training range widened by ``limit_margin`` of it (``"off"``, the
+    default: within the range widened by itself). A goal that needs more is
+    then reported ``"infeasible"``, with the pose reaching toward it.
+
     With velocity columns in the poses (``to_features(velocities=True)``)
     IK solves for them with the pose, free (the GP's estimate; default), or
     with ``velocity_from_previous=True`` fixed at each frame of a path
@@ -167,7 +179,9 @@ class IKSolver:
                  restarts: int = 2, restart_evaluations: int = 15, shared_restart_budget: bool = False,
                  formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
                  dynamics_weight: float = 1.0, velocity_from_previous: bool = False, reach_margin: float = 0.5,
-                 screen_evaluations: int = 0):
+                 screen_evaluations: int = 0, root: str = "free", limits: str = "off",
+                 root_margin: float = ROOT_MARGIN, root_pad_mm: float = ROOT_PAD_MM,
+                 limit_margin: float = LIMIT_MARGIN, mm_per_unit: Optional[float] = None):
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
@@ -183,6 +197,13 @@ class IKSolver:
         opts.restart_evaluations = int(restart_evaluations)
         opts.shared_restart_budget = bool(shared_restart_budget)
         opts.screen_evaluations = int(screen_evaluations)
+        self.root, self.limits = check_root_mode(root), check_limits(limits)
+        opts.root = self.root
+        opts.root_margin = check_margin("root_margin", as_float("root_margin", root_margin))
+        opts.joint_limits = self.limits == "data"
+        opts.limit_margin = check_margin("limit_margin", as_float("limit_margin", limit_margin))
+        if self.root == "bounded":
+            opts.root_pad = root_pad(skeleton, as_float("root_pad_mm", root_pad_mm), mm_per_unit)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         opts.velocity_from_previous = bool(velocity_from_previous)

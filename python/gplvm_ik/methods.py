@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 import types
 from dataclasses import dataclass
-from typing import Callable, Dict, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -28,7 +28,9 @@ class Problem:
     training poses, ``model`` the fitted model (None for a method without
     one); ``restarts`` the IK's (None: the method's default),
     ``velocity_from_previous`` the IK's rule for velocity columns (see
-    IKSolver), ``progress`` a progress bar on stderr."""
+    IKSolver), ``progress`` a progress bar on stderr, ``bounds`` the bound
+    keywords every solver takes (``root``, ``limits``, their margins,
+    ``mm_per_unit``; see gplvm_ik.bounds; None: a free root, no limits)."""
     model: Optional[ScaledGPLVM]
     train: PoseData
     test: PoseData
@@ -38,6 +40,12 @@ class Problem:
     restarts: Optional[int] = None
     velocity_from_previous: bool = False
     progress: bool = False
+    bounds: Optional[Mapping[str, Any]] = None
+
+    @property
+    def bound_options(self) -> Dict[str, Any]:
+        """The bound keywords, as a dict (empty: a free root, no limits)."""
+        return dict(self.bounds or {})
 
 
 @dataclass(frozen=True)
@@ -83,7 +91,7 @@ def _prior_ik(problem: Problem, default_restarts: int) -> TrajectoryResult:
         raise ValueError("IK with the learned prior needs a fitted model")
     restarts = default_restarts if problem.restarts is None else problem.restarts
     solver = IKSolver(problem.model, problem.test.skeleton, list(problem.effectors), restarts=restarts,
-                      velocity_from_previous=problem.velocity_from_previous)
+                      velocity_from_previous=problem.velocity_from_previous, **problem.bound_options)
     return solver.solve_trajectory(problem.targets, progress=problem.progress, orientations=problem.orientations)
 
 
@@ -99,14 +107,15 @@ def _paper_ik(problem: Problem) -> TrajectoryResult:
 
 @_register("dls", summary="classical IK")
 def _dls(problem: Problem) -> TrajectoryResult:  # from the home pose
-    return DLSSolver(problem.test.skeleton, home_pose(problem.train), list(problem.effectors)).solve_trajectory(
+    return DLSSolver(problem.test.skeleton, home_pose(problem.train), list(problem.effectors),
+                     train_poses=problem.train.Y, **problem.bound_options).solve_trajectory(
         problem.targets, problem.orientations)
 
 
 @_register("nn", summary="nearest training pose then DLS")
 def _nearest_pose(problem: Problem) -> TrajectoryResult:
-    return NearestPoseSolver(problem.train, problem.test.skeleton, list(problem.effectors)).solve_trajectory(
-        problem.targets, problem.orientations)
+    return NearestPoseSolver(problem.train, problem.test.skeleton, list(problem.effectors),
+                             **problem.bound_options).solve_trajectory(problem.targets, problem.orientations)
 
 
 # The other kinds of model, solved as sgplvm is.
@@ -150,18 +159,20 @@ def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progre
 
 def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bool = False,
                goals: Goals = Goals(), restarts: Optional[int] = None,
-               velocity_from_previous: bool = False) -> Tuple[TrajectoryResult, np.ndarray]:
+               velocity_from_previous: bool = False,
+               bounds: Optional[Mapping[str, Any]] = None) -> Tuple[TrajectoryResult, np.ndarray]:
     """Solves the goals' path along ``test`` (its effectors' true positions,
     and orientations where asked) with ``test``'s own skeleton and the
     registered ``method``; returns (result, targets [T, E, 3]). ``restarts``:
     the IK's, for a learned method (default: 0 for paper, else 2);
     ``velocity_from_previous``: the IK's rule for velocity columns (see
-    IKSolver). ValueError for an unknown method, or no ``model`` for a
+    IKSolver); ``bounds`` the bound keywords of every solver (see
+    Problem). ValueError for an unknown method, or no ``model`` for a
     method that needs one."""
     m = lookup(method)
     if m.needs_model and model is None:
         raise ValueError(f"method {method} needs a fitted model")
     targets = goals.targets(test)
     problem = Problem(model, train, test, tuple(goals.effectors), targets, goals.orientations(test), restarts,
-                      velocity_from_previous, progress)
+                      velocity_from_previous, progress, bounds)
     return m.solve(problem), targets

@@ -176,6 +176,82 @@ TEST(IkSolver, AGoalBeyondThePoseBoundsThatClassicalIkMeetsIsReached) {
   }
 }
 
+TEST(IkSolver, ABoundedOrFixedRootAndJointLimitsHoldInBothFormulations) {
+  // The far target of MeetsReachableTargetsAndFlagsUnreachableOnes: met
+  // free only by moving the root 4.4 m (with a loose reach margin).
+  // Bounded, the root stays within its training range widened by 10% and
+  // the pad; fixed, at y0's; with the limits every joint within its range
+  // widened by 10%; the frame is missed.
+  Fixture f = make_fixture();
+  const Matrix& Y = f.model.Y();
+  for (const IkFormulation form : {IkFormulation::Reduced, IkFormulation::Joint})
+    for (const RootMode mode : {RootMode::Bounded, RootMode::Fixed}) {
+      IkOptions o;
+      o.formulation = form;
+      o.root = mode;
+      o.root_pad = 0.05;
+      o.joint_limits = true;
+      o.reach_margin = 100;  // so only the bounds keep the root home
+      IkSolver solver(f.model, f.skeleton, {"tip"}, o);
+      IkWorkspace ws(solver);
+      const Vector x0 = solver.home_latent(), y0 = solver.predicted_pose(x0);
+      const IkResult r = solver.solve({{Eigen::Vector3d(5.0, 0, 0), 0.0}}, x0, y0, ws);
+      EXPECT_EQ(r.status, IkStatus::Infeasible) << to_string(r.status);
+      for (Index c = 0; c < f.skeleton.feature_dim(); ++c) {
+        const double lo = Y.col(c).minCoeff(), hi = Y.col(c).maxCoeff();
+        const double pad = 0.1 * (hi - lo) + (c < 3 ? 0.05 : 0.0) + 1e-12;
+        if (mode == RootMode::Fixed && c < 7) {
+          EXPECT_NEAR(r.y[c], y0[c], 1e-12) << c;
+        } else {
+          EXPECT_GE(r.y[c], lo - pad) << c;
+          EXPECT_LE(r.y[c], hi + pad) << c;
+        }
+      }
+      // Free of bounds the same solver's root flies to the target.
+      IkOptions free = o;
+      free.root = RootMode::Free;
+      free.joint_limits = false;
+      const IkSolver flying(f.model, f.skeleton, {"tip"}, free);
+      IkWorkspace wf(flying);
+      EXPECT_GT(flying.solve({{Eigen::Vector3d(5.0, 0, 0), 0.0}}, x0, y0, wf).y.head(3).norm(), 4.0);
+    }
+  IkOptions bad;
+  bad.limit_margin = -0.5;
+  EXPECT_THROW(IkSolver(f.model, f.skeleton, {"tip"}, bad), std::invalid_argument);
+  bad = IkOptions();
+  bad.root_margin = NAN;
+  EXPECT_THROW(IkSolver(f.model, f.skeleton, {"tip"}, bad), std::invalid_argument);
+  EXPECT_EQ(root_mode_from_string("bounded"), RootMode::Bounded);
+  EXPECT_THROW(root_mode_from_string("floating"), std::invalid_argument);
+}
+
+TEST(DlsSolver, KeepsEveryStepInItsBox) {
+  Fixture f = make_fixture();
+  DlsSolver::Options o;
+  const Index D = f.skeleton.feature_dim();
+  o.lower = Vector::Constant(D, -std::numeric_limits<double>::infinity());
+  o.upper = Vector::Constant(D, std::numeric_limits<double>::infinity());
+  o.lower.head(3).setConstant(-0.1);
+  o.upper.head(3).setConstant(0.1);
+  const DlsSolver dls(f.skeleton, f.model.mean(), {"tip"}, o);
+  SkeletonWorkspace sw(f.skeleton);
+  const IkResult r = dls.solve(Eigen::RowVector3d(5.0, 0, 0), f.model.mean(), sw);
+  EXPECT_EQ(r.status, IkStatus::Infeasible);
+  EXPECT_LE(r.y.head(3).cwiseAbs().maxCoeff(), 0.1 + 1e-15);
+  const DlsSolver unboxed(f.skeleton, f.model.mean(), {"tip"});
+  EXPECT_NE(unboxed.solve(Eigen::RowVector3d(5.0, 0, 0), f.model.mean(), sw).status, IkStatus::Infeasible);
+  DlsSolver::Options wrong = o;
+  wrong.lower = Vector::Zero(3);
+  EXPECT_THROW(DlsSolver(f.skeleton, f.model.mean(), {"tip"}, wrong), std::invalid_argument);
+  wrong = o;
+  wrong.lower[5] = 1.0;
+  wrong.upper[5] = 0.0;
+  EXPECT_THROW(DlsSolver(f.skeleton, f.model.mean(), {"tip"}, wrong), std::invalid_argument);
+  wrong = o;
+  wrong.lower[4] = NAN;
+  EXPECT_THROW(DlsSolver(f.skeleton, f.model.mean(), {"tip"}, wrong), std::invalid_argument);
+}
+
 TEST(IkSolver, MeetsOrientationGoalsInBothFormulations) {
   Fixture f = make_fixture();
   for (IkFormulation form : {IkFormulation::Reduced, IkFormulation::Joint}) {

@@ -15,7 +15,7 @@ from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests",
-        "effectors", "orientation_goals", "joints", "selection", "velocities"}
+        "effectors", "orientation_goals", "joints", "selection", "velocities", "root", "limits"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
              "ms_per_frame", "converged_fraction", "goals", "effectors", "goal_status"}
 
@@ -280,3 +280,24 @@ def test_without_matplotlib_the_figures_ask_for_the_plots_extra(catch_files, tmp
             "except MissingExtraError as e:\n    print(e)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
     assert r.stdout.strip() == "plotting needs matplotlib, which is not installed: pip install 'gplvm_ik[plots]'"
+
+
+def test_evaluate_and_solve_take_the_bounds(tmp_path, catch_files, catch_model_file):
+    """--root and --limits reach every method and the JSON says which; a bad
+    margin is one line, exit 2, before any work."""
+    js = tmp_path / "m.json"
+    for method in ("sgplvm", "nn", "dls"):
+        r = run("evaluate", "--train", *map(str, catch_files[:2]), "--test", str(catch_files[3]), "--method", method,
+                "--max-iters", "20", "--root", "fixed", "--limits", "data", "--json", str(js), "--quiet")
+        assert r.returncode == 0, r.stderr
+        out = json.loads(js.read_text())
+        assert (out["root"], out["limits"]) == ("fixed", "data")
+    r = run("evaluate", "--train", *map(str, catch_files[:2]), "--test", str(catch_files[3]), "--method", "dls",
+            "--root", "bounded", "--root-margin", "-1", "--json", str(tmp_path / "bad.json"), "--quiet")
+    assert r.returncode == 2 and "--root-margin must be finite and >= 0" in r.stderr
+    assert not (tmp_path / "bad.json").exists()
+    r = run("solve", "--model", str(catch_model_file), "--bvh", str(catch_files[3]), "--root", "fixed",
+            "--out", str(tmp_path / "s"), "--quiet", "--allow-missed")
+    assert r.returncode == 0, r.stderr
+    Y = np.loadtxt(tmp_path / "s.csv", delimiter=",", skiprows=1, usecols=range(2, 9))  # the root's entries
+    np.testing.assert_allclose(Y, np.broadcast_to(Y[0], Y.shape), atol=1e-9)

@@ -19,6 +19,10 @@ class DlsSolver {
     double tol = 1e-7;             // relative goal tolerance
     double home_gain = 0.5;        // null-space step toward home per iteration
     double step_tol = 1e-10;       // relative: stop when steps become this small
+    // A box on the pose entries, [D] each (empty: none; +-infinity: that
+    // side free): every step is clamped into it, so a bounded root stays
+    // within its bounds and a fixed one (lower = upper) where it is.
+    Vector lower, upper;
   };
   DlsSolver(const Skeleton& skeleton, const VectorRef& home_pose, std::vector<std::string> effectors,
             Options options);
@@ -42,6 +46,11 @@ class DlsSolver {
   // orientations_row [1, 4E] or empty.
   IkResult solve(const MatrixRef& targets_row, const VectorRef& y0, const VectorRef& home, SkeletonWorkspace& ws,
                  const MatrixRef& orientations_row = Matrix()) const;
+  // The same within the box lower[D], upper[D] instead of Options' (the
+  // learned IK's reach, whose root box changes per frame).
+  IkResult solve_within(const MatrixRef& targets_row, const VectorRef& y0, const VectorRef& home,
+                        SkeletonWorkspace& ws, const MatrixRef& orientations_row, const VectorRef& lower,
+                        const VectorRef& upper) const;
 
  private:
   const Skeleton* skeleton_;

@@ -35,6 +35,16 @@ enum class IkFormulation {
   Joint,
 };
 
+// Where the root (the translation and rotation entries of the skeleton's
+// root joint) may go: Free, as every other entry (within the search's pose
+// bounds, and a reach's margin); Bounded, within its training range widened
+// by root_margin of that range on each side (and root_pad more on the
+// translation); Fixed, at the frame's start pose (the previous answer along
+// a path, so at the path's start).
+enum class RootMode { Free, Bounded, Fixed };
+const char* to_string(RootMode mode);
+RootMode root_mode_from_string(const std::string& name);  // "free" | "bounded" | "fixed"
+
 struct IkOptions {
   IkFormulation formulation = IkFormulation::Reduced;
   int max_evaluations = 300;      // objective evaluations per solve (SLSQP iterations are fewer)
@@ -73,6 +83,15 @@ struct IkOptions {
   // they are most of a frame's time. 0: no trial (each restart searches its
   // full budget).
   int screen_evaluations = 0;
+  RootMode root = RootMode::Free;
+  double root_margin = 0.1;  // Bounded: a fraction of each root entry's training range, each side (>= 0)
+  double root_pad = 0.0;     // Bounded: file units more on the root's translation, each side (>= 0)
+  // Joint limits from the data: each modelled joint's quaternion entries
+  // (every rotated joint but the root) within their training range widened
+  // by limit_margin of it on each side (off: within the search's own
+  // bounds, the range widened by itself).
+  bool joint_limits = false;
+  double limit_margin = 0.1;  // a fraction of each entry's training range (>= 0)
   // Scales the dynamics prior of a model with dynamics in solve_trajectory
   // (1: the model's own predictive density; 0: dynamics ignored).
   double dynamics_weight = 1.0;
@@ -245,9 +264,13 @@ class IkSolver {
   const ScaledGplvm& model() const { return *model_; }
   double objective_scale() const { return objective_scale_; }
   double latent_scale() const { return latent_scale_; }
-  // Bounds on the varying pose entries: the training range widened by itself.
+  // Bounds on the varying pose entries: the training range widened by
+  // itself; a Bounded root's entries within its own bounds (a Fixed root's
+  // are set per frame, in the workspace).
   const Vector& pose_lower() const { return pose_lower_; }
   const Vector& pose_upper() const { return pose_upper_; }
+  // The root's entries among the varying ones (indices into them).
+  const std::vector<Index>& root_active() const { return root_active_; }
   const Skeleton& skeleton() const { return *skeleton_; }
   const std::vector<Index>& effectors() const { return effectors_; }
   const IkOptions& options() const { return options_; }
@@ -268,6 +291,9 @@ class IkSolver {
   // A best answer that misses a hard goal, carried to the goals by damped
   // least squares (status Reached) where the body can meet them.
   void reach(const std::vector<IkGoal>& goals, const Vector& y0, IkResult& best, IkWorkspace::Impl& w) const;
+  // The frame's bounds into the workspace: the solver's, with a Fixed root's
+  // entries at y0's values.
+  void frame_bounds(const VectorRef& y0, IkWorkspace::Impl& w) const;
   // Goals met first, then the lower objective (or, both unmet, the smaller
   // error: the larger of the position error over the scale and the angle).
   bool better(const IkResult& a, const IkResult& b) const;
@@ -294,6 +320,11 @@ class IkSolver {
   // [3 R] for the skeleton's translated joints, in pose units.
   Vector reach_lower_, reach_upper_;
   Vector reach_home_;  // [D] the home pose, f(home_latent()): a reach's last start
+  std::vector<Index> root_active_;  // the root's varying entries (indices into the varying ones)
+  // The pose columns a Bounded or Fixed root or the joint limits box in (a
+  // reach keeps to the box): (column in y, its varying entry or -1 for a
+  // constant one, kept at its value).
+  std::vector<std::pair<Index, Index>> boxed_columns_;
   VelocityCoupling velocity_;
 };
 

@@ -65,6 +65,13 @@ struct IkWorkspace::Impl {
     offset_x.resize(s.likelihood().latent_dim());
     prior.mean = Vector::Zero(s.likelihood().latent_dim());
     reach_saved.resize(s.skeleton().feature_dim());
+    lower = s.lower_;
+    upper = s.upper_;
+    pose_lower = s.pose_lower_;
+    pose_upper = s.pose_upper_;
+    const Index D = s.skeleton().feature_dim();
+    reach_lower = Vector::Constant(D, -std::numeric_limits<double>::infinity());
+    reach_upper = Vector::Constant(D, std::numeric_limits<double>::infinity());
     reach_targets.resize(1, 3 * static_cast<Index>(s.effectors().size()));
     reach_orientations.resize(1, 4 * static_cast<Index>(s.effectors().size()));
   }
@@ -113,6 +120,10 @@ struct IkWorkspace::Impl {
   // The hard goals as DlsSolver takes them, for IkSolver::reach: [1, 3E], [1, 4E].
   Matrix reach_targets, reach_orientations;
   Vector reach_saved;  // [D] the workspace's pose, kept while a reach uses y_full
+  // This frame's bounds (IkSolver::frame_bounds): on z = [x, u] for SLSQP,
+  // on the varying pose entries for the projection, and on the whole pose
+  // [D] for a reach of a Bounded or Fixed root (+-infinity elsewhere).
+  Vector lower, upper, pose_lower, pose_upper, reach_lower, reach_upper;
   // The previous frame's solved pose [D], which fixes the velocity columns
   // (has_previous false, or a model without them: none).
   Vector previous;

@@ -12,7 +12,7 @@ from gplvm_ik import methods
 from gplvm_ik._extras import require
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.cli.files import load_spec, parse_spec, write_json
-from gplvm_ik.cli.options import length_unit, parse_joints, sparse_kind
+from gplvm_ik.cli.options import length_unit, parse_joints, bound_options, sparse_kind
 from gplvm_ik.cli.select import SELECTION_OPTIONS, run_selection, selection_grid
 from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.frame_status import FrameStatus
@@ -55,6 +55,7 @@ def cmd_evaluate(args) -> int:
     for s, data in tests:
         check_same_layout(train, data, s.label)
     mm, how = length_unit(args, train.skeleton)
+    bounds = bound_options(args)
     if how != "given":
         print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({how[len('inferred: '):]}); pass "
               "--mm-per-unit to set it", file=sys.stderr)
@@ -73,14 +74,15 @@ def cmd_evaluate(args) -> int:
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
            "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
-           "joints": train.modelled_joints, "velocities": args.velocities,
+           "joints": train.modelled_joints, "velocities": args.velocities, "root": args.root, "limits": args.limits,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm),
            "selection": None if chosen is None else chosen.to_dict(), "tests": []}
     summaries = []  # per test path: which frames missed a hard goal
     for k, (spec, data) in enumerate(tests):
         result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
-                                     restarts=restarts, velocity_from_previous=args.velocities == "fixed")
+                                     restarts=restarts, velocity_from_previous=args.velocities == "fixed",
+                                     bounds=bounds)
         metrics = test_metrics(method, result, data, spec.label, mm, model, train, goals)
         status = FrameStatus.of(result, data.skeleton, goals.effectors, targets, mm, goals.orientations(data))
         metrics["goal_status"] = status.to_dict()

@@ -9,6 +9,7 @@ from typing import Optional, Tuple
 from gplvm_ik import rigs
 from gplvm_ik._extras import require
 from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
+from gplvm_ik.bounds import LIMIT_MARGIN, LIMITS, ROOT_MARGIN, ROOT_MODES, ROOT_PAD_MM
 from gplvm_ik.skeleton import Skeleton
 from gplvm_ik.units import infer_mm_per_unit
 
@@ -159,6 +160,41 @@ def add_velocity_rule_argument(p) -> None:
                    help="for a model with velocity columns: leave them to the model or fix them from the previous "
                         "frame along a path (default: the rule gplvm-ik select scored the model with, in its "
                         ".selection.json, else free)")
+
+
+def add_bound_arguments(p) -> None:
+    """--root, --root-margin, --root-pad-mm, --limits, --limit-margin: bounds from the data (gplvm_ik.bounds)."""
+    p.add_argument("--root", default="free", choices=ROOT_MODES,
+                   help="where the root (the hips: translation and rotation) may go: free as any joint, bounded "
+                        "within its range in the training poses widened by --root-margin and --root-pad-mm, or "
+                        "fixed at the start pose's (default %(default)s)")
+    p.add_argument("--root-margin", type=float, default=ROOT_MARGIN, metavar="F",
+                   help="with --root bounded: widen each root entry's training range by F of itself on each side "
+                        "(default %(default)s)")
+    p.add_argument("--root-pad-mm", type=float, default=ROOT_PAD_MM, metavar="MM",
+                   help="with --root bounded: and the root's translation by MM millimetres more on each side "
+                        "(default %(default)s)")
+    p.add_argument("--limits", default="off", choices=LIMITS,
+                   help="joint limits: data keeps each modelled joint's rotation (its quaternion's entries) within "
+                        "its range in the training poses widened by --limit-margin; off, none but the search's own "
+                        "(default %(default)s)")
+    p.add_argument("--limit-margin", type=float, default=LIMIT_MARGIN, metavar="F",
+                   help="with --limits data: widen each joint's training range by F of itself on each side "
+                        "(default %(default)s)")
+
+
+def bound_options(args) -> dict:
+    """Every solver's bound keywords (root, limits, root_margin, root_pad_mm,
+    limit_margin, mm_per_unit: --mm-per-unit, else inferred per skeleton)
+    from the options; CommandError for a margin or pad that is not finite
+    and >= 0."""
+    for flag, value in (("--root-margin", args.root_margin), ("--root-pad-mm", args.root_pad_mm),
+                        ("--limit-margin", args.limit_margin)):
+        if not (value >= 0 and value != float("inf")):
+            raise CommandError(f"{flag} must be finite and >= 0; got {value:g}")
+    return {"root": args.root, "limits": args.limits, "root_margin": float(args.root_margin),
+            "root_pad_mm": float(args.root_pad_mm), "limit_margin": float(args.limit_margin),
+            "mm_per_unit": getattr(args, "mm_per_unit", None)}
 
 
 def add_restarts_argument(p) -> None:

@@ -8,7 +8,7 @@ import sys
 
 from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
-from gplvm_ik.cli.options import (add_allow_missed_argument, add_gltf_argument, add_goal_arguments,
+from gplvm_ik.cli.options import (add_allow_missed_argument, add_bound_arguments, add_gltf_argument, add_goal_arguments,
                                   add_mm_per_unit_argument, add_model_argument, add_quiet_argument,
                                   add_restarts_argument, add_sparse_arguments, add_training_arguments,
                                   add_velocity_argument, add_velocity_rule_argument)
@@ -86,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     paths.add_argument("--bvh", metavar="FILE", help="take the goals' path (and skeleton) of this BVH file")
     add_goal_arguments(solve)
     add_restarts_argument(solve)
+    add_bound_arguments(solve)
     add_velocity_rule_argument(solve)
     solve.add_argument("--out", default="solved", metavar="STEM",
                        help="output stem: writes STEM.csv (per frame the latent point, the pose and its status: ok "
@@ -112,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_goal_arguments(batch)
     add_gltf_argument(batch, "also write DIR/STEM_ik.glb (glTF 2.0) per clip")
     add_restarts_argument(batch)
+    add_bound_arguments(batch)
     add_velocity_rule_argument(batch)
     add_allow_missed_argument(batch)
     add_quiet_argument(batch)
@@ -131,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument("--port", type=int, default=8765, help="port, 0: any free one (default %(default)s)")
     pose.add_argument("--max-ms", type=float, default=8.0, metavar="MS",
                       help="time budget per answer, in ms (default %(default)s, within one 60 Hz display frame)")
+    add_bound_arguments(pose)
     pose.add_argument("--no-budget", action="store_true", help="no time budget: every answer fully converged")
     pose.set_defaults(func=cmd_pose)
 
@@ -142,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_training_arguments(ev)
     add_mm_per_unit_argument(ev)
     add_goal_arguments(ev)
+    add_bound_arguments(ev)
     add_velocity_argument(ev)
     add_sparse_arguments(ev)
     add_selection_arguments(ev)

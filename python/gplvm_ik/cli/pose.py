@@ -9,7 +9,7 @@ import sys
 
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.cli.files import load_spec, parse_spec
-from gplvm_ik.cli.options import parse_joints
+from gplvm_ik.cli.options import parse_joints, bound_options
 from gplvm_ik.methods import fit_model
 from gplvm_ik.mocap import PoseData, subsample
 from gplvm_ik.model import ScaledGPLVM
@@ -26,6 +26,7 @@ def cmd_pose(args) -> int:
     from gplvm_ik.pose import PoseModel
     if args.model and args.train:
         raise CommandError("give --model (with --skeleton) or --train, not both")
+    bounds = bound_options(args)
     if args.train:
         joints = parse_joints(args.joints)
         data = subsample(PoseData.concatenate([load_spec(parse_spec(s), joints=joints) for s in args.train]),
@@ -48,6 +49,7 @@ def cmd_pose(args) -> int:
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"gplvm-ik pose: warning: serving on {args.host}, not only this machine: anyone who can reach "
               f"{args.host}:{args.port} can drive the solver", file=sys.stderr)
-    shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps)
+    shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps,
+                       bounds=bounds)
     server.serve(shared, args.host, args.port)
     return 0

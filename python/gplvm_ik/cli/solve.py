@@ -15,7 +15,7 @@ from gplvm_ik.batch import solve_clips
 from gplvm_ik.bvh import write_bvh
 from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
 from gplvm_ik.cli.files import load_spec, parse_spec, status_path, write_csv, write_status
-from gplvm_ik.cli.options import dask_client, gltf_wanted, length_unit, parse_joints
+from gplvm_ik.cli.options import dask_client, gltf_wanted, length_unit, parse_joints, bound_options
 from gplvm_ik.cli.targets import read_targets
 from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.frame_status import FrameStatus
@@ -85,7 +85,7 @@ def cmd_solve(args) -> int:
                            "it was trained on another rig or joint set (see --joints)")
     mm, unit = length_unit(args, skeleton)
     result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
-                      velocity_from_previous=_velocity_rule(args)).solve_trajectory(
+                      velocity_from_previous=_velocity_rule(args), **bound_options(args)).solve_trajectory(
         targets, progress=not args.quiet, orientations=orientations)
     status = FrameStatus.of(result, skeleton, goals.effectors, targets, mm, orientations)
     out = pathlib.Path(args.out)
@@ -139,7 +139,8 @@ def cmd_batch(args) -> int:
     try:
         results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
                               orientations=orientations, effectors=list(goals.effectors),
-                              restarts=_ik_restarts(args), velocity_from_previous=_velocity_rule(args))
+                              restarts=_ik_restarts(args), velocity_from_previous=_velocity_rule(args),
+                              **bound_options(args))
     finally:
         if client is not None:
             client.close()

@@ -93,7 +93,7 @@ class PoseModel:
     each stream has its own workspace), and the page's fixed data."""
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, *, max_ms: Optional[float] = None,
-                 fps: float = 25.0, restarts: int = 2):
+                 fps: float = 25.0, restarts: int = 2, bounds: Optional[dict] = None):
         if not model.is_fitted:
             raise ValueError("the model is not fitted")
         if model.Y.shape[1] != skeleton.feature_dim:
@@ -103,6 +103,7 @@ class PoseModel:
             raise ValueError("the skeleton has no effectors to drag")
         self.model, self.skeleton = model, skeleton
         self.max_ms, self.fps, self.restarts = max_ms, float(fps), int(restarts)
+        self.bound_options = dict(bounds or {})  # IKSolver's bound keywords (gplvm_ik.bounds; none: free, no limits)
         self.effectors: List[str] = list(skeleton.effectors)
         self._solvers: Dict[Tuple[str, ...], IKSolver] = {}
         self._lock = threading.Lock()
@@ -124,7 +125,8 @@ class PoseModel:
         with self._lock:
             s = self._solvers.get(effectors)
             if s is None:
-                s = IKSolver(self.model, self.skeleton, effectors, max_ms=self.max_ms, restarts=self.restarts)
+                s = IKSolver(self.model, self.skeleton, effectors, max_ms=self.max_ms, restarts=self.restarts,
+                             **self.bound_options)
                 self._solvers[effectors] = s
             return s
 
