@@ -5,16 +5,17 @@ left out in turn, a model (q = 2, both arms modelled, ``joints="arms"``) of
 500 frames of the other five; solving the unseen trial with the right hand
 and with both hands + head, by the learned IK (default), the lookup + DLS
 and DLS from home, each with the root free, bounded (its training range
-widened by 10% and 2 cm, the defaults) and fixed. For each: the mean pose
+widened by 10% and 2 cm, the defaults) and fixed, and with the joint limits
+off and from the data (each joint's range widened by 10%). For each: the mean pose
 error (degrees) and its change against free, the frames whose goals the
 solver meets, and the frames free meets that the mode misses (a goal the
 body can reach made unreachable by the bound), on the trial's own targets
 and with its middle third raised 25 cm (a jump above every training frame,
 as an unseen jump shot is).
 
-A default other than free would have to raise no mean pose error by more
-than 1% and miss no goal free meets; the last lines say whether bounded
-does.
+A default other than free / off would have to raise no mean pose error by
+more than 1% and miss no goal free / off meets; the last lines say whether
+each does.
 
 Without ../shared/data/cmu it says so and stops (the synthetic catches'
 root stays within its training range: there is nothing to bound).
@@ -45,15 +46,16 @@ from bench_ik import SHARED  # noqa: E402
 
 EFFECTORS = ["right_hand", "left_hand", "head"]
 GOALS = {"right hand": EFFECTORS[:1], "both hands + head": EFFECTORS}
-MODES = ("free", "bounded", "fixed")
+# (root, limits): free and off first, the baseline of every other.
+MODES = (("free", "off"), ("bounded", "off"), ("fixed", "off"), ("free", "data"), ("bounded", "data"))
 LIFT = 25.0  # cm
 
 
-def solvers(model, train, test, effectors, root):
+def solvers(model, train, test, effectors, root, limits):
     sk = test.skeleton
-    return {"learned": gplvm_ik.IKSolver(model, sk, effectors, root=root),
-            "nn": NearestPoseSolver(train, sk, effectors, root=root),
-            "dls": DLSSolver(sk, home_pose(train), effectors, root=root, train_poses=train.Y)}
+    return {"learned": gplvm_ik.IKSolver(model, sk, effectors, root=root, limits=limits),
+            "nn": NearestPoseSolver(train, sk, effectors, root=root, limits=limits),
+            "dls": DLSSolver(sk, home_pose(train), effectors, root=root, limits=limits, train_poses=train.Y)}
 
 
 def main() -> int:
@@ -68,7 +70,7 @@ def main() -> int:
         return 0
     trials = {f.stem: gplvm_ik.load_bvh(f).to_features(joints="arms", effectors=EFFECTORS) for f in files}
     rows = []
-    print(f"{'unseen':6} {'goals':18} {'method':8} {'root':8} {'pose err (deg)':>14} {'vs free':>8} "
+    print(f"{'unseen':6} {'goals':18} {'method':8} {'root':8} {'limits':6} {'pose err (deg)':>14} {'vs free':>8} "
           f"{'met (own)':>9} {'lost (own)':>10} {'met (+25 cm)':>12} {'lost (+25 cm)':>13}")
     for held in trials:
         test = trials[held]
@@ -81,34 +83,37 @@ def main() -> int:
             raised[third:2 * third, :, 1] += LIFT
             free_met: dict = {}
             free_err: dict = {}
-            for root in MODES:
-                for method, solver in solvers(model, train, test, effectors, root).items():
-                    row = {"unseen": held, "goals": label, "method": method, "root": root, "frames": len(own)}
+            for root, limits in MODES:
+                base = (root, limits) == MODES[0]
+                for method, solver in solvers(model, train, test, effectors, root, limits).items():
+                    row = {"unseen": held, "goals": label, "method": method, "root": root, "limits": limits,
+                           "frames": len(own)}
                     for kind, targets in (("own", own), ("raised", raised)):
                         r = solver.solve_trajectory(targets)
                         met = np.asarray(r.statuses) != "infeasible"
-                        if root == "free":
+                        if base:
                             free_met[method, kind] = met
                         row[f"met_{kind}"] = int(met.sum())
                         row[f"lost_{kind}"] = int((free_met[method, kind] & ~met).sum())
                         if kind == "own":
                             row["pose_error_deg"] = float(pose_errors_deg(test.skeleton, r.Y, test.Y).mean())
-                    if root == "free":
+                    if base:
                         free_err[method] = row["pose_error_deg"]
                     row["vs_free_percent"] = 100.0 * (row["pose_error_deg"] / free_err[method] - 1.0)
                     rows.append(row)
-                    print(f"{held:6} {label:18} {method:8} {root:8} {row['pose_error_deg']:14.2f} "
+                    print(f"{held:6} {label:18} {method:8} {root:8} {limits:6} {row['pose_error_deg']:14.2f} "
                           f"{row['vs_free_percent']:+7.1f}% {row['met_own']:9d} {row['lost_own']:10d} "
                           f"{row['met_raised']:12d} {row['lost_raised']:13d}", flush=True)
-    for root in MODES[1:]:
-        mine = [r for r in rows if r["root"] == root]
+    for root, limits in MODES[1:]:
+        mine = [r for r in rows if (r["root"], r["limits"]) == (root, limits)]
         worst = max(mine, key=lambda r: r["vs_free_percent"])
         lost = sum(r["lost_own"] + r["lost_raised"] for r in mine)
         learned = [r["vs_free_percent"] for r in mine if r["method"] == "learned"]
-        print(f"{root}: the learned IK's mean pose error {np.mean(learned):+.1f}% against free on average, worst "
-              f"{worst['vs_free_percent']:+.1f}% ({worst['method']}, {worst['unseen']}, {worst['goals']}); frames "
-              f"free meets that {root} misses: {lost} (own and raised targets, every method); a default needs "
-              f"<= +1% and 0: {'yes' if worst['vs_free_percent'] <= 1.0 and lost == 0 else 'no'}")
+        print(f"root {root}, limits {limits}: the learned IK's mean pose error {np.mean(learned):+.1f}% against free "
+              f"/ off on average, worst {worst['vs_free_percent']:+.1f}% ({worst['method']}, {worst['unseen']}, "
+              f"{worst['goals']}); frames free / off meets that these miss: {lost} (own and raised targets, every "
+              f"method); a default needs <= +1% and 0: "
+              f"{'yes' if worst['vs_free_percent'] <= 1.0 and lost == 0 else 'no'}")
     pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     with open(args.json, "w") as f:
         json.dump({"data": "CMU trials on the Character Creator rig, both arms modelled, each left out of a model "
