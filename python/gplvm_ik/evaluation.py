@@ -20,6 +20,16 @@ def hand_errors(skeleton: Skeleton, Y, targets, effector: str = "right_hand") ->
     return np.linalg.norm(skeleton.effector_positions(Y, effector) - np.asarray(targets), axis=1)
 
 
+def effector_steps(skeleton: Skeleton, Y, effector: str) -> np.ndarray:
+    """How far the effector moves between consecutive poses of Y [T, D]:
+    |FK_e(y_t) - FK_e(y_{t-1})| for t >= 1 [T - 1] (file units). Of a
+    planted foot, its sliding per frame (0 when it stays)."""
+    Y = np.atleast_2d(Y)
+    if len(Y) < 2:
+        return np.zeros(0)
+    return np.linalg.norm(np.diff(skeleton.effector_positions(Y, effector), axis=0), axis=1)
+
+
 def orientation_errors_deg(skeleton: Skeleton, Y, orientations, effector: str) -> np.ndarray:
     """The angle (degrees) per frame [T] between the effector frame's world
     orientation in poses Y and the goal ``orientations`` [T, 4] (w, x, y, z)."""
@@ -93,8 +103,11 @@ def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, m
     ``method`` on ``test``, named ``label``), as ``gplvm-ik evaluate``
     writes them; with ``model`` and ``train``, also the latent jump ratio;
     with ``goals``, also each goal's error by FK of the solved poses against
-    the true path (``effectors``: name -> err_mm, and orientation_err_deg
-    where oriented)."""
+    its targets (``Goals.targets``: the true path, and for a planted
+    effector its plant) (``effectors``: name -> err_mm, orientation_err_deg
+    where oriented, and for a planted effector ``sliding_mm``, its
+    ``effector_steps`` in mm per frame, mean and max, and ``planted``, its
+    ``plant_from``)."""
     pose_err = pose_errors_deg(test.skeleton, result.Y, test.Y)
     step_err = pose_step_errors_deg(test.skeleton, result.Y, test.Y)
     jump = None
@@ -104,12 +117,16 @@ def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, m
     ms = result.ms_per_frame
     per_effector = {}
     if goals is not None:
-        for name in goals.effectors:
-            err = hand_errors(test.skeleton, result.Y, test.skeleton.effector_positions(test.Y, name), name)
-            entry = {"err_mm": _stats(err * mm_per_unit)}
+        targets = goals.targets(test)
+        for k, name in enumerate(goals.solved_effectors):
+            err = hand_errors(test.skeleton, result.Y, targets[:, k], name)
+            entry: dict = {"err_mm": _stats(err * mm_per_unit)}
             if name in goals.oriented:
                 entry["orientation_err_deg"] = _stats(orientation_errors_deg(
                     test.skeleton, result.Y, test.skeleton.effector_orientations(test.Y, name), name))
+            if name in goals.planted:
+                entry["sliding_mm"] = _stats(effector_steps(test.skeleton, result.Y, name) * mm_per_unit)
+                entry["planted"] = goals.plant_from
             per_effector[name] = entry
     return {
         "file": label,

@@ -152,8 +152,10 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
                goals: Goals = Goals(), restarts: Optional[int] = None,
                velocity_from_previous: bool = False) -> Tuple[TrajectoryResult, np.ndarray]:
     """Solves the goals' path along ``test`` (its effectors' true positions,
-    and orientations where asked) with ``test``'s own skeleton and the
-    registered ``method``; returns (result, targets [T, E, 3]). ``restarts``:
+    and orientations where asked; planted effectors held at their plant,
+    ``Goals.targets``) with ``test``'s own skeleton and the registered
+    ``method``; returns (result, targets [T, E + P, 3], in
+    ``goals.solved_effectors``' order). ``restarts``:
     the IK's, for a learned method (default: 0 for paper, else 2);
     ``velocity_from_previous``: the IK's rule for velocity columns (see
     IKSolver). ValueError for an unknown method, or no ``model`` for a
@@ -162,6 +164,6 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
     if m.needs_model and model is None:
         raise ValueError(f"method {method} needs a fitted model")
     targets = goals.targets(test)
-    problem = Problem(model, train, test, tuple(goals.effectors), targets, goals.orientations(test), restarts,
-                      velocity_from_previous, progress)
+    problem = Problem(model, train, test, tuple(goals.solved_effectors), targets, goals.orientations(test),
+                      restarts, velocity_from_previous, progress)
     return m.solve(problem), targets

@@ -18,7 +18,7 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Set, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -90,10 +90,13 @@ class Plan:
 class PoseModel:
     """What every connection shares: the model, the skeleton, one IKSolver
     per set of goal effectors (built on first use; solvers are read-only,
-    each stream has its own workspace), and the page's fixed data."""
+    each stream has its own workspace), and the page's fixed data.
+    ``planted`` effectors (feet) start every connection, and every return
+    home, pinned where the home pose has them, so they stay while the other
+    handles move (dragging one moves its pin)."""
 
     def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, *, max_ms: Optional[float] = None,
-                 fps: float = 25.0, restarts: int = 2):
+                 fps: float = 25.0, restarts: int = 2, planted: Sequence[str] = ()):
         if not model.is_fitted:
             raise ValueError("the model is not fitted")
         if model.Y.shape[1] != skeleton.feature_dim:
@@ -104,6 +107,11 @@ class PoseModel:
         self.model, self.skeleton = model, skeleton
         self.max_ms, self.fps, self.restarts = max_ms, float(fps), int(restarts)
         self.effectors: List[str] = list(skeleton.effectors)
+        self.planted: Tuple[str, ...] = tuple(str(e) for e in planted)
+        stray = [e for e in self.planted if e not in self.effectors]
+        if stray:
+            raise ValueError(f"cannot plant {', '.join(stray)}: the skeleton's effectors are "
+                             f"{', '.join(self.effectors)}")
         self._solvers: Dict[Tuple[str, ...], IKSolver] = {}
         self._lock = threading.Lock()
         first = self.solver(tuple(self.effectors[:1]))
@@ -145,7 +153,8 @@ class PoseModel:
         if self._init is None:
             gx, gy, var = plots.latent_grid(self.model, 72)
             self._init = {
-                "type": "init", "effectors": self.effectors, "parents": [int(p) for p in self.skeleton.parents],
+                "type": "init", "effectors": self.effectors, "planted": list(self.planted),
+                "parents": [int(p) for p in self.skeleton.parents],
                 "joint_names": self.skeleton.joint_names, "bounds": floats(self.bounds), "up": "y",
                 "fps": self.fps, "mm_per_unit": self.mm_per_unit, "max_ms": self.max_ms,
                 "latent": {"x0": float(gx[0, 0]), "x1": float(gx[0, -1]), "y0": float(gy[0, 0]),
@@ -176,6 +185,7 @@ class PoseSession:
         self.path_wanted = False
         self.keyframes: List[Keyframe] = []
         self.x, self.y = shared.home_x.copy(), shared.home_y.copy()
+        self._plant()
         self.stream: Optional[IKStream] = None
         self.stream_key: Optional[Tuple[str, ...]] = None
         self.path: Optional[dict] = None
@@ -281,7 +291,14 @@ class PoseSession:
         self.orientations.clear()
         self.dragging = None
         self.dirty = True
+        self._plant()
         return []
+
+    def _plant(self) -> None:
+        """Pin the planted effectors where the home pose has them."""
+        for name in self.shared.planted:
+            self.targets[name] = np.asarray(self.shared.skeleton.effector_positions(self.shared.home_y, name), float)
+            self.pinned.add(name)
 
     def _keyframe(self, msg) -> List[dict]:
         t = _number(msg["time"], "time")
