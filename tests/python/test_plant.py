@@ -2,6 +2,7 @@
 or the source motion's in each frame) as hard goals of their own, in every
 solver, with their sliding measured and their misses told."""
 
+import csv
 import json
 import pathlib
 
@@ -10,6 +11,8 @@ import pytest
 
 import gplvm_ik
 from gplvm_ik import PoseData, Skeleton
+from gplvm_ik.cli import main
+from gplvm_ik.cli.errors import EXIT_MISSED
 from gplvm_ik import evaluation
 from gplvm_ik.evaluation import effector_steps
 from gplvm_ik.frame_status import FrameStatus
@@ -150,6 +153,115 @@ def test_feet_planted_from_the_source_follow_it(rig):
     r, targets = solve_test("sgplvm", model, train, test, goals=Goals(REACH, planted=FEET, plant_from="source"))
     np.testing.assert_array_equal(targets[:, 3:], _feet(test, test.Y))
     assert (np.linalg.norm(_feet(test, r.Y) - _feet(test, test.Y), axis=2) * MM).max() < 1.0
+
+
+# -- the command line -----------------------------------------------------------------------------------------------
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@needs_cmu
+def test_evaluate_reports_sliding_and_the_planted_goals(tmp_path, capsys):
+    out = tmp_path / "e.json"
+    assert main(["evaluate", "--train", str(CMU / "002_05.bvh:0-100"), "--test", str(CMU / "002_06.bvh:100-120"),
+                 "--method", "dls", "--joints", "full", "--effectors", ",".join(REACH), "--plant", ",".join(FEET),
+                 "--json", str(out), "--quiet"]) == 0
+    report = json.loads(out.read_text())
+    assert report["planted"] == list(FEET) and report["plant_from"] == "first"
+    test = report["tests"][0]
+    for foot in FEET:
+        assert test["effectors"][foot]["planted"] == "first"
+        assert test["effectors"][foot]["sliding_mm"]["max"] < 1e-3 and test["effectors"][foot]["err_mm"]["max"] < 1e-3
+    assert test["goal_status"]["missed"] == 0
+    printed = capsys.readouterr().out
+    assert "left_foot sliding " in printed and "right_foot sliding " in printed and "mm/frame mean" in printed
+
+
+@needs_cmu
+@pytest.mark.parametrize("args, message", [
+    (["--plant", "left_fot"], "unknown effector 'left_fot'"),
+    (["--plant", "left_foot,right_hand"], "right_hand is both a goal with targets and planted"),
+    (["--plant-from", "source"], "it needs planted effectors (--plant)"),
+])
+def test_evaluate_refuses_bad_plants_in_one_line(tmp_path, capsys, args, message):
+    out = tmp_path / "e.json"
+    assert main(["evaluate", "--train", str(CMU / "002_05.bvh:0-100"), "--test", str(CMU / "002_06.bvh:100-120"),
+                 "--method", "dls", "--joints", "full", "--effectors", ",".join(REACH), "--json", str(out),
+                 "--quiet"] + args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def rig_model(tmp_path_factory):
+    """A model saved by gplvm-ik train on 100 frames of 002_05 with the legs modelled."""
+    if not (CMU / "002_05.bvh").is_file():
+        pytest.skip("../shared/data/cmu is not present")
+    path = tmp_path_factory.mktemp("rig") / "m.gplvm"
+    assert main(["train", "--bvh", str(CMU / "002_05.bvh:0-100"), "--joints", "full", "--max-iters", "60",
+                 "--out", str(path), "--quiet"]) == 0
+    return path
+
+
+def _shifted_targets(skeleton, Y, by_cm):
+    """Hands and head of poses Y [T, 3, 3], all moved ``by_cm`` sideways (x) from the third frame on: a step."""
+    t = np.stack([skeleton.effector_positions(Y, e) for e in REACH], axis=1)
+    t[2:, :, 0] += by_cm
+    return t
+
+
+@needs_cmu
+def test_solve_exits_3_when_planted_feet_cannot_stay_and_0_without_the_plant(rig_model, tmp_path, capsys):
+    """Hands and head 80 cm sideways: the free body steps there (the root
+    moves); with both feet planted it cannot, and those frames are missed,
+    the status naming the goal farthest off. Fails if the plant were ignored."""
+    skeleton = Skeleton.load(rig_model.with_suffix(".skel"))
+    Y = gplvm_ik.load_bvh(CMU / "002_05.bvh").to_features(joints="full").Y[40:46]
+    t = _shifted_targets(skeleton, Y, 80.0)
+    header = ",".join(f"{e}_{c}" for e in REACH for c in "xyz")
+    np.savetxt(tmp_path / "t.csv", t.reshape(len(t), -1), delimiter=",", header=header, comments="")
+    base = ["solve", "--model", str(rig_model), "--targets", str(tmp_path / "t.csv"), "--effectors", ",".join(REACH),
+            "--quiet"]
+    assert main(base + ["--out", str(tmp_path / "free")]) == 0
+    capsys.readouterr()
+    assert main(base + ["--plant", ",".join(FEET), "--out", str(tmp_path / "planted")]) == EXIT_MISSED
+    printed = capsys.readouterr()
+    assert "planted left_foot, right_foot where the first frame has them" in printed.out
+    assert "4 of 6 frames missed a hard goal (frames 2-5)" in printed.out
+    side = _rows(tmp_path / "planted.bvh.status.csv")
+    assert [row["status"] for row in side] == ["ok"] * 2 + ["missed"] * 4
+    assert {row["goal_effector"] for row in side[2:]} <= set(REACH + FEET)
+    # The feet stood where the first frame, solved without the plant, put them, in the frames that met the goals.
+    solved = np.loadtxt(tmp_path / "planted.csv", delimiter=",", skiprows=1, usecols=range(2, 2 + skeleton.feature_dim))
+    feet = np.stack([skeleton.effector_positions(solved, f) for f in FEET], axis=1)
+    assert (np.linalg.norm(feet[1] - feet[0], axis=1) * MM).max() < 1e-3
+    free = np.loadtxt(tmp_path / "free.csv", delimiter=",", skiprows=1, usecols=range(2, 2 + skeleton.feature_dim))
+    free_feet = np.stack([skeleton.effector_positions(free, f) for f in FEET], axis=1)
+    assert (np.linalg.norm(free_feet[-1] - free_feet[0], axis=1) * MM).min() > 300  # the free body stepped
+
+
+@needs_cmu
+def test_solve_refuses_a_source_plant_without_a_source(rig_model, tmp_path, capsys):
+    np.savetxt(tmp_path / "t.csv", np.zeros((2, 9)), delimiter=",")
+    assert main(["solve", "--model", str(rig_model), "--targets", str(tmp_path / "t.csv"), "--effectors",
+                 ",".join(REACH), "--plant", ",".join(FEET), "--plant-from", "source", "--out", str(tmp_path / "s"),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--plant-from source needs the source motion: give --bvh" in err
+    assert not list(tmp_path.glob("s*"))
+
+
+@needs_cmu
+def test_batch_plants_the_feet_of_every_clip(rig_model, tmp_path):
+    assert main(["batch", "--model", str(rig_model), "--bvh", str(CMU / "002_06.bvh:100-115"), "--joints", "full",
+                 "--effectors", ",".join(REACH), "--plant", ",".join(FEET), "--out", str(tmp_path / "b"),
+                 "--allow-missed", "--quiet"]) == 0
+    row = _rows(tmp_path / "b" / "metrics.csv")[0]
+    for foot in FEET:
+        assert float(row[f"{foot}_sliding_mm_max"]) < 1e-3 and float(row[f"{foot}_err_mm_max"]) < 1e-3
 
 
 # -- the posing page ------------------------------------------------------------------------------------------------

@@ -41,17 +41,17 @@ def cmd_evaluate(args) -> int:
     if auto and args.inducing is not None:
         raise CommandError("--method auto selects among dense models: --inducing does not apply")
     grid = selection_grid(args) if auto else None  # bad grids fail before any work
-    goals = Goals.parse(args.effectors, args.orientation)
+    goals = Goals.parse(args.effectors, args.orientation, args.plant, args.plant_from)
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
     test_specs = [parse_spec(s) for s in args.test]
     if args.plot:
         require("matplotlib", "plots", "--plot")  # before training, not after
     vel = args.velocities is not None
-    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)
+    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.solved_effectors, velocities=vel)
                                   for s in train_specs])
     train = subsample(train, args.max_train_frames)
-    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
+    tests = [(s, load_spec(s, joints=joints, effectors=goals.solved_effectors, velocities=vel)) for s in test_specs]
     for s, data in tests:
         check_same_layout(train, data, s.label)
     mm, how = length_unit(args, train.skeleton)
@@ -73,6 +73,7 @@ def cmd_evaluate(args) -> int:
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
            "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
+           "planted": list(goals.planted), "plant_from": goals.plant_from if goals.planted else None,
            "joints": train.modelled_joints, "velocities": args.velocities,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm),
@@ -82,7 +83,7 @@ def cmd_evaluate(args) -> int:
         result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
                                      restarts=restarts, velocity_from_previous=args.velocities == "fixed")
         metrics = test_metrics(method, result, data, spec.label, mm, model, train, goals)
-        status = FrameStatus.of(result, data.skeleton, goals.effectors, targets, mm, goals.orientations(data))
+        status = FrameStatus.of(result, data.skeleton, goals.solved_effectors, targets, mm, goals.orientations(data))
         metrics["goal_status"] = status.to_dict()
         summaries.append(status.summary())
         out["tests"].append(metrics)
@@ -95,8 +96,10 @@ def cmd_evaluate(args) -> int:
         goal_errors = ", ".join(f"{n} {e['err_mm']['max']:.3g} mm" + (
             f" {e['orientation_err_deg']['max']:.3g} deg" if "orientation_err_deg" in e else "")
             for n, e in t["effectors"].items())
-        print(f"{t['file']}: largest goal errors {goal_errors}, pose error {t['pose_err_deg']['mean']:.3g} deg "
-              f"mean, {_latency(t['ms_per_frame'])} ({how} units); {summary}")
+        sliding = "".join(f", {n} sliding {e['sliding_mm']['mean']:.3g} mm/frame mean, {e['sliding_mm']['max']:.3g} "
+                          "max" for n, e in t["effectors"].items() if "sliding_mm" in e)
+        print(f"{t['file']}: largest goal errors {goal_errors}{sliding}, pose error {t['pose_err_deg']['mean']:.3g} "
+              f"deg mean, {_latency(t['ms_per_frame'])} ({how} units); {summary}")
     return 0
 
 

@@ -136,6 +136,17 @@ def add_goal_arguments(p, orientation: bool = True) -> None:
                             "(default: none)")
 
 
+def add_plant_arguments(p, source: str = "the source BVH", note: str = "") -> None:
+    """--plant and --plant-from: effectors (feet) held where they stand, as hard goals of their own."""
+    p.add_argument("--plant", metavar="A,...", default=None,
+                   help="effectors to keep where they stand, comma-separated, e.g. left_foot,right_foot: hard "
+                        "goals of their own while the other goals move (the skeleton's effectors, as "
+                        "--effectors names them; default: none)")
+    p.add_argument("--plant-from", default=None, choices=["first", "source"],
+                   help="with --plant: where they stay: where the first frame has them (first, the default), or "
+                        f"where {source} has them in each frame (source){note}")
+
+
 def add_gltf_argument(p, what: str) -> None:
     """--gltf: also write ``what`` as glTF."""
     p.add_argument("--gltf", action="store_true",

@@ -9,9 +9,9 @@ import sys
 from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
 from gplvm_ik.cli.options import (add_allow_missed_argument, add_gltf_argument, add_goal_arguments,
-                                  add_mm_per_unit_argument, add_model_argument, add_quiet_argument,
-                                  add_restarts_argument, add_sparse_arguments, add_training_arguments,
-                                  add_velocity_argument, add_velocity_rule_argument)
+                                  add_mm_per_unit_argument, add_model_argument, add_plant_arguments,
+                                  add_quiet_argument, add_restarts_argument, add_sparse_arguments,
+                                  add_training_arguments, add_velocity_argument, add_velocity_rule_argument)
 from gplvm_ik.cli.pose import cmd_pose
 from gplvm_ik.cli.select import add_selection_arguments, cmd_select
 from gplvm_ik.cli.solve import cmd_batch, cmd_solve
@@ -85,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "head_qw, head_qx, ... (with one effector also x, y, z, qw, ...)")
     paths.add_argument("--bvh", metavar="FILE", help="take the goals' path (and skeleton) of this BVH file")
     add_goal_arguments(solve)
+    add_plant_arguments(solve, "the --bvh motion", "; with --targets only first: where the first frame, "
+                                                   "solved without the plant, puts them")
     add_restarts_argument(solve)
     add_velocity_rule_argument(solve)
     solve.add_argument("--out", default="solved", metavar="STEM",
@@ -110,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="a dask.distributed scheduler, tcp://host:8786 (default: none, this machine's cores)")
     add_mm_per_unit_argument(batch)
     add_goal_arguments(batch)
+    add_plant_arguments(batch, "each clip")
     add_gltf_argument(batch, "also write DIR/STEM_ik.glb (glTF 2.0) per clip")
     add_restarts_argument(batch)
     add_velocity_rule_argument(batch)
@@ -132,6 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument("--max-ms", type=float, default=8.0, metavar="MS",
                       help="time budget per answer, in ms (default %(default)s, within one 60 Hz display frame)")
     pose.add_argument("--no-budget", action="store_true", help="no time budget: every answer fully converged")
+    pose.add_argument("--plant", metavar="A,...", default=None,
+                      help="effectors pinned where the home pose has them from the start (and after Home), e.g. "
+                           "left_foot,right_foot with --joints full: they stay while the other handles move "
+                           "(default: none)")
     pose.set_defaults(func=cmd_pose)
 
     ev = sub.add_parser("evaluate", help="train on some files, solve the goal paths of others (the right hand by "
@@ -142,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_training_arguments(ev)
     add_mm_per_unit_argument(ev)
     add_goal_arguments(ev)
+    add_plant_arguments(ev, "each test file")
     add_velocity_argument(ev)
     add_sparse_arguments(ev)
     add_selection_arguments(ev)

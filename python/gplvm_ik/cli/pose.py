@@ -48,6 +48,13 @@ def cmd_pose(args) -> int:
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"gplvm-ik pose: warning: serving on {args.host}, not only this machine: anyone who can reach "
               f"{args.host}:{args.port} can drive the solver", file=sys.stderr)
-    shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps)
+    planted = tuple(n.strip() for n in args.plant.split(",")) if args.plant else ()
+    if any(not n for n in planted):
+        raise CommandError(f"--plant: empty effector name in '{args.plant}'")
+    try:
+        shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps,
+                           planted=planted)
+    except ValueError as exc:
+        raise CommandError(f"--plant: {exc}") from None
     server.serve(shared, args.host, args.port)
     return 0

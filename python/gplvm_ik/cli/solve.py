@@ -17,7 +17,7 @@ from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
 from gplvm_ik.cli.files import load_spec, parse_spec, status_path, write_csv, write_status
 from gplvm_ik.cli.options import dask_client, gltf_wanted, length_unit, parse_joints
 from gplvm_ik.cli.targets import read_targets
-from gplvm_ik.evaluation import test_metrics
+from gplvm_ik.evaluation import effector_steps, test_metrics
 from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.gltf import write_gltf
 from gplvm_ik.goals import Goals
@@ -57,7 +57,7 @@ def _velocity_rule(args) -> bool:
 def cmd_solve(args) -> int:
     """``gplvm-ik solve``: IK for a CSV of hand targets or a BVH file's hand path; write CSV and BVH (and glTF)."""
     gltf_wanted(args)
-    goals = Goals.parse(args.effectors, args.orientation)
+    goals = Goals.parse(args.effectors, args.orientation, args.plant, args.plant_from)
     model = ScaledGPLVM.load(args.model)
     skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
     if not os.path.isfile(skel_path):
@@ -67,13 +67,16 @@ def cmd_solve(args) -> int:
     if args.targets:
         if not os.path.isfile(args.targets):
             raise CommandError(f"no such file: {args.targets}")
-        missing = [e for e in goals.effectors if e not in skeleton.effectors]
+        if goals.planted and goals.plant_from == "source":
+            raise CommandError("--plant-from source needs the source motion: give --bvh, or plant where the first "
+                               "frame stands (--plant-from first) with --targets")
+        missing = [e for e in goals.solved_effectors if e not in skeleton.effectors]
         if missing:
             raise CommandError(f"the skeleton {skel_path} has no effector {', '.join(missing)}; its effectors are: "
                                f"{', '.join(skeleton.effectors)}")
         targets, orientations = read_targets(args.targets, goals)
     elif args.bvh:
-        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
+        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.solved_effectors,
                           velocities=skeleton.has_velocities)
         skeleton = truth.skeleton
         targets = goals.targets(truth)
@@ -84,10 +87,15 @@ def cmd_solve(args) -> int:
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
     mm, unit = length_unit(args, skeleton)
-    result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
-                      velocity_from_previous=_velocity_rule(args)).solve_trajectory(
-        targets, progress=not args.quiet, orientations=orientations)
-    status = FrameStatus.of(result, skeleton, goals.effectors, targets, mm, orientations)
+    restarts, fixed = _ik_restarts(args), _velocity_rule(args)
+    if goals.planted and args.targets:  # no source: plant where the first frame, solved without the plant, stands
+        first = IKSolver(model, skeleton, goals.effectors, restarts=restarts, velocity_from_previous=fixed)\
+            .solve_trajectory(targets[:1], orientations=None if orientations is None
+                              else {e: q[:1] for e, q in orientations.items()})
+        targets = goals.with_plant(targets, goals.plant_at(skeleton, first.Y[0]))
+    result = IKSolver(model, skeleton, goals.solved_effectors, restarts=restarts, velocity_from_previous=fixed)\
+        .solve_trajectory(targets, progress=not args.quiet, orientations=orientations)
+    status = FrameStatus.of(result, skeleton, goals.solved_effectors, targets, mm, orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     csv_path, bvh_path = out.with_suffix(".csv"), out.with_suffix(".bvh")
@@ -100,8 +108,17 @@ def cmd_solve(args) -> int:
         written.append(out.with_suffix(".glb"))
     print(f"solved {len(targets)} frames: largest goal error {result.errors.max() * mm:.4g} mm (file units {unit}), "
           f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {', '.join(map(str, written))}")
+    if goals.planted:
+        print(_plant_summary(goals, skeleton, result.Y, mm))
     print(status.summary())
     return _missed_exit(args, "solve", len(status.missed_frames), f"the status column of {csv_path}")
+
+
+def _plant_summary(goals: Goals, skeleton: Skeleton, Y, mm: float) -> str:
+    """One line: where the planted effectors stayed and how far they slid per frame at most (mm)."""
+    where = "where the first frame has them" if goals.plant_from == "first" else "where the source has them"
+    slid = ", ".join(f"{e} {np.max(effector_steps(skeleton, Y, e), initial=0.0) * mm:.3g}" for e in goals.planted)
+    return f"planted {', '.join(goals.planted)} {where}; the largest slide per frame: {slid} mm"
 
 
 def _missed_exit(args, command: str, missed: int, where: str) -> int:
@@ -117,17 +134,17 @@ def _missed_exit(args, command: str, missed: int, where: str) -> int:
 def cmd_batch(args) -> int:
     """``gplvm-ik batch``: many clips' hand paths, here or on a Dask cluster; a BVH (and glTF) and metrics each."""
     gltf_wanted(args)
-    goals = Goals.parse(args.effectors, args.orientation)
+    goals = Goals.parse(args.effectors, args.orientation, args.plant, args.plant_from)
     joints = parse_joints(args.joints)
     model = ScaledGPLVM.load(args.model)
     specs = [parse_spec(s) for s in args.bvh]
     D = model.Y.shape[1]
     # A model of poses with velocity columns has twice the poses' entries
     # (the first clip tells; every clip is read once).
-    first = load_spec(specs[0], joints=joints, effectors=goals.effectors)
+    first = load_spec(specs[0], joints=joints, effectors=goals.solved_effectors)
     velocities = D == 2 * first.skeleton.feature_dim
-    clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs] if velocities \
-        else [first] + [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs[1:]]
+    clips = [load_spec(s, joints=joints, effectors=goals.solved_effectors, velocities=True) for s in specs] \
+        if velocities else [first] + [load_spec(s, joints=joints, effectors=goals.solved_effectors) for s in specs[1:]]
     for spec, clip in zip(specs, clips):
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
@@ -138,7 +155,7 @@ def cmd_batch(args) -> int:
     orientations = [goals.orientations(c) for c in clips] if goals.oriented else None
     try:
         results = solve_clips(model, [c.skeleton for c in clips], targets, client=client, progress=not args.quiet,
-                              orientations=orientations, effectors=list(goals.effectors),
+                              orientations=orientations, effectors=list(goals.solved_effectors),
                               restarts=_ik_restarts(args), velocity_from_previous=_velocity_rule(args))
     finally:
         if client is not None:
@@ -152,7 +169,7 @@ def cmd_batch(args) -> int:
     for spec, clip, r, stem, mm, t, o in zip(specs, clips, results, stems, mms, targets, orientations or
                                             [None] * len(clips)):
         clip.to_bvh(out / f"{stem}_ik.bvh", r.Y)
-        status = FrameStatus.of(r, clip.skeleton, goals.effectors, t, mm, o)
+        status = FrameStatus.of(r, clip.skeleton, goals.solved_effectors, t, mm, o)
         write_status(out / f"{stem}_ik.bvh", status)
         if args.gltf:
             clip.to_gltf(out / f"{stem}_ik.glb", r.Y, mm / 1000)
@@ -165,12 +182,14 @@ def cmd_batch(args) -> int:
                      m["converged_fraction"], f"{stem}_ik.bvh", len(status.missed_frames),
                      "" if worst is None else worst["err_mm"], "" if worst is None else worst["effector"],
                      status_path(f"{stem}_ik.bvh").name]
-                    + [m["effectors"][e]["err_mm"]["max"] for e in goals.effectors]
-                    + [m["effectors"][e]["orientation_err_deg"]["max"] for e in goals.oriented])
+                    + [m["effectors"][e]["err_mm"]["max"] for e in goals.solved_effectors]
+                    + [m["effectors"][e]["orientation_err_deg"]["max"] for e in goals.oriented]
+                    + [m["effectors"][e]["sliding_mm"][s] for e in goals.planted for s in ("mean", "max")])
     header = ["file", "frames", "hand_err_mm_max", "pose_err_deg_mean", "pose_step_err_deg_mean", "ms_median",
               "ms_p99", "converged_fraction", "solved_bvh", "missed_frames", "worst_miss_mm", "worst_miss_effector",
-              "status_csv"] + [f"{e}_err_mm_max" for e in goals.effectors] + \
-        [f"{e}_orientation_err_deg_max" for e in goals.oriented]
+              "status_csv"] + [f"{e}_err_mm_max" for e in goals.solved_effectors] + \
+        [f"{e}_orientation_err_deg_max" for e in goals.oriented] + \
+        [f"{e}_sliding_mm_{s}" for e in goals.planted for s in ("mean", "max")]
     write_csv(out / "metrics.csv", header, rows, ".6g")
     print(f"solved {len(clips)} clips ({sum(len(c.Y) for c in clips)} frames) "
           f"{'on ' + args.scheduler if args.scheduler else 'on this machine'}; wrote {out}/metrics.csv and "
