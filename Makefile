@@ -75,6 +75,7 @@ bench: install
 	$(PY) bench/bench_goals.py
 	$(PY) bench/bench_reach.py
 	$(PY) bench/bench_streams.py
+	$(PY) bench/bench_plant.py
 	bash tools/system_deps.sh --browser
 	$(PY) bench/bench_pose.py
 	$(PY) bench/bench_select.py
