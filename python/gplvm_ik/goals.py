@@ -14,9 +14,9 @@ if TYPE_CHECKING:
     from gplvm_ik.mocap import PoseData
     from gplvm_ik.skeleton import Skeleton
 
-#: Where planted effectors stay: ``"first"``, where the path's first frame
-#: has them, all along; ``"source"``, where the source motion has them in
-#: each frame.
+#: The places planted effectors may stay at (``Goals.plant_from``). With
+#: ``"first"`` they stay where the path's first frame has them, all along;
+#: with ``"source"``, where the source motion has them in each frame.
 PLANT_FROM = ("first", "source")
 
 
