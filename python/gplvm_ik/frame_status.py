@@ -8,7 +8,10 @@ that status from the same test (C++ ``IkOptions::feasible_tol``): a hard
 position goal farther from its target than 1e-5 of the effector chain's
 length, or a hard orientation goal more than 1e-5 rad off. The other
 statuses (``converged``, ``roundoff``, ``max_iterations``, ``deadline``)
-all meet the hard goals. Soft goals (``IKSolver(weights=...)`` > 0) are
+all meet the hard goals. Planted effectors (``Goals.planted``, feet held
+where they stand) are hard position goals like the others: pass
+``Goals.solved_effectors`` and ``Goals.targets`` and a foot off its plant is
+a goal error, named as its effector. Soft goals (``IKSolver(weights=...)`` > 0) are
 traded off against the prior, never missed, and not measured here.
 """
 

@@ -15,7 +15,7 @@ from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests",
-        "effectors", "orientation_goals", "joints", "selection", "velocities"}
+        "effectors", "orientation_goals", "planted", "plant_from", "joints", "selection", "velocities"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
              "ms_per_frame", "converged_fraction", "goals", "effectors", "goal_status"}
 
