@@ -288,3 +288,21 @@ def test_the_posing_session_keeps_planted_feet_while_a_hand_is_dragged(rig):
         assert (np.linalg.norm(feet - stand, axis=1) * MM).max() < 1.0
     session.handle(json.dumps({"type": "home", "seq": 9}))
     assert set(FEET) <= session.pinned
+
+
+@needs_cmu
+@pytest.mark.parametrize("command, message", [
+    (["solve", "--targets", "T.csv", "--effectors", ",".join(REACH), "--plant", "left_fot", "--out", "S"],
+     "has no effector left_fot; its effectors are: "),
+    (["pose", "--plant", "left_foot,left_fot"], "--plant: cannot plant left_fot: the skeleton's effectors are "),
+    (["pose", "--plant", "left_foot,"], "--plant: empty effector name in 'left_foot,'"),
+])
+def test_solve_and_pose_refuse_unknown_plants_in_one_line(rig_model, tmp_path, capsys, command, message):
+    if command[0] == "pose":
+        pytest.importorskip("aiohttp")  # gplvm-ik pose needs the pose extra
+    np.savetxt(tmp_path / "T.csv", np.zeros((2, 9)), delimiter=",")
+    command = [str(tmp_path / c) if c in ("T.csv", "S") else c for c in command]
+    assert main(command + ["--model", str(rig_model)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not list(tmp_path.glob("S*"))
