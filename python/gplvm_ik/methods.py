@@ -162,8 +162,10 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
                velocity_from_previous: bool = False,
                bounds: Optional[Mapping[str, Any]] = None) -> Tuple[TrajectoryResult, np.ndarray]:
     """Solves the goals' path along ``test`` (its effectors' true positions,
-    and orientations where asked) with ``test``'s own skeleton and the
-    registered ``method``; returns (result, targets [T, E, 3]). ``restarts``:
+    and orientations where asked; planted effectors held at their plant,
+    ``Goals.targets``) with ``test``'s own skeleton and the registered
+    ``method``; returns (result, targets [T, E + P, 3], in
+    ``goals.solved_effectors``' order). ``restarts``:
     the IK's, for a learned method (default: 0 for paper, else 2);
     ``velocity_from_previous``: the IK's rule for velocity columns (see
     IKSolver); ``bounds`` the bound keywords of every solver (see
@@ -173,6 +175,6 @@ def solve_test(method: str, model, train: PoseData, test: PoseData, progress: bo
     if m.needs_model and model is None:
         raise ValueError(f"method {method} needs a fitted model")
     targets = goals.targets(test)
-    problem = Problem(model, train, test, tuple(goals.effectors), targets, goals.orientations(test), restarts,
-                      velocity_from_previous, progress, bounds)
+    problem = Problem(model, train, test, tuple(goals.solved_effectors), targets, goals.orientations(test),
+                      restarts, velocity_from_previous, progress, bounds)
     return m.solve(problem), targets
