@@ -20,7 +20,7 @@ each does.
 Without ../shared/data/cmu it says so and stops (the synthetic catches'
 root stays within its training range: there is nothing to bound).
 
-Usage: python bench/bench_root.py [--json bench/results/root.json]
+Usage: python bench/bench_root.py [--held 006_14 ...] [--json bench/results/root.json]
 """
 
 from __future__ import annotations
@@ -61,6 +61,8 @@ def solvers(model, train, test, effectors, root, limits):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, default=500)
+    ap.add_argument("--held", nargs="+", metavar="TRIAL", default=None,
+                    help="leave out only these trials, e.g. 006_14 (default: each in turn)")
     ap.add_argument("--json", default=str(pathlib.Path(__file__).parent / "results" / "root.json"))
     args = ap.parse_args()
     files = sorted(SHARED.glob("0*.bvh")) if SHARED.is_dir() else []
@@ -72,7 +74,10 @@ def main() -> int:
     rows = []
     print(f"{'unseen':6} {'goals':18} {'method':8} {'root':8} {'limits':6} {'pose err (deg)':>14} {'vs free':>8} "
           f"{'met (own)':>9} {'lost (own)':>10} {'met (+25 cm)':>12} {'lost (+25 cm)':>13}")
-    for held in trials:
+    unknown = sorted(set(args.held or []) - set(trials))
+    if unknown:
+        ap.error(f"no trial {', '.join(unknown)}; the trials: {', '.join(trials)}")
+    for held in args.held or list(trials):
         test = trials[held]
         train = subsample(gplvm_ik.PoseData.concatenate([t for k, t in trials.items() if k != held]), args.N)
         model = gplvm_ik.ScaledGPLVM(latent_dim=2).fit(train, max_iters=300, seed=0, progress=False)
