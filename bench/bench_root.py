@@ -122,7 +122,8 @@ def main() -> int:
     pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     with open(args.json, "w") as f:
         json.dump({"data": "CMU trials on the Character Creator rig, both arms modelled, each left out of a model "
-                           "of the other five", "lift_cm": LIFT, "paths": rows}, f, indent=2)
+                           "of the other five", "held_out": args.held or list(trials), "lift_cm": LIFT,
+                   "paths": rows}, f, indent=2)
     return 0
 
 
