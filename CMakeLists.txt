@@ -63,11 +63,17 @@ add_library(gplvm_ik
   cpp/src/io.cpp
   cpp/src/skeleton.cpp
   cpp/src/pose_likelihood.cpp
-  cpp/src/ik_goals.cpp
-  cpp/src/ik_projection.cpp
   cpp/src/ik_solver.cpp
-  cpp/src/ik_streams.cpp
+  cpp/src/ik_bounds.cpp
+  cpp/src/ik_goals.cpp
+  cpp/src/ik_search.cpp
+  cpp/src/ik_nlopt.cpp
+  cpp/src/ik_reduced.cpp
+  cpp/src/ik_projection.cpp
+  cpp/src/ik_joint.cpp
+  cpp/src/ik_reach.cpp
   cpp/src/ik_velocity.cpp
+  cpp/src/ik_streams.cpp
   cpp/src/dls.cpp
   cpp/src/dynamics.cpp
   cpp/src/topology.cpp

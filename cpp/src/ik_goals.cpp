@@ -1,9 +1,12 @@
-// Effector goals of the IK: positions and orientations, their residuals and
-// Jacobians over the varying pose entries.
+// Effector goals of the IK: a frame's goals built from a path's arrays (the
+// one place that builds them: paths, streams, the bindings), their checks,
+// and their residuals and Jacobians over the varying pose entries.
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include "detail/ik_workspace.hpp"
+#include "detail/validate.hpp"
 
 namespace gplvm_ik::detail {
 
@@ -96,3 +99,63 @@ double chain_length(const Skeleton& s, Index joint) {
 }
 
 }  // namespace gplvm_ik::detail
+
+namespace gplvm_ik {
+
+void check_path_goals(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
+                      const VectorRef& orientation_weights, Index E) {
+  if (targets.cols() != 3 * E) {
+    std::ostringstream s;
+    s << "targets must be [T, 3 E] = [T, " << 3 * E << "] for " << E << " effector(s); got " << detail::shape_of(targets);
+    detail::fail(s.str());
+  }
+  if (weights.size() != E) detail::fail("weights must have one entry per effector");
+  detail::check_position_goals(targets, E);
+  if (orientations.size() > 0) {
+    detail::check_orientation_goals(orientations, targets.rows(), E);
+    if (orientation_weights.size() != E) detail::fail("orientation_weights must have one entry per effector");
+  }
+}
+
+void frame_goals(const MatrixRef& targets, Index t, const VectorRef& weights, const MatrixRef& orientations,
+                 const VectorRef& orientation_weights, std::vector<IkGoal>& goals) {
+  const Index E = weights.size();
+  goals.resize(static_cast<size_t>(E));
+  const bool oriented = orientations.size() > 0;
+  for (Index e = 0; e < E; ++e) {
+    IkGoal& g = goals[static_cast<size_t>(e)];
+    g.target = targets.row(t).segment<3>(3 * e).transpose();
+    g.has_position = !g.target.array().isNaN().all();
+    g.weight = weights[e];
+    g.has_orientation = oriented && !orientations.row(t).segment<4>(4 * e).array().isNaN().all();
+    g.orientation = Eigen::Quaterniond::Identity();
+    g.orientation_weight = 0.0;
+    if (g.has_orientation) {
+      const auto o = orientations.row(t).segment<4>(4 * e);
+      g.orientation = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
+      g.orientation_weight = orientation_weights[e];
+    }
+  }
+}
+
+void IkSolver::check_goals(const std::vector<IkGoal>& goals) const {
+  if (goals.size() != effectors_.size()) {
+    std::ostringstream s;
+    s << "expected " << effectors_.size() << " effector target(s); got " << goals.size();
+    detail::fail(s.str());
+  }
+  for (const IkGoal& g : goals) {
+    if (g.has_position && !g.target.allFinite()) detail::fail("IK targets must be finite");
+    if (!g.has_position && !g.has_orientation)
+      detail::fail("a goal without a position (a target of three NaN) needs an orientation goal");
+    if (!(std::isfinite(g.weight) && g.weight >= 0)) detail::fail("goal weights must be finite and >= 0");
+    if (g.has_orientation) {
+      if (!g.orientation.coeffs().allFinite() || !(std::abs(g.orientation.norm() - 1.0) < 1e-6))
+        detail::fail("orientation goals must be finite unit quaternions (w, x, y, z)");
+      if (!(std::isfinite(g.orientation_weight) && g.orientation_weight >= 0))
+        detail::fail("orientation weights must be finite and >= 0");
+    }
+  }
+}
+
+}  // namespace gplvm_ik

@@ -3,8 +3,14 @@
 // of its pose entry p, an equality eliminated by substitution. L_IK's terms
 // w2_p (y_p - f_p)^2 + w2_v (fps (y_p - y_prev_p) - f_v)^2 are then one
 // quadratic in y_p of curvature w2_p + fps^2 w2_v, so the projection's
-// metric stays diagonal and its Gauss-Newton step exact.
+// metric stays diagonal and its Gauss-Newton step exact. Also the
+// solver's side of it: the rule made from the skeleton, a frame's previous
+// pose, and with_velocities.
+#include <string>
+#include <vector>
+
 #include "detail/ik_workspace.hpp"
+#include "detail/validate.hpp"
 
 namespace gplvm_ik::detail {
 
@@ -60,3 +66,43 @@ void coupled_inverse_metric(const IkSolver& s, const Impl& w, double s2, Eigen::
 }
 
 }  // namespace gplvm_ik::detail
+
+namespace gplvm_ik {
+
+void IkSolver::make_velocity_coupling() {
+  if (!skeleton_->has_velocities()) return;
+  const Index P = skeleton_->pose_dim(), da = likelihood_.active_dim();
+  std::vector<Index> active_of(static_cast<size_t>(skeleton_->feature_dim()), -1);
+  for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(likelihood_.active()[static_cast<size_t>(k)])] = k;
+  velocity_.fps = skeleton_->velocity_fps();
+  for (Index k = 0; k < da; ++k) {
+    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    if (col < P) continue;
+    velocity_.velocity.push_back(k);
+    velocity_.pose_column.push_back(col - P);
+    velocity_.pose.push_back(active_of[static_cast<size_t>(col - P)]);
+  }
+}
+
+void IkSolver::set_previous(IkWorkspace::Impl& w, const Vector* previous) const {
+  w.has_previous = previous != nullptr;
+  if (!previous) return;
+  if (previous->size() != skeleton_->feature_dim())
+    detail::fail("the previous pose must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " +
+                 std::to_string(previous->size()));
+  detail::require_finite("the previous pose", *previous);
+  w.previous = *previous;
+}
+
+Vector IkSolver::with_velocities(const VectorRef& y, const VectorRef& previous) const {
+  if (y.size() != skeleton_->feature_dim() || previous.size() != skeleton_->feature_dim())
+    detail::fail("y and previous must have D = " + std::to_string(skeleton_->feature_dim()) + " entries");
+  IkWorkspace::Impl w(*this);
+  const Vector prev = previous;
+  set_previous(w, &prev);
+  Vector out = y;
+  detail::couple_full(*this, w, out);
+  return out;
+}
+
+}  // namespace gplvm_ik

@@ -280,6 +280,14 @@ class IkSolver {
  private:
   friend class IkWorkspace;
   friend class IkStream;
+  // The constructor's parts, each in the file named after its concern: the
+  // search's bounds on z and on the pose, with the data's (ik_bounds.cpp);
+  // the reach stage's solver and bounds (ik_reach.cpp); the velocity
+  // columns' rule (ik_velocity.cpp); the restart candidates (ik_search.cpp).
+  void make_bounds();
+  void make_reach();
+  void make_velocity_coupling();
+  void make_restart_candidates();
   void check_goals(const std::vector<IkGoal>& goals) const;
   void set_previous(IkWorkspace::Impl& w, const Vector* previous) const;
   IkResult solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,

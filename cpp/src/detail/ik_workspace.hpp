@@ -1,7 +1,8 @@
 #pragma once
 // The IK solver's private pieces shared by its source files: the workspace
 // (every per-solve buffer and state), the goal evaluation, the reduced
-// formulation's pose projection and the SLSQP glue.
+// formulation's pose projection and the velocity columns' rule (the SLSQP
+// glue: detail/ik_nlopt.hpp).
 #include <nlopt.h>
 
 #include <Eigen/Cholesky>
@@ -146,6 +147,20 @@ namespace detail {
 using Impl = IkWorkspace::Impl;
 
 inline double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// The workspace's per-solve state, before each solve of one start (either
+// formulation) or projection: what the NLopt callbacks read, and nothing
+// carried over from the last start but the frame's bounds, prior and clock.
+inline void begin_solve(Impl& w, const IkSolver& solver, const std::vector<IkGoal>& goals) {
+  w.solver = &solver;
+  w.goals = &goals;
+  w.evaluations = 0;
+  w.have_offset = false;
+  w.final_projection = false;
+  w.have_last_z = false;
+  w.best_violation = std::numeric_limits<double>::infinity();
+  w.error = nullptr;
+}
 
 // The optimiser works on z = [x, u] with y_k = mean_k + u_k / w_k for the
 // varying entries: whitened poses, in which L_IK's curvature is about the
