@@ -14,6 +14,9 @@ namespace gplvm_ik::python {
 
 namespace {
 
+// A frame's goals from targets[E, 3] and orientations[E, 4] (or empty; a
+// row of NaN: no goal of that kind for that effector): frame_goals on them
+// as a path's one frame, [1, 3E] and [1, 4E].
 std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weights, const MatrixRef& orientations,
                                const VectorRef& orientation_weights) {
   if (targets.cols() != 3) throw std::invalid_argument("targets must be [E, 3]");
@@ -23,19 +26,14 @@ std::vector<IkGoal> goals_from(const MatrixRef& targets, const VectorRef& weight
     throw std::invalid_argument("orientations must be [E, 4] quaternions (w, x, y, z)");
   if (oriented && orientation_weights.size() != targets.rows())
     throw std::invalid_argument("orientation_weights must have one entry per target");
-  std::vector<IkGoal> goals;
-  for (Index e = 0; e < targets.rows(); ++e) {
-    IkGoal g;
-    g.target = targets.row(e).transpose();
-    g.has_position = !g.target.array().isNaN().all();  // three NaN: no position goal
-    g.weight = weights[e];
-    if (oriented && !orientations.row(e).array().isNaN().all()) {  // a row of NaN: no orientation goal
-      g.has_orientation = true;
-      g.orientation = Eigen::Quaterniond(orientations(e, 0), orientations(e, 1), orientations(e, 2), orientations(e, 3));
-      g.orientation_weight = orientation_weights[e];
-    }
-    goals.push_back(g);
+  const Index E = targets.rows();
+  Matrix frame(1, 3 * E), frame_orientations(oriented ? 1 : 0, oriented ? 4 * E : 0);
+  for (Index e = 0; e < E; ++e) {
+    frame.block<1, 3>(0, 3 * e) = targets.row(e);
+    if (oriented) frame_orientations.block<1, 4>(0, 4 * e) = orientations.row(e);
   }
+  std::vector<IkGoal> goals;
+  frame_goals(frame, 0, weights, frame_orientations, orientation_weights, goals);
   return goals;
 }
 
@@ -102,6 +100,20 @@ void bind_ik(py::module_& m) {
             else throw std::invalid_argument("formulation must be 'reduced' or 'joint'; got '" + f + "'");
           });
 
+  py::class_<IkResult>(m, "IkResult")
+      // x and y as copies (arrays the caller owns), the rest by name.
+      .def_property_readonly("x", [](const IkResult& r) { return Vector(r.x); })
+      .def_property_readonly("y", [](const IkResult& r) { return Vector(r.y); })
+      .def_readonly("error", &IkResult::error)
+      .def_readonly("orientation_error", &IkResult::orientation_error)
+      .def_readonly("objective", &IkResult::objective)
+      .def_property_readonly("status", [](const IkResult& r) { return std::string(to_string(r.status)); })
+      .def_readonly("iterations", &IkResult::iterations)
+      .def_readonly("seconds", &IkResult::seconds)
+      .def_readonly("model_seconds", &IkResult::model_seconds)
+      .def_readonly("kinematics_seconds", &IkResult::kinematics_seconds)
+      .def_readonly("projection_iterations", &IkResult::projection_iterations);
+
   py::class_<TrajectoryResult>(m, "TrajectoryResult")
       .def_readonly("X", &TrajectoryResult::X)
       .def_readonly("Y", &TrajectoryResult::Y)
@@ -134,8 +146,7 @@ void bind_ik(py::module_& m) {
               IkWorkspace ws(s);
               r = s.solve(goals, x0, y0, ws, LatentPrior(), previous ? &*previous : nullptr);
             }
-            return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
-                                  r.orientation_error);
+            return r;
           },
           py::arg("targets"), py::arg("weights"), py::arg("x0"), py::arg("y0"), py::arg("orientations"),
           py::arg("orientation_weights"), py::arg("previous") = py::none())
@@ -145,27 +156,42 @@ void bind_ik(py::module_& m) {
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const MatrixRef& X,
              const MatrixRef& orientations, const VectorRef& orientation_weights) {
             // One projection per row of X[T, q] onto that frame's targets[T, 3E]
-            // (and orientations[T, 4E], rows of NaN: none; empty: no orientation goals).
+            // (and orientations[T, 4E], rows of NaN: none; empty: no orientation goals),
+            // a path's result frame by frame.
             const Index E = static_cast<Index>(s.effectors().size());
             check_path_goals(targets, weights, orientations, orientation_weights, E);
             if (X.rows() != targets.rows())
               throw std::invalid_argument("project needs targets [T, 3E] and X [T, q] with the same T");
-            Matrix Y(X.rows(), s.skeleton().feature_dim());
-            Vector errors(X.rows()), angles(X.rows());
-            std::vector<IkStatus> statuses;
-            py::gil_scoped_release release;
-            IkWorkspace ws(s);
-            std::vector<IkGoal> goals;
-            for (Index t = 0; t < X.rows(); ++t) {
-              frame_goals(targets, t, weights, orientations, orientation_weights, goals);
-              const IkResult r = s.project(goals, X.row(t).transpose(), ws);
-              Y.row(t) = r.y.transpose();
-              errors[t] = r.error;
-              angles[t] = r.orientation_error;
-              statuses.push_back(r.status);
+            const Index T = X.rows();
+            TrajectoryResult out;
+            out.X = X;
+            out.Y.resize(T, s.skeleton().feature_dim());
+            out.errors.resize(T);
+            out.orientation_errors.resize(T);
+            out.objectives.resize(T);
+            out.seconds.resize(T);
+            out.model_seconds.resize(T);
+            out.kinematics_seconds.resize(T);
+            {
+              py::gil_scoped_release release;
+              IkWorkspace ws(s);
+              std::vector<IkGoal> goals;
+              for (Index t = 0; t < T; ++t) {
+                frame_goals(targets, t, weights, orientations, orientation_weights, goals);
+                const IkResult r = s.project(goals, X.row(t).transpose(), ws);
+                out.Y.row(t) = r.y.transpose();
+                out.errors[t] = r.error;
+                out.orientation_errors[t] = r.orientation_error;
+                out.objectives[t] = r.objective;
+                out.statuses.push_back(r.status);
+                out.iterations.push_back(r.iterations);
+                out.seconds[t] = r.seconds;
+                out.model_seconds[t] = r.model_seconds;
+                out.kinematics_seconds[t] = r.kinematics_seconds;
+                out.projection_iterations.push_back(r.projection_iterations);
+              }
             }
-            py::gil_scoped_acquire gil;
-            return py::make_tuple(Y, errors, angles, status_names(statuses));
+            return out;
           },
           py::arg("targets"), py::arg("weights"), py::arg("X"), py::arg("orientations") = Matrix(),
           py::arg("orientation_weights") = Vector())
@@ -196,8 +222,7 @@ void bind_ik(py::module_& m) {
               py::gil_scoped_release release;
               r = s.step(goals_from(targets, weights, orientations, orientation_weights));
             }
-            return py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
-                                  r.orientation_error);
+            return r;
           },
           py::arg("targets"), py::arg("weights"), py::arg("orientations"), py::arg("orientation_weights"))
       .def("steps", &IkStream::steps, py::arg("targets"), py::arg("weights"), py::arg("orientations"),
@@ -221,11 +246,7 @@ void bind_ik(py::module_& m) {
               py::gil_scoped_release release;  // every avatar's solve, on the streams' threads
               s.step(targets, weights, orientations, orientation_weights, results);
             }
-            py::list out;
-            for (const IkResult& r : results)
-              out.append(py::make_tuple(r.x, r.y, r.error, r.objective, to_string(r.status), r.iterations, r.seconds,
-                                        r.orientation_error));
-            return out;
+            return results;
           },
           py::arg("targets"), py::arg("weights"), py::arg("orientations"), py::arg("orientation_weights"))
       .def("reset", &IkStreams::reset)

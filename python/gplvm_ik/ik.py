@@ -41,10 +41,10 @@ class IKResult:
 
 
     @classmethod
-    def _from_tuple(cls, r) -> "IKResult":
-        x, y, err, obj, status, iters, secs, oerr = r
-        return cls(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs),
-                   float(oerr))
+    def _from_core(cls, r) -> "IKResult":
+        """From a ``_core.IkResult`` (the C++ ``gplvm_ik::IkResult``), by its fields' names."""
+        return cls(np.asarray(r.x), np.asarray(r.y), float(r.error), r.status, int(r.iterations),
+                   float(r.objective), float(r.seconds), float(r.orientation_error))
 
 
 @dataclass
@@ -244,7 +244,7 @@ class IKSolver:
         t, o = as_frame_goals(target, orientation, self.effectors)
         x0, y0 = self.start(x0, y0)
         prev = None if previous is None else as_vector("previous", previous)
-        return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights, prev))
+        return IKResult._from_core(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights, prev))
 
     def with_velocities(self, y, previous) -> np.ndarray:
         """The pose y [D] with its (varying) velocity columns set to fps (y - previous):
@@ -305,12 +305,13 @@ class IKSolver:
         o = as_orientations(orientations, len(t), self.effectors)
         Xf = as_matrix("X", X, shape_hint="[T, q]")
         t0 = time.perf_counter()
-        Y, errors, angles, statuses = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
+        r = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
         ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         T = len(t)
-        return TrajectoryResult(X=np.asarray(Xf), Y=np.asarray(Y), errors=np.asarray(errors), statuses=statuses,
-                                iterations=np.ones(T, int), objectives=np.full(T, np.nan),
-                                ms_per_frame=np.full(T, ms), orientation_errors=np.asarray(angles))
+        # Copies of the core's arrays (read-only views of it): the caller's to change.
+        return TrajectoryResult(X=np.asarray(Xf), Y=np.array(r.Y), errors=np.array(r.errors),
+                                statuses=list(r.statuses), iterations=np.ones(T, int), objectives=np.full(T, np.nan),
+                                ms_per_frame=np.full(T, ms), orientation_errors=np.array(r.orientation_errors))
 
     def solve_trajectories(self, targets_list, threads: Optional[int] = None,
                            orientations_list=None) -> List[TrajectoryResult]:
@@ -352,7 +353,7 @@ class IKStream:
     def step(self, target, orientation=None) -> IKResult:
         """The next frame: target [3] (or [E, 3]), optional orientation [4] (or [E, 4])."""
         t, o = as_frame_goals(target, orientation, self.solver.effectors)
-        return IKResult._from_tuple(self._core.step(t, self.solver.weights, o, self.solver.orientation_weights))
+        return IKResult._from_core(self._core.step(t, self.solver.weights, o, self.solver.orientation_weights))
 
     def reset(self, x0=None, y0=None) -> None:
         """Forget the path: back to the start it was made with, or to (x0, y0)."""
@@ -394,7 +395,7 @@ class IKStreams:
         if len(t) != len(self):
             raise ValueError(f"targets must have one row per avatar ({len(self)}); got {len(t)}")
         o = as_orientations(orientations, len(t), self.solver.effectors)
-        return [IKResult._from_tuple(r) for r in self._core.step(t, self.solver.weights, o,
+        return [IKResult._from_core(r) for r in self._core.step(t, self.solver.weights, o,
                                                                  self.solver.orientation_weights)]
 
     def reset(self) -> None:
