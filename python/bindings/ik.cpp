@@ -134,6 +134,8 @@ void bind_ik(py::module_& m) {
       .def("home_latent", &IkSolver::home_latent)
       .def("predicted_pose", &IkSolver::predicted_pose, py::arg("x"))
       .def_property_readonly("scale", &IkSolver::scale)
+      // A copy: the solver's options are fixed at its construction.
+      .def_property_readonly("options", [](const IkSolver& s) { return s.options(); })
       .def(
           "solve",
           [](const IkSolver& s, const MatrixRef& targets, const VectorRef& weights, const VectorRef& x0,

@@ -185,30 +185,27 @@ class IKSolver:
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
-        self.restarts, self.formulation = int(restarts), str(formulation)
         opts = _core.IkOptions()
         opts.max_evaluations = int(max_evaluations)
         if max_ms is not None and not (isinstance(max_ms, (int, float, np.integer, np.floating))
                                        and not isinstance(max_ms, bool) and max_ms >= 0 and np.isfinite(max_ms)):
             raise ValueError(f"max_ms must be None (no budget) or a finite number of milliseconds >= 0; got {max_ms!r}")
-        self.max_ms = None if max_ms is None else float(max_ms)
         opts.max_seconds = float("inf") if max_ms is None else float(max_ms) / 1e3
         opts.restarts = int(restarts)
         opts.restart_evaluations = int(restart_evaluations)
         opts.shared_restart_budget = bool(shared_restart_budget)
         opts.screen_evaluations = int(screen_evaluations)
-        self.root, self.limits = check_root_mode(root), check_limits(limits)
-        opts.root = self.root
+        opts.root, limits = check_root_mode(root), check_limits(limits)
         opts.root_margin = check_margin("root_margin", as_float("root_margin", root_margin))
-        opts.joint_limits = self.limits == "data"
+        opts.joint_limits = limits == "data"
         opts.limit_margin = check_margin("limit_margin", as_float("limit_margin", limit_margin))
-        if self.root == "bounded":
+        if opts.root == "bounded":
             opts.root_pad = root_pad(skeleton, as_float("root_pad_mm", root_pad_mm), mm_per_unit)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         opts.velocity_from_previous = bool(velocity_from_previous)
         opts.reach_margin = as_float("reach_margin", reach_margin)
-        self.velocity_from_previous = bool(velocity_from_previous)
+        # The options live in the C++ solver only; the properties below read them back.
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
@@ -219,6 +216,37 @@ class IKSolver:
         if self.orientation_weights.shape != (E,):
             raise ValueError(f"orientation_weights must have one entry per effector ({E})")
         self.home = self._core.home_latent() if home is None else as_vector("home", home)
+
+    @property
+    def restarts(self) -> int:
+        """How many training poses each frame also starts from besides the warm start (0 for none)."""
+        return self._core.options.restarts
+
+    @property
+    def formulation(self) -> str:
+        """``"reduced"`` (SLSQP over the latent point) or ``"joint"`` (over the latent point and the pose)."""
+        return self._core.options.formulation
+
+    @property
+    def max_ms(self) -> Optional[float]:
+        """The per-frame time budget in milliseconds, or None for no budget."""
+        seconds = self._core.options.max_seconds
+        return None if np.isinf(seconds) else seconds * 1e3
+
+    @property
+    def root(self) -> str:
+        """Where the root may go, ``"free"``, ``"bounded"`` or ``"fixed"`` (see ``gplvm_ik.bounds``)."""
+        return self._core.options.root
+
+    @property
+    def limits(self) -> str:
+        """``"data"`` (each modelled joint within its training range, widened) or ``"off"``."""
+        return "data" if self._core.options.joint_limits else "off"
+
+    @property
+    def velocity_from_previous(self) -> bool:
+        """Whether a path's frames after the first fix the velocity columns from the previous answer."""
+        return self._core.options.velocity_from_previous
 
     @property
     def scale(self) -> float:
