@@ -41,10 +41,10 @@ class IKResult:
 
 
     @classmethod
-    def _from_tuple(cls, r) -> "IKResult":
-        x, y, err, obj, status, iters, secs, oerr = r
-        return cls(np.asarray(x), np.asarray(y), float(err), status, int(iters), float(obj), float(secs),
-                   float(oerr))
+    def _from_core(cls, r) -> "IKResult":
+        """From a ``_core.IkResult`` (the C++ ``gplvm_ik::IkResult``), by its fields' names."""
+        return cls(np.asarray(r.x), np.asarray(r.y), float(r.error), r.status, int(r.iterations),
+                   float(r.objective), float(r.seconds), float(r.orientation_error))
 
 
 @dataclass
@@ -185,30 +185,27 @@ class IKSolver:
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
-        self.restarts, self.formulation = int(restarts), str(formulation)
         opts = _core.IkOptions()
         opts.max_evaluations = int(max_evaluations)
         if max_ms is not None and not (isinstance(max_ms, (int, float, np.integer, np.floating))
                                        and not isinstance(max_ms, bool) and max_ms >= 0 and np.isfinite(max_ms)):
             raise ValueError(f"max_ms must be None (no budget) or a finite number of milliseconds >= 0; got {max_ms!r}")
-        self.max_ms = None if max_ms is None else float(max_ms)
         opts.max_seconds = float("inf") if max_ms is None else float(max_ms) / 1e3
         opts.restarts = int(restarts)
         opts.restart_evaluations = int(restart_evaluations)
         opts.shared_restart_budget = bool(shared_restart_budget)
         opts.screen_evaluations = int(screen_evaluations)
-        self.root, self.limits = check_root_mode(root), check_limits(limits)
-        opts.root = self.root
+        opts.root, limits = check_root_mode(root), check_limits(limits)
         opts.root_margin = check_margin("root_margin", as_float("root_margin", root_margin))
-        opts.joint_limits = self.limits == "data"
+        opts.joint_limits = limits == "data"
         opts.limit_margin = check_margin("limit_margin", as_float("limit_margin", limit_margin))
-        if self.root == "bounded":
+        if opts.root == "bounded":
             opts.root_pad = root_pad(skeleton, as_float("root_pad_mm", root_pad_mm), mm_per_unit)
         opts.formulation = str(formulation)
         opts.dynamics_weight = float(dynamics_weight)
         opts.velocity_from_previous = bool(velocity_from_previous)
         opts.reach_margin = as_float("reach_margin", reach_margin)
-        self.velocity_from_previous = bool(velocity_from_previous)
+        # The options live in the C++ solver only; the properties below read them back.
         self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
@@ -219,6 +216,37 @@ class IKSolver:
         if self.orientation_weights.shape != (E,):
             raise ValueError(f"orientation_weights must have one entry per effector ({E})")
         self.home = self._core.home_latent() if home is None else as_vector("home", home)
+
+    @property
+    def restarts(self) -> int:
+        """How many training poses each frame also starts from besides the warm start (0 for none)."""
+        return self._core.options.restarts
+
+    @property
+    def formulation(self) -> str:
+        """``"reduced"`` (SLSQP over the latent point) or ``"joint"`` (over the latent point and the pose)."""
+        return self._core.options.formulation
+
+    @property
+    def max_ms(self) -> Optional[float]:
+        """The per-frame time budget in milliseconds, or None for no budget."""
+        seconds = self._core.options.max_seconds
+        return None if np.isinf(seconds) else seconds * 1e3
+
+    @property
+    def root(self) -> str:
+        """Where the root may go, ``"free"``, ``"bounded"`` or ``"fixed"`` (see ``gplvm_ik.bounds``)."""
+        return self._core.options.root
+
+    @property
+    def limits(self) -> str:
+        """``"data"`` (each modelled joint within its training range, widened) or ``"off"``."""
+        return "data" if self._core.options.joint_limits else "off"
+
+    @property
+    def velocity_from_previous(self) -> bool:
+        """Whether a path's frames after the first fix the velocity columns from the previous answer."""
+        return self._core.options.velocity_from_previous
 
     @property
     def scale(self) -> float:
@@ -244,7 +272,7 @@ class IKSolver:
         t, o = as_frame_goals(target, orientation, self.effectors)
         x0, y0 = self.start(x0, y0)
         prev = None if previous is None else as_vector("previous", previous)
-        return IKResult._from_tuple(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights, prev))
+        return IKResult._from_core(self._core.solve(t, self.weights, x0, y0, o, self.orientation_weights, prev))
 
     def with_velocities(self, y, previous) -> np.ndarray:
         """The pose y [D] with its (varying) velocity columns set to fps (y - previous):
@@ -305,12 +333,13 @@ class IKSolver:
         o = as_orientations(orientations, len(t), self.effectors)
         Xf = as_matrix("X", X, shape_hint="[T, q]")
         t0 = time.perf_counter()
-        Y, errors, angles, statuses = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
+        r = self._core.project(t, self.weights, Xf, o, self.orientation_weights)
         ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         T = len(t)
-        return TrajectoryResult(X=np.asarray(Xf), Y=np.asarray(Y), errors=np.asarray(errors), statuses=statuses,
-                                iterations=np.ones(T, int), objectives=np.full(T, np.nan),
-                                ms_per_frame=np.full(T, ms), orientation_errors=np.asarray(angles))
+        # Copies of the core's arrays (read-only views of it): the caller's to change.
+        return TrajectoryResult(X=np.asarray(Xf), Y=np.array(r.Y), errors=np.array(r.errors),
+                                statuses=list(r.statuses), iterations=np.ones(T, int), objectives=np.full(T, np.nan),
+                                ms_per_frame=np.full(T, ms), orientation_errors=np.array(r.orientation_errors))
 
     def solve_trajectories(self, targets_list, threads: Optional[int] = None,
                            orientations_list=None) -> List[TrajectoryResult]:
@@ -352,7 +381,7 @@ class IKStream:
     def step(self, target, orientation=None) -> IKResult:
         """The next frame: target [3] (or [E, 3]), optional orientation [4] (or [E, 4])."""
         t, o = as_frame_goals(target, orientation, self.solver.effectors)
-        return IKResult._from_tuple(self._core.step(t, self.solver.weights, o, self.solver.orientation_weights))
+        return IKResult._from_core(self._core.step(t, self.solver.weights, o, self.solver.orientation_weights))
 
     def reset(self, x0=None, y0=None) -> None:
         """Forget the path: back to the start it was made with, or to (x0, y0)."""
@@ -394,7 +423,7 @@ class IKStreams:
         if len(t) != len(self):
             raise ValueError(f"targets must have one row per avatar ({len(self)}); got {len(t)}")
         o = as_orientations(orientations, len(t), self.solver.effectors)
-        return [IKResult._from_tuple(r) for r in self._core.step(t, self.solver.weights, o,
+        return [IKResult._from_core(r) for r in self._core.step(t, self.solver.weights, o,
                                                                  self.solver.orientation_weights)]
 
     def reset(self) -> None:
