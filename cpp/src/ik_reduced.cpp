@@ -111,6 +111,12 @@ IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x,
   w.has_deadline = false;
   w.prior.weight = 0;  // a lone latent point: no path, no dynamics
   set_previous(w, previous);
+  // No start pose: a Fixed root is the model's (within the solver's
+  // bounds). (solve's quick projection under a budget keeps its frame's.)
+  w.lower = lower_;
+  w.upper = upper_;
+  w.pose_lower = pose_lower_;
+  w.pose_upper = pose_upper_;
   return project_impl(goals, x, w);
 }
 
@@ -120,11 +126,6 @@ IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRe
   if (x.size() != q) detail::fail("x must have q = " + std::to_string(q) + " entries; got " + std::to_string(x.size()));
   detail::require_finite("x", x);
   detail::begin_solve(w, *this, goals);
-  // No start pose: a Fixed root is the model's (within the solver's bounds).
-  w.lower = lower_;
-  w.upper = upper_;
-  w.pose_lower = pose_lower_;
-  w.pose_upper = pose_upper_;
   w.final_projection = true;
   std::vector<double> z(static_cast<size_t>(q));
   for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * latent_scale_;

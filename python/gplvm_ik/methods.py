@@ -44,7 +44,7 @@ class Problem:
 
     @property
     def bound_options(self) -> Dict[str, Any]:
-        """The bound keywords, as a dict (empty: a free root, no limits)."""
+        """The bound keywords as a dict, empty for a free root and no limits."""
         return dict(self.bounds or {})
 
 

@@ -137,13 +137,18 @@ def test_the_margin_and_pad_set_the_box(catches):
     assert np.all(np.isinf(np.delete(lower, np.concatenate([t, root_columns(sk)[1]]))))
 
 
-def test_fixed_keeps_the_start_poses_root_in_the_learned_ik(catches):
+@pytest.mark.parametrize("max_ms", [None, 10000.0, 0.0])
+def test_fixed_keeps_the_start_poses_root_in_the_learned_ik(catches, max_ms):
     """Along a path the start pose is each frame's warm start, so the root
-    stays where the path's first answer put it."""
+    stays where the path's first answer put it, with a time budget too (its
+    quick projection first, then the search; a zero budget: the projection
+    alone), and frame by frame through a stream."""
     _, test, model, targets, _ = catches
     cols = np.concatenate(root_columns(test.skeleton))
-    r = gplvm_ik.IKSolver(model, test.skeleton, ["right_hand"], root="fixed").solve_trajectory(targets)
-    np.testing.assert_allclose(r.Y[:, cols], np.broadcast_to(r.Y[0, cols], r.Y[:, cols].shape), atol=1e-12)
+    solver = gplvm_ik.IKSolver(model, test.skeleton, ["right_hand"], root="fixed", max_ms=max_ms)
+    avatars = solver.streams(1)
+    for Y in (solver.solve_trajectory(targets).Y, np.array([avatars.step(t[None])[0].y for t in targets[:15]])):
+        np.testing.assert_allclose(Y[:, cols], np.broadcast_to(Y[0, cols], Y[:, cols].shape), atol=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, message", [
