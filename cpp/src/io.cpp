@@ -145,6 +145,9 @@ std::string model_payload(const ScaledGplvm& model) {
   w.u32(static_cast<std::uint32_t>(topo.kind));
   w.u64(static_cast<std::uint64_t>(topo.neighbors));
   w.f64(topo.weight);
+  // Since 0.5 (files without this part still load, with no rig): what the
+  // model was trained on, the rig description (UTF-8 JSON text).
+  w.text(model.rig_json());
   return w.bytes();
 }
 
@@ -231,6 +234,8 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
     topology.neighbors = static_cast<Index>(k);
     topology.weight = r.f64();
   }
+  std::string rig_json;
+  if (extended && r.remaining() != 0) rig_json = r.text("the rig description");
   if (r.remaining() != 0) r.truncated("the end of the model record");
   try {
     ScaledGplvm model(Y, X, p, w, jitter, Z, approximation);
@@ -240,6 +245,7 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
       model.set_dynamics(dyn);
       model.set_back_constraints(std::move(bc));
       model.set_topology(topology);
+      model.set_rig_json(std::move(rig_json));
     }
     return model;
   } catch (const std::invalid_argument& e) {

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <utility>
 
+#include "detail/binary_io.hpp"
 #include "detail/lapack.hpp"
 #include "detail/blas_threads.hpp"
 #include "detail/rbf.hpp"
@@ -284,6 +286,11 @@ void ScaledGplvm::set_dynamics(const DynamicsSpec& spec) {
 void ScaledGplvm::set_topology(const TopologySpec& spec) {
   validate_topology(spec, num_points());
   topology_ = spec.enabled() ? spec : TopologySpec{};
+}
+
+void ScaledGplvm::set_rig_json(std::string description) {
+  if (!detail::valid_utf8(description)) detail::fail("the rig description must be UTF-8 text");
+  rig_json_ = std::move(description);
 }
 
 void ScaledGplvm::set_back_constraints(BackConstraints bc) {

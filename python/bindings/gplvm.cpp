@@ -172,6 +172,8 @@ void bind_gplvm(py::module_& m) {
       .def_property_readonly("topology", [](const ScaledGplvm& s) { return std::string(to_string(s.topology().kind)); })
       .def_property_readonly("topology_neighbors", [](const ScaledGplvm& s) { return s.topology().neighbors; })
       .def_property_readonly("topology_weight", [](const ScaledGplvm& s) { return s.topology().weight; })
+      .def_property_readonly("rig_json", &ScaledGplvm::rig_json)
+      .def("set_rig_json", &ScaledGplvm::set_rig_json, py::arg("description"))
       .def_property_readonly("active_columns", &ScaledGplvm::active_columns)
       .def("objective", &ScaledGplvm::objective)
       .def("predict", &ScaledGplvm::predict, py::arg("Xnew"), py::call_guard<py::gil_scoped_release>())

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <random>
 
+#include "detail/binary_io.hpp"
 #include "gplvm_ik/errors.hpp"
 #include "gplvm_ik/io.hpp"
 #include "test_util.hpp"
@@ -58,6 +59,45 @@ TEST(ModelFile, RoundTripsBitForBit) {
   const Matrix Xn = Matrix::Random(5, 2);
   EXPECT_EQ(back.predict(Xn).mean, model.predict(Xn).mean);
   EXPECT_EQ(back.predict(Xn).variance, model.predict(Xn).variance);
+}
+
+TEST(ModelFile, KeepsTheRigDescriptionAndChecksItIsText) {
+  TempDir dir;
+  ScaledGplvm model = random_model(5);
+  EXPECT_EQ(model.rig_json(), "");
+  const std::string rig = "{\"joint_names\": [\"Hips\", \"Spine\u00e9\"], \"note\": \"caf\xc3\xa9\"}";
+  model.set_rig_json(rig);
+  const auto file = (dir.path / "m.gplvm").string();
+  model.save(file);
+  EXPECT_EQ(ScaledGplvm::load(file).rig_json(), rig);
+  EXPECT_EQ(model_from_bytes(model_to_bytes(model)).rig_json(), rig);
+  EXPECT_THROW(model.set_rig_json(std::string("bad \xff byte")), std::invalid_argument);
+  EXPECT_EQ(model.rig_json(), rig);  // a refused description leaves the old one
+  // A model without one saves an empty text and reads back empty.
+  EXPECT_EQ(model_from_bytes(model_to_bytes(random_model(6))).rig_json(), "");
+}
+
+TEST(ModelFile, FilesWrittenBeforeTheRigDescriptionLoadWithoutOne) {
+  ScaledGplvm model = random_model(7);
+  model.set_rig_json("{\"rig_format\": 1}");
+  const char kind[4] = {'S', 'G', 'P', 'L'};
+  const std::string payload = detail::parse_container(model_to_bytes(model), kind, "model bytes");
+  const std::size_t part = 8 + model.rig_json().size();  // its length, then its text
+  // Without the part: an older file, which loads as it did, with no description.
+  const ScaledGplvm old = model_from_bytes(detail::container_bytes(kind, payload.substr(0, payload.size() - part)));
+  EXPECT_EQ(old.rig_json(), "");
+  EXPECT_EQ(old.predict(model.X()).mean, model.predict(model.X()).mean);
+  // A part cut short, or of bytes that are not UTF-8, is refused (checksummed as it is).
+  EXPECT_THROW(model_from_bytes(detail::container_bytes(kind, payload.substr(0, payload.size() - 3))),
+               FileFormatError);
+  std::string not_text = payload;
+  not_text[payload.size() - 2] = '\xff';
+  try {
+    model_from_bytes(detail::container_bytes(kind, not_text));
+    FAIL();
+  } catch (const FileFormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("the rig description is not UTF-8 text"), std::string::npos) << e.what();
+  }
 }
 
 TEST(ModelFile, RejectsTruncatedCorruptedAndForeignFiles) {

@@ -159,6 +159,15 @@ class ScaledGplvm {
   // of how it was fitted; prediction and IK do not use it.
   const TopologySpec& topology() const { return topology_; }
   void set_topology(const TopologySpec& spec);  // validate_topology; kind None clears k and lambda
+  // What the model was trained on, as the Python package describes it: a
+  // JSON document of the skeleton's joint names, parents and channels, the
+  // modelled joints, the pose layout, the frame rate and the length unit
+  // (docs/guides/formats.md). Empty when unknown (a model fitted from bare
+  // poses, or read from a file written before the model file carried it).
+  // A record kept with the model, saved and checksummed with it; prediction
+  // and IK do not read it. Setting it checks that it is UTF-8 text.
+  const std::string& rig_json() const { return rig_json_; }
+  void set_rig_json(std::string description);
 
   Index num_points() const { return Y_.rows(); }
   Index output_dim() const { return Y_.cols(); }
@@ -213,6 +222,7 @@ class ScaledGplvm {
   DynamicsSpec dynamics_;
   BackConstraints back_constraints_;
   TopologySpec topology_;
+  std::string rig_json_;
   Approximation approximation_ = Approximation::Exact;
   Matrix Z_;
   Matrix L_, A_, Kinv_;

@@ -22,6 +22,32 @@ inline std::uint64_t fnv1a64(const std::string& bytes) {
   return h;
 }
 
+// Well-formed UTF-8 as Python decodes it: no overlong forms, no
+// surrogates, nothing past U+10FFFF.
+inline bool valid_utf8(const std::string& s) {
+  const std::size_t size = s.size();
+  for (std::size_t i = 0; i < size;) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    int n = 0;
+    unsigned char lo = 0x80, hi = 0xbf;  // the allowed range of the second byte
+    if (c >= 0xc2 && c <= 0xdf) n = 1;
+    else if (c >= 0xe0 && c <= 0xef) n = 2, lo = c == 0xe0 ? 0xa0 : 0x80, hi = c == 0xed ? 0x9f : 0xbf;
+    else if (c >= 0xf0 && c <= 0xf4) n = 3, lo = c == 0xf0 ? 0x90 : 0x80, hi = c == 0xf4 ? 0x8f : 0xbf;
+    else return false;
+    if (i + static_cast<std::size_t>(n) >= size) return false;
+    for (int k = 1; k <= n; ++k) {
+      const auto b = static_cast<unsigned char>(s[i + static_cast<std::size_t>(k)]);
+      if (k == 1 ? (b < lo || b > hi) : (b >> 6) != 0x2) return false;
+    }
+    i += static_cast<std::size_t>(n) + 1;
+  }
+  return true;
+}
+
 class ByteWriter {
  public:
   void u32(std::uint32_t v) { put(v, 4); }
@@ -105,31 +131,6 @@ class ByteReader {
   // a loop over them).
   void need_elements(std::uint64_t rows, std::uint64_t cols, const char* name) {
     if (rows > remaining() || cols > remaining() || (cols != 0 && rows > remaining() / 8 / cols)) truncated(name);
-  }
-  // Well-formed UTF-8 as Python decodes it: no overlong forms, no
-  // surrogates, nothing past U+10FFFF.
-  static bool valid_utf8(const std::string& s) {
-    const std::size_t size = s.size();
-    for (std::size_t i = 0; i < size;) {
-      const auto c = static_cast<unsigned char>(s[i]);
-      if (c < 0x80) {
-        ++i;
-        continue;
-      }
-      int n = 0;
-      unsigned char lo = 0x80, hi = 0xbf;  // the allowed range of the second byte
-      if (c >= 0xc2 && c <= 0xdf) n = 1;
-      else if (c >= 0xe0 && c <= 0xef) n = 2, lo = c == 0xe0 ? 0xa0 : 0x80, hi = c == 0xed ? 0x9f : 0xbf;
-      else if (c >= 0xf0 && c <= 0xf4) n = 3, lo = c == 0xf0 ? 0x90 : 0x80, hi = c == 0xf4 ? 0x8f : 0xbf;
-      else return false;
-      if (i + static_cast<std::size_t>(n) >= size) return false;
-      for (int k = 1; k <= n; ++k) {
-        const auto b = static_cast<unsigned char>(s[i + static_cast<std::size_t>(k)]);
-        if (k == 1 ? (b < lo || b > hi) : (b >> 6) != 0x2) return false;
-      }
-      i += static_cast<std::size_t>(n) + 1;
-    }
-    return true;
   }
   std::uint64_t get(int n) {
     if (remaining() < static_cast<std::size_t>(n)) truncated("a field");
