@@ -12,6 +12,7 @@ from gplvm_ik.gltf import write_gltf
 from gplvm_ik.bvh import BvhError, write_bvh
 from gplvm_ik.cpp_package import cmake_dir, include_dir
 from gplvm_ik.mocap import Motion, PoseData, load_bvh
+from gplvm_ik.model_rig import ModelRig
 from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
                             topology_objective, topology_prior_weights)
 from gplvm_ik.selection import Selection, select
@@ -30,6 +31,7 @@ __all__ = [
     "IKStream",
     "IKStreams",
     "MissingExtraError",
+    "ModelRig",
     "Motion",
     "NumericalError",
     "PoseData",

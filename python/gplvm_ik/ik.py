@@ -110,7 +110,9 @@ class IKSolver:
 
     ``model`` a fitted ScaledGPLVM, ``skeleton`` the Skeleton whose pose
     layout the model was trained on (its bone lengths may differ: a test
-    subject's own skeleton), ``effectors`` the goals' effector names.
+    subject's own skeleton; a skeleton of another rig or pose layout than
+    the model's ``rig`` is a ValueError naming the first difference),
+    ``effectors`` the goals' effector names.
     ``max_ms`` is a per-frame time budget: when it runs out the frame
     returns the best answer found that meets the hard goals (at least the
     warm start's latent point with f(x) projected onto them), with status
@@ -164,6 +166,8 @@ class IKSolver:
                  formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
                  dynamics_weight: float = 1.0, velocity_from_previous: bool = False, reach_margin: float = 0.5,
                  screen_restarts: bool = False):
+        if model.rig is not None:  # (None: a model fitted on bare poses, or an old file)
+            model.rig.check(skeleton)
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]

@@ -3,7 +3,8 @@
 ``load_bvh(path)`` returns a ``Motion`` (the skeleton as the file defines it,
 per-frame channels; the format itself is ``gplvm_ik.bvh``);
 ``Motion.to_features()`` turns it into the pose features of method.md
-section 1 (``PoseData``), resampled to a rate, with velocity columns
+section 1 (``PoseData``), at the file's frame rate or resampled to another,
+with velocity columns
 (``finite_difference_rates``) where asked; ``write_bvh`` (``PoseData.to_bvh``)
 writes poses back so any BVH viewer can show them.
 """
@@ -19,6 +20,7 @@ import numpy as np
 from gplvm_ik import rigs, rotations
 from gplvm_ik.bvh import BvhError, read_bvh, write_bvh
 from gplvm_ik.gltf import write_gltf
+from gplvm_ik.model_rig import ModelRig
 from gplvm_ik.skeleton import Skeleton
 
 _UP = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
@@ -81,6 +83,17 @@ class Motion:
         jumps = np.max(np.abs(np.diff(v, axis=0)), axis=1)
         return bool(jumps[0] > 5 * np.median(jumps[1:]) + 1e-9)
 
+    def cut(self, start: int, stop: int) -> "Motion":
+        """The file's frames ``start`` to ``stop - 1`` (0-based, counted at
+        the file's own rate) as a Motion of their own: the same skeleton and
+        frame time. ValueError for a range outside the motion."""
+        start, stop = int(start), int(stop)
+        if not 0 <= start < stop <= self.num_frames:
+            raise ValueError(f"frames {start}-{stop} are outside {os.path.basename(self.source) or 'the motion'} "
+                             f"(frames 0-{self.num_frames}, END exclusive, at {format_rate(self.fps)})")
+        return Motion(self.joint_names, self.parents, self.offsets, self.channels, self.end_sites, self.frame_time,
+                      self.values[start:stop], self.source)
+
     # -- channels as rotations and translations --------------------------------
     def local_rotations(self) -> np.ndarray:
         """Local joint rotations [T, J, 4] (w, x, y, z) from the Euler channels in
@@ -123,7 +136,7 @@ class Motion:
             sites = self._sites(None, roles, rigs.default_effector_names(roles, range(len(self.joint_names))),
                                 rotations.mean(self.local_rotations()))
             self._skeleton = Skeleton(self.joint_names, self.parents, self.offsets, None,
-                                      self._translated(), self._rotated(), sites)
+                                      self._translated(), self._rotated(), sites, channels=self.channels)
         return self._skeleton
 
     def features(self) -> np.ndarray:
@@ -147,10 +160,20 @@ class Motion:
         return [(site.name, site.joint, site.offset) for site in sites]
 
     # -- training features ----------------------------------------------------
-    def to_features(self, fps: float = 25.0, joints: Union[str, Sequence[str], None] = None,
+    def to_features(self, fps: Optional[float] = None, joints: Union[str, Sequence[str], None] = None,
                     hand: Optional[str] = None, tip: Optional[str] = None, up: str = "y",
-                    skip_reference: Optional[bool] = None, effectors=None, velocities: bool = False) -> "PoseData":
-        """Pose features (method.md section 1) at ``fps`` Hz.
+                    skip_reference: Optional[bool] = None, effectors=None, velocities: Optional[bool] = None,
+                    rig: Optional[ModelRig] = None) -> "PoseData":
+        """Pose features (method.md section 1) at the file's own frame rate,
+        or resampled to ``fps`` Hz.
+
+        ``rig``, a model's ``ScaledGPLVM.rig``, makes the features that
+        model's: the motion must be of the rig it was trained on (joint
+        names, parents and channels; other bone lengths are another person,
+        and pass), else a ValueError names the first difference; ``joints``
+        and ``velocities`` default to the model's, and ``joints`` that model
+        other joints are refused. The rate stays the motion's own (or
+        ``fps``): the model's poses do not depend on it.
 
         Modelled joints, found by the rig's naming conventions: ``joints=
         "upper"`` (the default: the paper's set, the torso chain, neck and
@@ -182,7 +205,16 @@ class Motion:
         previous solved frame along a path. Returns ``PoseData`` with one
         trial.
         """
-        if not fps > 0:
+        if rig is not None:
+            rig.check_motion(self, os.path.basename(self.source) or "the motion")
+            if joints is not None:
+                rig.check_joints(joints)
+            joints = rig.joints if joints is None else joints
+            velocities = rig.velocity_fps > 0 if velocities is None else velocities
+        velocities = bool(velocities)
+        if fps is None:
+            fps = self.fps
+        elif not fps > 0:
             raise ValueError(f"fps must be > 0; got {fps}")
         if up not in _UP:
             raise ValueError(f"up must be 'x', 'y' or 'z'; got {up!r}")
@@ -213,7 +245,8 @@ class Motion:
             modelled = [root] + modelled
         qm = rotations.make_continuous(q[:, modelled])
         times = np.arange(len(q)) * self.frame_time
-        qm, root_t = _resample(times, qm, root_t, fps)
+        if not same_rate(fps, self.fps):
+            qm, root_t = _resample(times, qm, root_t, fps)
         Y = np.hstack([root_t, qm.reshape(len(qm), -1)])
         if velocities:
             Y = np.hstack([Y, finite_difference_rates(Y, fps)])
@@ -226,9 +259,22 @@ class Motion:
             rigs.require_modelled([rigs.Site(*s) for s in sites], self.joint_names, self.parents, modelled,
                                   "joints='upper'" if joints is None else label)
         skeleton = Skeleton(self.joint_names, self.parents, self.offsets, fixed, [root], modelled, sites,
-                            float(fps) if velocities else 0.0)
+                            float(fps) if velocities else 0.0, self.channels)
         return PoseData(Y=Y, skeleton=skeleton, fps=float(fps), trials=[(0, len(Y))],
                         rig=found.rig, sources=[self.source])
+
+
+def same_rate(a: float, b: float) -> bool:
+    """Whether two frame rates are one: equal to 1e-6 (a Frame Time written
+    to 9 digits is its rate; 0.016667 s, 59.9988 Hz, is not 60 Hz)."""
+    return abs(a - b) <= 1e-6 * max(a, b)
+
+
+def format_rate(fps: float) -> str:
+    """A frame rate for a message: ``60 Hz`` (a BVH's Frame Time 0.016667
+    is 60 Hz to 5 digits), else 4 significant digits, ``29.97 Hz``."""
+    whole = round(fps)
+    return f"{whole:d} Hz" if whole > 0 and abs(fps - whole) < 1e-4 * fps else f"{fps:.4g} Hz"
 
 
 def _resample(times, q, root_t, fps):
@@ -308,8 +354,10 @@ class PoseData:
             if p.modelled_joints != first.modelled_joints:
                 raise ValueError("poses do not share the modelled joints: "
                                  f"{p.modelled_joints} vs {first.modelled_joints}")
-            if abs(p.fps - first.fps) > 1e-9:
-                raise ValueError(f"poses have different rates: {p.fps} vs {first.fps} Hz")
+            if not same_rate(p.fps, first.fps):
+                raise ValueError(f"poses have different frame rates: {format_rate(p.fps)} ({_named(p)}) vs "
+                                 f"{format_rate(first.fps)} ({_named(first)}); resample them to one "
+                                 "(to_features(fps=...), --fps)")
             Y = p.Y.copy()
             for a, b in p.trials:
                 _align_hemispheres(Y[a:b], ref, p.skeleton)
@@ -328,6 +376,11 @@ class PoseData:
         """Write poses (default: ``Y``) as glTF 2.0 at ``fps`` (``gltf.write_gltf``;
         the ``gltf`` extra)."""
         write_gltf(path, self.skeleton, self.Y if Y is None else Y, 1.0 / self.fps, metres_per_unit)
+
+
+def _named(data: PoseData) -> str:
+    """A PoseData's first source's file name, for a message."""
+    return os.path.basename(data.sources[0]) if data.sources else "no file"
 
 
 def _align_hemispheres(Y, reference, skeleton: Skeleton):
@@ -375,13 +428,11 @@ def home_pose(data: PoseData) -> np.ndarray:
 
 
 def check_same_layout(train: PoseData, test: PoseData, label: str) -> None:
-    """ValueError unless ``test`` (named ``label`` in the message) models the
-    joints ``train`` does, in the same pose layout."""
-    if test.modelled_joints != train.modelled_joints:
-        raise ValueError(f"{label} does not share the modelled joints of the training data "
-                         f"({test.modelled_joints} vs {train.modelled_joints})")
-    if test.skeleton.feature_dim != train.skeleton.feature_dim:
-        raise ValueError(f"{label} has a different pose layout from the training data")
+    """ValueError unless ``test`` (named ``label`` in the message) is of the
+    rig ``train`` is (joint names, parents, channels: ``ModelRig``) and
+    models the same joints in the same pose layout; one line naming the
+    first difference. Other bone lengths pass."""
+    ModelRig.of(train.skeleton, train.fps).check(test.skeleton, label, trained="the training files have")
 
 
 def load_bvh(path) -> Motion:

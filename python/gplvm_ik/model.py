@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Callable, Optional
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
 from gplvm_ik import _core
 from gplvm_ik._arrays import as_float, as_matrix, as_vector
 from gplvm_ik._progress import ProgressBar
+from gplvm_ik.model_rig import ModelRig
 
 
 # The names each option allows, for callers' menus; the C++ core checks them
@@ -218,6 +219,7 @@ class ScaledGPLVM:
         self.dynamics = None if options.dynamics == "none" else options.dynamics
         self.topology = None if options.topology == "none" else options.topology
         self._model: Optional[_core.ScaledGplvm] = None
+        self._rig: Optional[Tuple[str, ModelRig]] = None  # the parsed rig_json, with its text
         self.fit_status: Optional[str] = None
         self.fit_iterations = 0
         self.fit_evaluations = 0
@@ -265,16 +267,24 @@ class ScaledGPLVM:
         ``back_constraint_gamma`` (default: 1 / the median squared distance
         between weighted poses). With ``topology="lle"`` the topology prior
         is added, and the model records its k and lambda (``topology_spec``).
+        Fitted on a PoseData, the model records what it was trained on
+        (``rig``: the skeleton's rig, the modelled joints, the pose layout,
+        the frame rate, the length unit), and its file keeps it.
         If fitting raises anything else (bad input, a
         callback error), this object is left as
         it was.
         """
         if sequences is None:
             sequences = trials
+        rig = None
         if hasattr(Y, "Y") and hasattr(Y, "trials"):
             sequences = Y.trials if sequences is None else sequences
+            rig = ModelRig.of(Y.skeleton, Y.fps)
             Y = Y.Y
         Yf = as_matrix("Y", Y, shape_hint="[N, D]")
+        if rig is not None and rig.feature_dim != Yf.shape[1]:
+            raise ValueError(f"the PoseData's skeleton has D = {rig.feature_dim} pose entries; its Y has "
+                             f"{Yf.shape[1]} columns")
         options = self._fit_options()
         options.sequences = [] if sequences is None else _sequences(sequences)
         options.optimizer = _kind("optimizer", optimizer)
@@ -311,6 +321,8 @@ class ScaledGPLVM:
         finally:
             if bar is not None:
                 bar.close()
+        if rig is not None:
+            model.set_rig_json(rig.to_json())
         self._model = model
         if interrupted:
             status = "interrupted"
@@ -396,6 +408,33 @@ class ScaledGPLVM:
         m = self.core
         return {"kind": m.topology, "neighbors": m.topology_neighbors, "weight": m.topology_weight}
 
+    @property
+    def rig(self) -> Optional[ModelRig]:
+        """What the model was trained on (a ``ModelRig``: the rig's joint
+        names, parents and channels, the modelled joints, the pose layout,
+        the frame rate, the length unit), or None when not known: fitted on
+        bare poses, or read from a file written before models kept it.
+        ``IKSolver`` checks a skeleton against it; ``Motion.to_features(
+        rig=model.rig)`` makes a motion's features the model's. Set it to
+        record the rig of a model fitted on bare poses
+        (``ModelRig.of(skeleton, fps)``)."""
+        text = self.core.rig_json
+        if not text:
+            return None
+        if self._rig is None or self._rig[0] != text:
+            self._rig = (text, ModelRig.from_json(text))
+        return self._rig[1]
+
+    @rig.setter
+    def rig(self, rig: Optional[ModelRig]) -> None:
+        if rig is not None and not isinstance(rig, ModelRig):
+            raise ValueError(f"rig must be a ModelRig (or None); got {type(rig).__name__}")
+        if rig is not None and rig.feature_dim != self.core.output_dim:
+            raise ValueError(f"the rig's poses have D = {rig.feature_dim} entries; the model's have "
+                             f"{self.core.output_dim}")
+        self.core.set_rig_json("" if rig is None else rig.to_json())
+        self._rig = None
+
     def back_project(self, Y):
         """The learned pose-to-latent map: X [M, q] = K_bc(Y, Y_train) A for
         poses Y [M, D] (or one pose [D]); needs ``back_constraints="rbf"``."""
@@ -422,10 +461,21 @@ class ScaledGPLVM:
 
     @classmethod
     def load(cls, path) -> "ScaledGPLVM":
-        """Read a model file written by ``save`` (Python or C++)."""
+        """Read a model file written by ``save`` (Python or C++).
+
+        A file written before models kept their rig loads and works as
+        before, with ``rig`` None (as for a model fitted on bare poses):
+        skeletons and motions are then not checked against it, and its
+        joint set must be given again (the command line says so when it
+        reads one). A rig description that cannot be read raises
+        ``FileFormatError``."""
         core = _core.ScaledGplvm.load(os.fspath(path))
         self = cls(latent_dim=core.latent_dim)
         self._model = core
+        try:
+            self.rig
+        except ValueError as exc:
+            raise _core.FileFormatError(f"model file '{os.fspath(path)}': {exc}") from None
         self.back_constraints = "rbf" if core.has_back_constraints else None
         self.dynamics = None if core.dynamics == "none" else core.dynamics
         self.dynamics_order = core.dynamics_order

@@ -4,7 +4,7 @@ layer over the C++ ``gplvm_ik::Skeleton`` (method.md sections 1 and 4)."""
 from __future__ import annotations
 
 import os
-from typing import Optional, Sequence, Union
+from typing import List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -27,12 +27,21 @@ class Skeleton:
     (``with_effectors`` adds more); the common ones detected on a rig are
     ``"right_hand"``, ``"left_hand"``, ``"head"``, ``"right_foot"``,
     ``"left_foot"`` and ``"pelvis"``.
+
+    ``channels`` are the BVH channels of each joint (``Xposition``, ...,
+    ``Zrotation``) of the file the skeleton was read from, for checking a
+    model's rig (``ScaledGPLVM.rig``); None when not known (a skeleton
+    made here or read from a skeleton file, which does not keep them).
     """
 
     def __init__(self, names: Sequence[str], parents: Union[Sequence[int], np.ndarray], offsets, fixed_rotations=None,
                  translated_joints: Sequence[int] = (0,), rotated_joints: Optional[Sequence[int]] = None,
-                 effectors=(), velocity_fps: float = 0.0):
+                 effectors=(), velocity_fps: float = 0.0, channels: Optional[Sequence[Sequence[str]]] = None):
         names = [str(n) for n in names]
+        if channels is not None and len(channels) != len(names):
+            raise ValueError(f"channels must list each joint's channels ({len(names)} joints); got {len(channels)}")
+        self.channels: Optional[List[List[str]]] = None if channels is None else [[str(c) for c in cs]
+                                                                                   for cs in channels]
         offsets = as_matrix("offsets", offsets, shape_hint="[J, 3]")
         if fixed_rotations is None:
             fixed_rotations = np.tile([1.0, 0.0, 0.0, 0.0], (len(names), 1))
@@ -48,6 +57,7 @@ class Skeleton:
     def _wrap(cls, core: _core.Skeleton) -> "Skeleton":
         self = cls.__new__(cls)
         self._core = core
+        self.channels = None
         return self
 
     # -- description --------------------------------------------------------
@@ -160,7 +170,7 @@ class Skeleton:
         """The same skeleton with other bone offsets (another person's bone lengths)."""
         c = self._core
         return Skeleton(c.names, c.parents, offsets, c.fixed_rotations, c.translated_joints,
-                        c.rotated_joints, c.effectors, c.velocity_fps)
+                        c.rotated_joints, c.effectors, c.velocity_fps, self.channels)
 
     def with_effectors(self, effectors) -> "Skeleton":
         """The same skeleton with more effectors (or others in place of those
@@ -185,7 +195,7 @@ class Skeleton:
         new = {site.name: (site.name, site.joint, site.offset) for site in sites}
         kept = [new.pop(name, (name, j, o)) for name, j, o in c.effectors]
         return Skeleton(c.names, c.parents, c.offsets, c.fixed_rotations, c.translated_joints, c.rotated_joints,
-                        kept + list(new.values()), c.velocity_fps)
+                        kept + list(new.values()), c.velocity_fps, self.channels)
 
     def save(self, path) -> None:
         """Write the versioned binary skeleton file (atomically)."""
@@ -193,7 +203,8 @@ class Skeleton:
 
     @classmethod
     def load(cls, path) -> "Skeleton":
-        """Read a skeleton file written by ``save`` (or by C++ ``Skeleton::save``)."""
+        """Read a skeleton file written by ``save`` (or by C++ ``Skeleton::save``);
+        it keeps no BVH channels (``channels`` is None)."""
         return cls._wrap(_core.Skeleton.load(os.fspath(path)))
 
     def __repr__(self) -> str:

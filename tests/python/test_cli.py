@@ -74,10 +74,11 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
 @pytest.mark.skipif(not CMU.is_dir(), reason="../shared/data/cmu is not present")
 def test_evaluate_on_real_cmu_trials(tmp_path):
     r = run("evaluate", "--train", CMU / "006_02.bvh", CMU / "006_10.bvh", "--test", CMU / "006_14.bvh",
-            "--method", "sgplvm", "--max-train-frames", "200", "--max-iters", "40", "--json",
+            "--method", "sgplvm", "--max-train-frames", "200", "--max-iters", "40", "--fps", "25", "--json",
             tmp_path / "cmu.json", "--quiet")
     assert r.returncode == 0, r.stderr
     assert "(centimetres)" in r.stderr
+    assert "gplvm-ik evaluate: resampled 3 of 3 files to 25 Hz (--fps): 3 from 60 Hz" in r.stderr
     out = json.loads((tmp_path / "cmu.json").read_text())
     check_schema(out)
     assert out["mm_per_unit"] == 10.0 and out["train_frames"] == 200
@@ -95,7 +96,7 @@ def test_mm_per_unit_inference_on_real_rigs():
 @pytest.mark.parametrize("args, message", [
     (["evaluate", "--train", "missing.bvh", "--test", "missing.bvh", "--method", "dls", "--json", "o.json"],
      "no such file: missing.bvh"),
-    (["evaluate", "--train", "{f}:9-3", "--test", "{f}", "--method", "dls", "--json", "o.json"], "bad frame range"),
+    (["evaluate", "--train", "{f}:9-3", "--test", "{f}", "--method", "dls", "--json", "o.json"], "bad range"),
     (["evaluate", "--train", "{f}:0-9999", "--test", "{f}", "--method", "dls", "--json", "o.json"],
      "outside"),
     (["evaluate", "--train", "{f}", "--test", "{f}", "--method", "magic", "--json", "o.json"],

@@ -255,8 +255,8 @@ def test_multi_goal_ik_meets_every_goal_with_an_orientation_on_one(tmp_path):
 @needs_cmu
 def test_three_trackers_on_real_motion_meet_every_goal():
     """Both hands and the head (with its rotation) of an unseen real trial."""
-    train = gplvm_ik.load_bvh(CMU / "006_02.bvh").to_features(joints="arms")
-    test = gplvm_ik.load_bvh(CMU / "006_14.bvh").to_features(joints="arms")
+    train = gplvm_ik.load_bvh(CMU / "006_02.bvh").to_features(25.0, joints="arms")
+    test = gplvm_ik.load_bvh(CMU / "006_14.bvh").to_features(25.0, joints="arms")
     idx = np.linspace(0, len(train.Y) - 1, 120).round().astype(int)
     train = gplvm_ik.PoseData(Y=train.Y[idx], skeleton=train.skeleton, fps=train.fps, trials=[(0, len(idx))])
     model = _fit(train, iters=100)
@@ -339,7 +339,7 @@ def test_a_leg_filled_in_from_twenty_observed_joints_meets_every_goal():
     """Twenty orientation goals (every joint but the right leg's) and the
     pelvis position: many goals whose projection converges slowly, and
     must not be cut short (a stall rule once left 2-degree misses here)."""
-    data = gplvm_ik.load_bvh(CMU / "143_20_30fps.bvh").to_features(joints="full")
+    data = gplvm_ik.load_bvh(CMU / "143_20_30fps.bvh").to_features(25.0, joints="full")
     train = gplvm_ik.PoseData(Y=data.Y[:180], skeleton=data.skeleton, fps=data.fps, trials=[(0, 180)])
     model = _fit(train, iters=300)
     missing = ["RightUpLeg", "RightLeg", "RightFoot"]

@@ -120,8 +120,9 @@ def test_cmu_catch_trial_facts():
     assert data.modelled_joints == ["Hips", "LowerBack", "Spine", "Spine1", "Neck", "Neck1", "Head",
                                     "RightShoulder", "RightArm", "RightForeArm", "RightHand"]
     assert data.Y.shape[1] == 3 + 4 * 11
-    # 325 frames of motion (frame 0 dropped) over 10.8 s, at 25 Hz.
-    assert len(data.Y) == int(np.floor(324 * motion.frame_time * 25 + 1e-9)) + 1
+    # 325 frames of motion (frame 0 dropped) at the file's own 30 Hz; 10.8 s at 25 Hz when asked.
+    assert len(data.Y) == 325 and data.fps == pytest.approx(30.0, rel=1e-5)
+    assert len(motion.to_features(fps=25.0).Y) == int(np.floor(324 * motion.frame_time * 25 + 1e-9)) + 1
     assert "right_hand" in data.skeleton.effectors
     cc = gplvm_ik.load_bvh(CMU / "006_14.bvh")
     assert not cc.has_reference_frame
@@ -175,14 +176,14 @@ def test_resampling_keeps_duration_and_hand_path():
 
 @needs_cmu
 def test_bvh_write_read_compare(tmp_path):
-    data = gplvm_ik.load_bvh(CMU / "143_20_30fps.bvh").to_features()
+    data = gplvm_ik.load_bvh(CMU / "143_20_30fps.bvh").to_features()  # at the file's 30 Hz
     data.to_bvh(tmp_path / "out.bvh")
     back = gplvm_ik.load_bvh(tmp_path / "out.bvh")
     assert back.joint_names == data.skeleton.joint_names
-    assert back.frame_time == pytest.approx(1 / 25)
+    assert back.frame_time == pytest.approx(0.0333333, rel=1e-9) and back.num_frames == len(data.Y)
     expected = data.skeleton.joint_positions(data.Y)
     np.testing.assert_allclose(back.joint_positions(), expected, atol=1e-6 * np.abs(expected).max())
-    again = back.to_features(fps=25.0)
+    again = back.to_features()
     np.testing.assert_allclose(again.effector_positions(), data.effector_positions(), atol=1e-5)
 
 

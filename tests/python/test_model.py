@@ -200,7 +200,8 @@ def test_constant_columns_are_left_out_and_predicted_exactly(fitted, rng):
 def test_model_files_from_before_sequences_still_load(fitted, tmp_path):
     """Files written before sequences, dynamics and back constraints were
     stored (the record ended after the trial starts), before sparse models
-    (0.2) and before the topology prior (0.3) load as plain models."""
+    (0.2), before the topology prior (0.3) and before the rig description
+    (0.4) load as plain models (with no rig)."""
     import struct
     from mutations import fnv1a64
     model, _ = fitted
@@ -208,18 +209,19 @@ def test_model_files_from_before_sequences_still_load(fitted, tmp_path):
     raw = (tmp_path / "new.gplvm").read_bytes()
     payload = raw[24:-8]
     n_seq = len(model.sequences)
-    topology_part = 4 + 8 + 8  # kind, k, lambda (since 0.4)
+    rig_part = 8 + len(model.core.rig_json.encode())  # its length, its text (since 0.5)
+    topology_part = 4 + 8 + 8 + rig_part  # kind, k, lambda (since 0.4)
     sparse_part = 4 + 16  # approximation, an empty Z (since 0.3)
     extension = 8 + 16 * n_seq + 4 + 4 + 5 * 8 + 8 + 8 + 16  # sequences, dynamics, back constraints (none)
     for name, cut in [("0.1", extension + sparse_part + topology_part), ("0.2", sparse_part + topology_part),
-                      ("0.3", topology_part)]:
+                      ("0.3", topology_part), ("0.4", rig_part)]:
         old = payload[:-cut]
         path = tmp_path / f"old{name}.gplvm"
         path.write_bytes(raw[:16] + struct.pack("<Q", len(old)) + old + struct.pack("<Q", fnv1a64(old)))
         back = gplvm_ik.ScaledGPLVM.load(path)
         np.testing.assert_array_equal(back.X, model.X)
         assert not back.has_dynamics and not back.has_back_constraints and not back.is_sparse
-        assert not back.has_topology
+        assert not back.has_topology and back.rig is None
         assert back.sequences[0][0] == 0
 
 

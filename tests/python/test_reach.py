@@ -28,9 +28,9 @@ MET = {"converged", "roundoff", "max_iterations", "deadline", "reached"}
 def shot():
     if not all((CMU / f).exists() for f in (*TRAIN, "006_14.bvh")):
         pytest.skip("../shared/data/cmu is not present")
-    train = subsample(PoseData.concatenate([gplvm_ik.load_bvh(CMU / f).to_features(effectors=EFFECTORS)
+    train = subsample(PoseData.concatenate([gplvm_ik.load_bvh(CMU / f).to_features(25.0, effectors=EFFECTORS)
                                             for f in TRAIN]), 400)
-    test = gplvm_ik.load_bvh(CMU / "006_14.bvh").to_features(effectors=EFFECTORS)
+    test = gplvm_ik.load_bvh(CMU / "006_14.bvh").to_features(25.0, effectors=EFFECTORS)
     model = gplvm_ik.ScaledGPLVM(latent_dim=2).fit(train, max_iters=300, seed=0, progress=False)
     targets = np.stack([test.skeleton.effector_positions(test.Y, e) for e in EFFECTORS], axis=1)
     raised = targets.copy()

@@ -11,14 +11,14 @@ import sys
 from gplvm_ik import methods
 from gplvm_ik._extras import require
 from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import load_spec, parse_spec, write_json
+from gplvm_ik.cli.files import concatenate, load_specs, parse_spec, write_json
 from gplvm_ik.cli.options import length_unit, parse_joints, sparse_kind
 from gplvm_ik.cli.select import SELECTION_OPTIONS, run_selection, selection_grid
 from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.goals import Goals
 from gplvm_ik.methods import fit_model, solve_test
-from gplvm_ik.mocap import PoseData, check_same_layout, subsample
+from gplvm_ik.mocap import check_same_layout, subsample
 
 AUTO_SUMMARY = "the model gplvm-ik select would choose, by cross-validation on the training files only"
 EVALUATE_METHODS = tuple(methods.REGISTRY) + ("auto",)  # auto: the model chosen by cross-validation
@@ -48,10 +48,11 @@ def cmd_evaluate(args) -> int:
     if args.plot:
         require("matplotlib", "plots", "--plot")  # before training, not after
     vel = args.velocities is not None
-    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)
-                                  for s in train_specs])
+    loaded = load_specs(train_specs + test_specs, "evaluate", args.fps, joints=joints, effectors=goals.effectors,
+                        velocities=vel)
+    train = concatenate(loaded[:len(train_specs)], train_specs)
     train = subsample(train, args.max_train_frames)
-    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
+    tests = list(zip(test_specs, loaded[len(train_specs):]))
     for s, data in tests:
         check_same_layout(train, data, s.label)
     mm, how = length_unit(args, train.skeleton)

@@ -112,6 +112,12 @@ def add_allow_missed_argument(p) -> None:
                         "written); the summary and the per-frame status are written either way")
 
 
+def add_fps_argument(p, what: str = "resample every BVH file read to HZ frames per second, and say so") -> None:
+    """--fps HZ: resample the files read (default: each at its own rate)."""
+    p.add_argument("--fps", type=float, default=None, metavar="HZ",
+                   help=f"{what} (default: none, each file at its own rate, its Frame Time)")
+
+
 def add_sparse_arguments(p) -> None:
     """--inducing M and --approximation: a sparse model."""
     p.add_argument("--inducing", type=int, default=None, metavar="M",
@@ -121,15 +127,21 @@ def add_sparse_arguments(p) -> None:
                    help="the sparse likelihood with --inducing (default %(default)s)")
 
 
-def add_goal_arguments(p, orientation: bool = True) -> None:
-    """--effectors, --joints and (with ``orientation``) --orientation: the goals and the modelled joints."""
+def add_goal_arguments(p, orientation: bool = True, saved_model: bool = False) -> None:
+    """--effectors, --joints and (with ``orientation``) --orientation: the
+    goals and the modelled joints (with ``saved_model``, a model's own by default)."""
     p.add_argument("--effectors", metavar="A,B,...", default=None,
                    help="the goals' effectors, comma-separated (default right_hand; for train: the skeleton's "
                         "effectors, default every common one it models): right_hand, left_hand, head, right_foot, "
                         "left_foot, pelvis, or a joint's name")
-    p.add_argument("--joints", metavar="PRESET", default=None,
-                   help="the modelled joints: upper (default: torso, head, right arm), arms (both arms), full "
-                        "(arms and legs), or comma-separated joint names")
+    if saved_model:
+        p.add_argument("--joints", metavar="PRESET", default=None,
+                       help="the modelled joints (default: the model's, as given at train; a model file from before "
+                            "models kept them needs them again): upper, arms, full or comma-separated joint names")
+    else:
+        p.add_argument("--joints", metavar="PRESET", default=None,
+                       help="the modelled joints: upper (default: torso, head, right arm), arms (both arms), full "
+                            "(arms and legs), or comma-separated joint names")
     if orientation:
         p.add_argument("--orientation", metavar="A,...", default=None,
                        help="effectors whose world orientation is a goal too, e.g. head: a headset's rotation "
@@ -146,11 +158,13 @@ def add_velocity_argument(p, rule: bool = True) -> None:
     """--velocities: velocity columns (with ``rule``: and the IK's rule for them)."""
     if rule:
         p.add_argument("--velocities", nargs="?", const="free", default=None, choices=["free", "fixed"],
-                       help="append each pose entry's velocity (its rate at 25 Hz) to the features; IK leaves them to "
-                            "the model (free, the default) or fixes them from the previous frame along a path (fixed)")
+                       help="append each pose entry's velocity (its rate per second, by finite differences at the "
+                            "clip's frame rate) to the features; IK leaves them to the model (free, the default) or "
+                            "fixes them from the previous frame along a path (fixed)")
     else:
         p.add_argument("--velocities", action="store_true",
-                       help="append each pose entry's velocity (its rate at 25 Hz) to the features")
+                       help="append each pose entry's velocity (its rate per second, by finite differences at the "
+                            "clip's frame rate) to the features")
 
 
 def add_velocity_rule_argument(p) -> None:

@@ -8,8 +8,8 @@ import sys
 
 from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
-from gplvm_ik.cli.options import (add_allow_missed_argument, add_gltf_argument, add_goal_arguments,
-                                  add_mm_per_unit_argument, add_model_argument, add_quiet_argument,
+from gplvm_ik.cli.options import (add_allow_missed_argument, add_fps_argument, add_gltf_argument,
+                                  add_goal_arguments, add_mm_per_unit_argument, add_model_argument, add_quiet_argument,
                                   add_restarts_argument, add_sparse_arguments, add_training_arguments,
                                   add_velocity_argument, add_velocity_rule_argument)
 from gplvm_ik.cli.pose import cmd_pose
@@ -43,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="fit a model on BVH files or the synthetic catches")
     train.add_argument("--bvh", nargs="+", metavar="FILE",
-                       help="BVH files, path.bvh or path.bvh:START-END (default: none, the synthetic catches)")
+                       help="BVH files, path.bvh, path.bvh:START-END (the file's frames, END exclusive) or "
+                            "path.bvh:2s-4.5s (seconds) (default: none, the synthetic catches)")
     train.add_argument("--synthetic", type=int, default=11, metavar="N",
                        help="without --bvh: N synthetic catch trials, 500 give about 22,000 frames (default "
                             "%(default)s)")
@@ -55,19 +56,22 @@ def build_parser() -> argparse.ArgumentParser:
     add_training_arguments(train)
     add_goal_arguments(train, orientation=False)
     add_velocity_argument(train, rule=False)
+    add_fps_argument(train, "resample the BVH files to HZ frames per second, and say so; the model keeps the rate")
     add_sparse_arguments(train)
     add_quiet_argument(train)
     train.set_defaults(func=cmd_train)
 
     sel = sub.add_parser("select", help="choose a model by cross-validation on the training files (leave one "
                                         "trial out), refit the winner on all of them and save it")
-    sel.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
+    sel.add_argument("--train", nargs="+", required=True, metavar="FILE",
+                     help="path.bvh, path.bvh:START-END (the file's frames) or path.bvh:2s-4.5s (seconds)")
     sel.add_argument("--out", default="model.gplvm", metavar="FILE",
                      help="model file; the skeleton goes beside it, .skel, and the choice and table, "
                           ".selection.json (default %(default)s)")
     add_training_arguments(sel, latent_dim=False)  # --latent-dims chooses it
     add_goal_arguments(sel)
     add_velocity_argument(sel)
+    add_fps_argument(sel, "resample the BVH files to HZ frames per second, and say so; the model keeps the rate")
     add_selection_arguments(sel)
     add_quiet_argument(sel)
     sel.set_defaults(func=cmd_select)
@@ -83,8 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="one frame per row: x, y, z per effector, then w, x, y, z per orientation goal; or "
                             "a header row naming the columns, in any order: right_hand_x, right_hand_y, ..., "
                             "head_qw, head_qx, ... (with one effector also x, y, z, qw, ...)")
-    paths.add_argument("--bvh", metavar="FILE", help="take the goals' path (and skeleton) of this BVH file")
-    add_goal_arguments(solve)
+    paths.add_argument("--bvh", metavar="FILE", help="take the goals' path (and skeleton) of this BVH file "
+                                                       "(path.bvh, path.bvh:START-END or path.bvh:2s-4.5s), at "
+                                                       "its own rate")
+    add_goal_arguments(solve, saved_model=True)
+    add_fps_argument(solve, "with --bvh: resample the file to HZ frames per second, and say so; with --targets: "
+                            "the rows' rate (default there: the model's training rate); the output BVH is at it")
     add_restarts_argument(solve)
     add_velocity_rule_argument(solve)
     solve.add_argument("--out", default="solved", metavar="STEM",
@@ -102,14 +110,17 @@ def build_parser() -> argparse.ArgumentParser:
                                        "--allow-missed: 0), 2 for bad input.")
     add_model_argument(batch)
     batch.add_argument("--bvh", nargs="+", required=True, metavar="FILE",
-                       help="clips (path.bvh or path.bvh:START-END), each solved with its own skeleton")
+                       help="clips (path.bvh, path.bvh:START-END in the file's frames or path.bvh:2s-4.5s), each "
+                            "solved with its own skeleton at its own rate")
     batch.add_argument("--out", required=True, metavar="DIR",
                        help="writes DIR/STEM_ik.bvh and its per-frame status DIR/STEM_ik.bvh.status.csv per clip, "
                             "and DIR/metrics.csv")
     batch.add_argument("--scheduler", metavar="ADDRESS",
                        help="a dask.distributed scheduler, tcp://host:8786 (default: none, this machine's cores)")
     add_mm_per_unit_argument(batch)
-    add_goal_arguments(batch)
+    add_goal_arguments(batch, saved_model=True)
+    add_fps_argument(batch, "resample every clip to HZ frames per second, and say so; each output BVH is at its "
+                            "clip's rate")
     add_gltf_argument(batch, "also write DIR/STEM_ik.glb (glTF 2.0) per clip")
     add_restarts_argument(batch)
     add_velocity_rule_argument(batch)
@@ -136,13 +147,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="train on some files, solve the goal paths of others (the right hand by "
                                          "default), write JSON metrics")
-    ev.add_argument("--train", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
-    ev.add_argument("--test", nargs="+", required=True, metavar="FILE", help="path.bvh or path.bvh:START-END")
+    ev.add_argument("--train", nargs="+", required=True, metavar="FILE",
+                    help="path.bvh, path.bvh:START-END (the file's frames) or path.bvh:2s-4.5s (seconds)")
+    ev.add_argument("--test", nargs="+", required=True, metavar="FILE",
+                    help="path.bvh, path.bvh:START-END (the file's frames) or path.bvh:2s-4.5s (seconds)")
     ev.add_argument("--method", required=True, help=method_help())
     add_training_arguments(ev)
     add_mm_per_unit_argument(ev)
     add_goal_arguments(ev)
     add_velocity_argument(ev)
+    add_fps_argument(ev)
     add_sparse_arguments(ev)
     add_selection_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT", help="the metrics' file (JSON), written at the end")

@@ -8,11 +8,10 @@ import pathlib
 import sys
 
 from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.cli.files import concatenate, load_model, load_specs, parse_spec
 from gplvm_ik.cli.options import parse_joints
 from gplvm_ik.methods import fit_model
-from gplvm_ik.mocap import PoseData, subsample
-from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.mocap import subsample
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -28,19 +27,22 @@ def cmd_pose(args) -> int:
         raise CommandError("give --model (with --skeleton) or --train, not both")
     if args.train:
         joints = parse_joints(args.joints)
-        data = subsample(PoseData.concatenate([load_spec(parse_spec(s), joints=joints) for s in args.train]),
-                         args.max_train_frames)
+        specs = [parse_spec(s) for s in args.train]
+        data = subsample(concatenate(load_specs(specs, "pose", joints=joints), specs), args.max_train_frames)
         print(f"gplvm-ik pose: training on {len(data.Y)} frames of {len(args.train)} file(s), D = {data.Y.shape[1]}, "
               f"effectors {', '.join(data.skeleton.effectors)}", file=sys.stderr)
         model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=True)
         print(f"gplvm-ik pose: trained in {seconds:.1f} s ({model.fit_status})", file=sys.stderr)
         skeleton, fps = data.skeleton, data.fps
     elif args.model:
-        model = ScaledGPLVM.load(args.model)
+        model = load_model(args.model, "pose")
         skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
         if not os.path.isfile(skel_path):
             raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
-        skeleton, fps = Skeleton.load(skel_path), 25.0
+        skeleton = Skeleton.load(skel_path)
+        if model.rig is not None:
+            model.rig.check(skeleton, skel_path)
+        fps = model.rig.fps if model.rig is not None and model.rig.fps else 25.0  # a keyframed path's rate
     else:
         raise CommandError("give --model M.gplvm [--skeleton S.skel], or --train A.bvh ...")
     if args.max_ms is not None and not args.max_ms >= 0:

@@ -9,7 +9,7 @@ from typing import Optional
 
 from gplvm_ik import selection
 from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.cli.files import concatenate, load_specs, parse_spec
 from gplvm_ik.cli.options import dask_client, parse_joints
 from gplvm_ik.goals import Goals
 from gplvm_ik.mocap import PoseData, subsample
@@ -64,8 +64,9 @@ def cmd_select(args) -> int:
     grid = selection_grid(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
-    train = PoseData.concatenate([load_spec(parse_spec(s), joints=joints, effectors=goals.effectors,
-                                            velocities=args.velocities is not None) for s in args.train])
+    specs = [parse_spec(s) for s in args.train]
+    train = concatenate(load_specs(specs, "select", args.fps, joints=joints, effectors=goals.effectors,
+                                   velocities=args.velocities is not None), specs)
     train = subsample(train, args.max_train_frames)
     sel = run_selection(args, train, goals, grid)
     json_path = sel.save(args.out)

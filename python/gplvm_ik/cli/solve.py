@@ -14,7 +14,8 @@ from gplvm_ik import selection
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.bvh import write_bvh
 from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
-from gplvm_ik.cli.files import load_spec, parse_spec, status_path, write_csv, write_status
+from gplvm_ik.cli.files import (check_fps, load_model, load_spec, load_specs, parse_spec, status_path, write_csv,
+                                write_status)
 from gplvm_ik.cli.options import dask_client, gltf_wanted, length_unit, parse_joints
 from gplvm_ik.cli.targets import read_targets
 from gplvm_ik.evaluation import test_metrics
@@ -22,7 +23,7 @@ from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.gltf import write_gltf
 from gplvm_ik.goals import Goals
 from gplvm_ik.ik import IKSolver
-from gplvm_ik.model import ScaledGPLVM
+from gplvm_ik.mocap import format_rate
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -58,11 +59,14 @@ def cmd_solve(args) -> int:
     """``gplvm-ik solve``: IK for a CSV of hand targets or a BVH file's hand path; write CSV and BVH (and glTF)."""
     gltf_wanted(args)
     goals = Goals.parse(args.effectors, args.orientation)
-    model = ScaledGPLVM.load(args.model)
+    model = load_model(args.model, "solve")
     skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
     if not os.path.isfile(skel_path):
         raise CommandError(f"no such file: {skel_path} (pass --skeleton)")
     skeleton = Skeleton.load(skel_path)
+    joints = parse_joints(args.joints)
+    if joints is not None and model.rig is not None:
+        model.rig.check_joints(joints)
     orientations = None
     if args.targets:
         if not os.path.isfile(args.targets):
@@ -71,18 +75,26 @@ def cmd_solve(args) -> int:
         if missing:
             raise CommandError(f"the skeleton {skel_path} has no effector {', '.join(missing)}; its effectors are: "
                                f"{', '.join(skeleton.effectors)}")
+        check_fps(args.fps)
+        # The rows' rate: --fps, else the rate the model was trained at.
+        fps = args.fps or (model.rig.fps if model.rig is not None and model.rig.fps else 25.0)
         targets, orientations = read_targets(args.targets, goals)
     elif args.bvh:
-        truth = load_spec(parse_spec(args.bvh), joints=parse_joints(args.joints), effectors=goals.effectors,
-                          velocities=skeleton.has_velocities)
-        skeleton = truth.skeleton
+        # The model's rig, when it has one, gives the joints and velocities
+        # (and refuses a file of another rig); else the .skel's velocities.
+        truth = load_specs([parse_spec(args.bvh)], "solve", args.fps, joints=joints, effectors=goals.effectors,
+                           velocities=None if model.rig else skeleton.has_velocities, rig=model.rig)[0]
+        skeleton, fps = truth.skeleton, truth.fps
         targets = goals.targets(truth)
         orientations = goals.orientations(truth)
     else:
         raise CommandError("give --targets CSV or --bvh FILE")  # argparse asks for one; "" gets here
-    if skeleton.feature_dim != model.Y.shape[1]:
+    if model.rig is None and skeleton.feature_dim != model.Y.shape[1]:  # (with a rig, IKSolver says more)
         raise CommandError(f"the poses have D = {skeleton.feature_dim} entries but the model has {model.Y.shape[1]}: "
                            "it was trained on another rig or joint set (see --joints)")
+    if model.rig is not None:
+        model.rig.check(skeleton, skel_path if args.targets else os.path.basename(args.bvh))
+    rate_warning("solve", model, [fps])
     mm, unit = length_unit(args, skeleton)
     result = IKSolver(model, skeleton, goals.effectors, restarts=_ik_restarts(args),
                       velocity_from_previous=_velocity_rule(args)).solve_trajectory(
@@ -93,15 +105,29 @@ def cmd_solve(args) -> int:
     csv_path, bvh_path = out.with_suffix(".csv"), out.with_suffix(".bvh")
     write_csv(csv_path, [f"x{i}" for i in range(result.X.shape[1])] + skeleton.feature_names() + status.columns,
               (list(x) + list(y) + row for x, y, row in zip(result.X.tolist(), result.Y.tolist(), status.rows())))
-    write_bvh(bvh_path, skeleton, result.Y, 1.0 / 25.0)
+    write_bvh(bvh_path, skeleton, result.Y, 1.0 / fps)
     written = [csv_path, bvh_path, write_status(bvh_path, status)]
     if args.gltf:
-        write_gltf(out.with_suffix(".glb"), skeleton, result.Y, 1.0 / 25.0, mm / 1000)
+        write_gltf(out.with_suffix(".glb"), skeleton, result.Y, 1.0 / fps, mm / 1000)
         written.append(out.with_suffix(".glb"))
-    print(f"solved {len(targets)} frames: largest goal error {result.errors.max() * mm:.4g} mm (file units {unit}), "
-          f"{np.median(result.ms_per_frame):.3g} ms/frame median; wrote {', '.join(map(str, written))}")
+    print(f"solved {len(targets)} frames at {format_rate(fps)}: largest goal error {result.errors.max() * mm:.4g} mm "
+          f"(file units {unit}), {np.median(result.ms_per_frame):.3g} ms/frame median; wrote "
+          f"{', '.join(map(str, written))}")
     print(status.summary())
     return _missed_exit(args, "solve", len(status.missed_frames), f"the status column of {csv_path}")
+
+
+def rate_warning(command: str, model, rates) -> None:
+    """One line on stderr when a model whose prior steps frame by frame
+    (dynamics) is to solve clips at another rate than it was trained at."""
+    rig = model.rig
+    if model.dynamics is None or rig is None or not rig.fps:
+        return
+    other = sorted({format_rate(r) for r in rates if abs(r - rig.fps) > 1e-4 * rig.fps})
+    if other:
+        print(f"gplvm-ik {command}: warning: the model's dynamics step at its training rate, "
+              f"{format_rate(rig.fps)}; solving at {', '.join(other)} (pass --fps {rig.fps:g} to resample to it)",
+              file=sys.stderr)
 
 
 def _missed_exit(args, command: str, missed: int, where: str) -> int:
@@ -119,19 +145,24 @@ def cmd_batch(args) -> int:
     gltf_wanted(args)
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
-    model = ScaledGPLVM.load(args.model)
+    model = load_model(args.model, "batch")
     specs = [parse_spec(s) for s in args.bvh]
     D = model.Y.shape[1]
-    # A model of poses with velocity columns has twice the poses' entries
-    # (the first clip tells; every clip is read once).
-    first = load_spec(specs[0], joints=joints, effectors=goals.effectors)
-    velocities = D == 2 * first.skeleton.feature_dim
-    clips = [load_spec(s, joints=joints, effectors=goals.effectors, velocities=True) for s in specs] if velocities \
-        else [first] + [load_spec(s, joints=joints, effectors=goals.effectors) for s in specs[1:]]
+    if model.rig is not None:  # its joints and velocities; a clip of another rig is refused
+        if joints is not None:
+            model.rig.check_joints(joints)
+        clips = load_specs(specs, "batch", args.fps, joints=joints, effectors=goals.effectors, rig=model.rig)
+    else:
+        # A model of poses with velocity columns has twice the poses' entries
+        # (the first clip tells).
+        first = load_spec(specs[0], args.fps, joints=joints, effectors=goals.effectors)
+        velocities = D == 2 * first.skeleton.feature_dim
+        clips = load_specs(specs, "batch", args.fps, joints=joints, effectors=goals.effectors, velocities=velocities)
     for spec, clip in zip(specs, clips):
         if clip.skeleton.feature_dim != D:
             raise CommandError(f"{spec.label} has D = {clip.skeleton.feature_dim} pose entries; the model has {D}: "
                                "it was trained on another rig or joint set (see --joints)")
+    rate_warning("batch", model, [c.fps for c in clips])
     mms = [length_unit(args, c.skeleton)[0] for c in clips]  # a bad --mm-per-unit fails before any work
     client = dask_client(args.scheduler)
     targets = [goals.targets(c) for c in clips]
@@ -145,7 +176,7 @@ def cmd_batch(args) -> int:
             client.close()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stems = [pathlib.Path(s.path).stem + (f"_{s.start}-{s.stop}" if s.start is not None else "") for s in specs]
+    stems = [pathlib.Path(s.path).stem + (f"_{s.range_text}" if s.start is not None else "") for s in specs]
     if len(set(stems)) < len(stems):  # the same file twice: number them
         stems = [f"{i:03d}_{stem}" for i, stem in enumerate(stems)]
     rows, missed = [], []

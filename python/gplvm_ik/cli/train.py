@@ -7,11 +7,11 @@ import pathlib
 
 from gplvm_ik import datasets
 from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import load_spec, parse_spec
+from gplvm_ik.cli.files import concatenate, load_specs, parse_spec
 from gplvm_ik.cli.options import parse_joints, sparse_kind
 from gplvm_ik.goals import Goals
 from gplvm_ik.methods import METHODS, TRAIN_KINDS, fit_model, lookup
-from gplvm_ik.mocap import PoseData, subsample
+from gplvm_ik.mocap import format_rate, subsample
 
 
 def cmd_train(args) -> int:
@@ -23,11 +23,12 @@ def cmd_train(args) -> int:
     kind.update(sparse_kind(args, kind))
     if args.bvh:
         effectors = Goals.parse(args.effectors).effectors if args.effectors else None
-        data = PoseData.concatenate([load_spec(parse_spec(s), joints=parse_joints(args.joints), effectors=effectors,
-                                               velocities=args.velocities) for s in args.bvh])
+        specs = [parse_spec(s) for s in args.bvh]
+        data = concatenate(load_specs(specs, "train", args.fps, joints=parse_joints(args.joints),
+                                      effectors=effectors, velocities=args.velocities), specs)
     else:
-        if args.joints or args.effectors or args.velocities:
-            raise CommandError("--joints, --effectors and --velocities apply to BVH files: give --bvh FILE ...")
+        if args.joints or args.effectors or args.velocities or args.fps is not None:
+            raise CommandError("--joints, --effectors, --velocities and --fps apply to BVH files: give --bvh FILE ...")
         data = datasets.synthetic_catches(n_trials=args.synthetic, seed=args.seed).poses
     data = subsample(data, args.max_train_frames)
     model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
@@ -36,7 +37,8 @@ def cmd_train(args) -> int:
     model.save(out)
     skel = out.with_suffix(".skel")
     data.skeleton.save(skel)
-    print(f"trained a {args.kind} model (q = {args.latent_dim}) on {len(data.Y)} frames in {seconds:.1f} s "
+    print(f"trained a {args.kind} model (q = {args.latent_dim}) on {len(data.Y)} frames at {format_rate(data.fps)} "
+          f"in {seconds:.1f} s "
           f"({model.fit_status}); L_GP = {model.objective():.6g}")
     print(f"model: {out}  skeleton: {skel}")
     return 0
