@@ -69,9 +69,9 @@ def data_and_paths(N: int):
     files = sorted(SHARED.glob("0*.bvh")) if SHARED.is_dir() else []
     if len(files) >= 2:
         held = SHARED / "006_14.bvh"
-        load = [gplvm_ik.load_bvh(f).to_features(joints="arms", effectors=EFFECTORS) for f in files if f != held]
+        load = [gplvm_ik.load_bvh(f).to_features(25.0, joints="arms", effectors=EFFECTORS) for f in files if f != held]
         train = gplvm_ik.PoseData.concatenate(load)
-        test = gplvm_ik.load_bvh(held).to_features(joints="arms", effectors=EFFECTORS)
+        test = gplvm_ik.load_bvh(held).to_features(25.0, joints="arms", effectors=EFFECTORS)
         what, effectors = "CMU trials on the Character Creator rig, both arms modelled", EFFECTORS
     else:
         d = datasets.synthetic_catches(n_trials=40, seed=0)

@@ -62,7 +62,7 @@ REPEATS = 5  # runs of each unseen path by our solvers (per-frame median time)
 def training_data():
     files = sorted(SHARED.glob("0*.bvh")) if SHARED.is_dir() else []
     if files:
-        data = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features() for f in files])
+        data = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features(25.0) for f in files])
         return data, "CMU trials on the Character Creator rig"
     d = datasets.synthetic_catches(n_trials=40, seed=0)
     return d.poses, "synthetic catches"
@@ -189,7 +189,7 @@ def unseen_paths():
     out = []
     catch = SHARED / "143_20_30fps.bvh"
     if catch.is_file():
-        d = gplvm_ik.load_bvh(catch).to_features()
+        d = gplvm_ik.load_bvh(catch).to_features(25.0)
         half = len(d.Y) // 2
         out.append(("CMU catch 143_20, second half (trained on the first)",
                     gplvm_ik.PoseData(Y=d.Y[:half], skeleton=d.skeleton, fps=d.fps, trials=[(0, half)], rig=d.rig),
@@ -198,13 +198,13 @@ def unseen_paths():
     files = sorted(SHARED.glob("0*.bvh")) if SHARED.is_dir() else []
     if len(files) >= 2:
         held = SHARED / "006_14.bvh"
-        train = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features() for f in files if f != held])
+        train = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features(25.0) for f in files if f != held])
         idx = np.linspace(0, len(train.Y) - 1, min(500, len(train.Y))).round().astype(int)
         starts = sorted({int(np.searchsorted(idx, a)) for a, _ in train.trials})
         seqs = [(s, e) for s, e in zip(starts, starts[1:] + [len(idx)]) if e > s]
         train = gplvm_ik.PoseData(Y=train.Y[idx], skeleton=train.skeleton, fps=train.fps, trials=seqs, rig=train.rig)
         out.append(("CC rig 006_14 (shot), left out of training, N = 500", train,
-                    gplvm_ik.load_bvh(held).to_features()))
+                    gplvm_ik.load_bvh(held).to_features(25.0)))
     if not out:
         d = datasets.synthetic_catches(n_trials=12, seed=0)
         a = d.trials[-1][0]

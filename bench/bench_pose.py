@@ -43,7 +43,7 @@ SHARED = HERE.parent.parent / "shared" / "data" / "cmu"
 def model_files(folder: pathlib.Path, frames: int, iters: int):
     files = sorted(SHARED.glob("0*.bvh")) if SHARED.is_dir() else []
     if files:
-        data = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features(joints="arms") for f in files])
+        data = gplvm_ik.PoseData.concatenate([gplvm_ik.load_bvh(f).to_features(25.0, joints="arms") for f in files])
         what = f"{len(files)} Character Creator trials, joints='arms'"
     else:
         data = datasets.synthetic_catches(n_trials=40, seed=0).poses

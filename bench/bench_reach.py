@@ -63,7 +63,7 @@ def main() -> int:
         print("bench_reach: ../shared/data/cmu is not present; nothing to measure (the synthetic catches stay "
               "within the training range)")
         return 0
-    trials = {f.stem: gplvm_ik.load_bvh(f).to_features(joints="arms", effectors=EFFECTORS) for f in files}
+    trials = {f.stem: gplvm_ik.load_bvh(f).to_features(25.0, joints="arms", effectors=EFFECTORS) for f in files}
     # (the training trials, the unseen one): each left out of the other
     # five; and a model of the three dribbles alone (the case: their
     # hips never rise as the shot's and the reach's do) on the other three.

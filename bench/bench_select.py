@@ -37,7 +37,7 @@ CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "
 
 def bench_data():
     if CMU.is_dir():
-        parts = [load_spec(parse_spec(str(CMU / f))) for f in ("006_02.bvh", "006_10.bvh", "006_12.bvh")]
+        parts = [load_spec(parse_spec(str(CMU / f)), 25.0) for f in ("006_02.bvh", "006_10.bvh", "006_12.bvh")]
         return subsample(gplvm_ik.PoseData.concatenate(parts), 400), "CMU 006_02, 006_10, 006_12"
     d = datasets.synthetic_catches(n_trials=9, seed=0).poses
     # Three trials of three catches each.

@@ -33,8 +33,8 @@ from gplvm_ik.mocap import subsample
 GOAL_SETS = {"hand": Goals(("right_hand",)), "hand+head": Goals(("right_hand", "head"))}
 SINGLE = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle", "dls", "nn"]
 SPLITS = [
-    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
-    ("catch", ["143_20_30fps.bvh:0-180"], ["143_20_30fps.bvh:180-270"]),
+    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0s-6s"]),
+    ("catch", ["143_20_30fps.bvh:0s-7.2s"], ["143_20_30fps.bvh:7.2s-10.8s"]),
 ]
 
 
@@ -52,7 +52,7 @@ def run(goal_names, out: pathlib.Path) -> dict:
     for goal_name in goal_names:
         goals = GOAL_SETS[goal_name]
         for split, train_files, test_files in SPLITS:
-            load = lambda text: load_spec(parse_spec(str(CMU / text)), effectors=goals.effectors)  # noqa: E731
+            load = lambda text: load_spec(parse_spec(str(CMU / text)), 25.0, effectors=goals.effectors)  # noqa: E731
             train = subsample(PoseData.concatenate([load(f) for f in train_files]), 400)
             tests = [load(f) for f in test_files]
             t0 = time.perf_counter()

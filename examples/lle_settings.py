@@ -25,8 +25,8 @@ from gplvm_ik.mocap import PoseData, subsample
 
 CMU = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
 SPLITS = [  # (label, training files, unseen test paths): those of examples/paper_results.sh
-    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
-    ("catch", ["143_20_30fps.bvh:0-180"], ["143_20_30fps.bvh:180-270"]),
+    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0s-6s"]),
+    ("catch", ["143_20_30fps.bvh:0s-7.2s"], ["143_20_30fps.bvh:7.2s-10.8s"]),
 ]
 
 
@@ -40,8 +40,8 @@ def main() -> int:
         print(f"needs the CMU trials in {CMU}", file=sys.stderr)
         return 1
     for label, train_files, test_files in SPLITS:
-        train = subsample(PoseData.concatenate([load_spec(parse_spec(str(CMU / f))) for f in train_files]), 400)
-        tests = [(f, load_spec(parse_spec(str(CMU / f)))) for f in test_files]
+        train = subsample(PoseData.concatenate([load_spec(parse_spec(str(CMU / f)), 25.0) for f in train_files]), 400)
+        tests = [(f, load_spec(parse_spec(str(CMU / f)), 25.0)) for f in test_files]
         plain, _ = fit_model(train, 2, 300, 0, progress=False)
         da = len(plain.core.active_columns)
         default = _core.default_topology_weight(da, 2)

@@ -24,15 +24,15 @@ CMU = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "data" / "
 
 
 def load(*specs):
-    return [load_spec(parse_spec(str(CMU / s))) for s in specs]
+    return [load_spec(parse_spec(str(CMU / s)), 25.0) for s in specs]
 
 
 def main():
     splits = [
-        ("catch", gplvm_ik.PoseData.concatenate(load("143_20_30fps.bvh:0-180")), load("143_20_30fps.bvh:180-270")),
+        ("catch", gplvm_ik.PoseData.concatenate(load("143_20_30fps.bvh:0s-7.2s")), load("143_20_30fps.bvh:7.2s-10.8s")),
         ("rig", subsample(
             gplvm_ik.PoseData.concatenate(load("006_02.bvh", "006_10.bvh", "006_12.bvh")), 400),
-         load("006_14.bvh", "002_05.bvh:0-150")),
+         load("006_14.bvh", "002_05.bvh:0s-6s")),
     ]
     total = exceptions = 0
     for name, train, tests in splits:

@@ -27,11 +27,11 @@ if [ -d "$cmu" ]; then
     # most), test on part of one of them (a training path) and on two trials
     # the model never saw: the basketball shot and a punch.
     echo "$py -m gplvm_ik evaluate --train $cmu/006_02.bvh $cmu/006_10.bvh $cmu/006_12.bvh \
-      --test $cmu/006_02.bvh:0-100 $cmu/006_14.bvh $cmu/002_05.bvh:0-150 --max-train-frames 400 \
+      --test $cmu/006_02.bvh:0s-4s $cmu/006_14.bvh $cmu/002_05.bvh:0s-6s --max-train-frames 400 --fps 25 \
       --method $m $extra --json $out/cc_$m.json --quiet"
-    # The CMU catch-and-throw trial: the first 180 frames (25 Hz) train, the rest is held out.
-    echo "$py -m gplvm_ik evaluate --train $cmu/143_20_30fps.bvh:0-180 \
-      --test $cmu/143_20_30fps.bvh:0-90 $cmu/143_20_30fps.bvh:180-270 --max-train-frames 400 \
+    # The CMU catch-and-throw trial: the first 7.2 s (180 frames at 25 Hz) train, the rest is held out.
+    echo "$py -m gplvm_ik evaluate --train $cmu/143_20_30fps.bvh:0s-7.2s \
+      --test $cmu/143_20_30fps.bvh:0s-3.6s $cmu/143_20_30fps.bvh:7.2s-10.8s --max-train-frames 400 --fps 25 \
       --method $m $extra --json $out/catch_$m.json --quiet"
   done | xargs -P 2 -I{} bash -c "{} 2> /dev/null"
 fi

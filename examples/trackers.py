@@ -41,8 +41,8 @@ LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bgpdm", "bc+gpdm", "lle", "bc+lle"]
 BASELINES = ["nn", "dls", "oracle"]
 # (label, training specs, test specs): the README's splits, with both arms modelled.
 SPLITS = [
-    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
-    ("catch", ["143_20_30fps.bvh:0-180"], ["143_20_30fps.bvh:180-270"]),
+    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0s-6s"]),
+    ("catch", ["143_20_30fps.bvh:0s-7.2s"], ["143_20_30fps.bvh:7.2s-10.8s"]),
 ]
 
 
@@ -64,7 +64,7 @@ def run(kinds, out: pathlib.Path) -> dict:
     effectors = ("right_hand", "left_hand", "head")
     for split, train_files, test_files in SPLITS:
         train = PoseData.concatenate(
-            [load_spec(parse_spec(str(CMU / f)), joints="arms", effectors=effectors) for f in train_files])
+            [load_spec(parse_spec(str(CMU / f)), 25.0, joints="arms", effectors=effectors) for f in train_files])
         train = subsample(train, 400)
         mm = infer_mm_per_unit(train.skeleton)[0]
         models, fitted = {}, {}  # paper and the oracle use the plain model: one fit per distinct kind
@@ -78,7 +78,7 @@ def run(kinds, out: pathlib.Path) -> dict:
             models[kind] = fitted[key]
         for spec_text in test_files:
             spec = parse_spec(str(CMU / spec_text))
-            test = load_spec(spec, joints="arms", effectors=effectors)
+            test = load_spec(spec, 25.0, joints="arms", effectors=effectors)
             check_same_layout(train, test, spec.label)
             table = results.setdefault(spec.label, {})
             for goal_name, goals in GOAL_SETS.items():

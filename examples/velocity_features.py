@@ -31,8 +31,8 @@ from gplvm_ik.mocap import subsample
 
 LEARNED = ["sgplvm", "paper", "bc", "gpdm", "bc+gpdm", "lle", "bc+lle"]
 SPLITS = [
-    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0-150"]),
-    ("catch", ["143_20_30fps.bvh:0-180"], ["143_20_30fps.bvh:180-270", "143_20_30fps.bvh:0-90"]),
+    ("rig", ["006_02.bvh", "006_10.bvh", "006_12.bvh"], ["006_14.bvh", "002_05.bvh:0s-6s"]),
+    ("catch", ["143_20_30fps.bvh:0s-7.2s"], ["143_20_30fps.bvh:7.2s-10.8s", "143_20_30fps.bvh:0s-3.6s"]),
 ]
 
 
@@ -40,7 +40,7 @@ def run(kinds, out: pathlib.Path) -> dict:
     results: dict = {}
     for split, train_files, test_files in SPLITS:
         for velocities in (False, True):
-            load = lambda text: load_spec(parse_spec(str(CMU / text)), velocities=velocities)  # noqa: E731
+            load = lambda text: load_spec(parse_spec(str(CMU / text)), 25.0, velocities=velocities)  # noqa: E731
             train = subsample(PoseData.concatenate([load(f) for f in train_files]), 400)
             tests = [load(f) for f in test_files]
             models: dict = {}
