@@ -256,6 +256,15 @@ def test_solve_refuses_a_skeleton_file_of_another_rig(arms_model_file, rig_files
     assert not (tmp_path / "s.csv").exists()
 
 
+def test_pose_refuses_a_skeleton_file_of_another_rig_before_serving(arms_model_file, rig_files, tmp_path, capsys):
+    pytest.importorskip("aiohttp")
+    load_bvh(rig_files["cmu"]).to_features(joints="arms").skeleton.save(tmp_path / "cmu.skel")
+    code = cli.main(["pose", "--model", str(arms_model_file), "--skeleton", str(tmp_path / "cmu.skel"),
+                     "--port", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cmu.skel's joint 0 is 'Hips'" in err and len(err.strip().splitlines()) == 1
+
+
 def test_batch_refuses_a_clip_of_another_rig_before_any_work(arms_model_file, rig_files, tmp_path, capsys):
     code = cli.main(["batch", "--model", str(arms_model_file), "--bvh", str(rig_files["taller"]),
                      str(rig_files["cmu"]), "--out", str(tmp_path / "out"), "--quiet"])
