@@ -1,5 +1,6 @@
 """Inverse kinematics: L_IK, SLSQP solves, trajectories, the DLS baseline."""
 
+import pickle
 import subprocess
 import time
 
@@ -97,8 +98,15 @@ def test_bad_trajectory_input(catch_model):
     with pytest.raises(ValueError, match="unknown effector 'left_hand'"):
         gplvm_ik.IKSolver(model, data.skeleton, effectors=["left_hand"])
     other = gplvm_ik.Skeleton(["a"], [-1], [[0, 0, 0]], None, [0], [0], [("right_hand", 0, [0, 1, 0])])
-    with pytest.raises(ValueError, match="do not describe the same features"):
+    # The model knows its rig, and names the first difference...
+    with pytest.raises(ValueError, match="the model was trained on a rig whose joint 0 is 'torso'; the skeleton's "
+                                         "joint 0 is 'a'"):
         gplvm_ik.IKSolver(model, other)
+    # ...and one that does not (fitted on bare poses, or an old file) still compares the layouts.
+    bare = pickle.loads(pickle.dumps(model))
+    bare.rig = None
+    with pytest.raises(ValueError, match="do not describe the same features"):
+        gplvm_ik.IKSolver(bare, other)
 
 
 def test_parallel_trajectories_equal_serial_ones(catch_model):

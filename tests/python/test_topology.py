@@ -169,6 +169,7 @@ def test_files_without_the_topology_record_load_with_their_other_structure(catch
     model.save(tmp_path / "new.gplvm")
     raw = (tmp_path / "new.gplvm").read_bytes()
     payload = raw[24:-8]
+    payload = payload[:-(8 + len(model.core.rig_json.encode()))]  # the rig description's part (since 0.5)
     kind, k, lam = struct.unpack("<IQd", payload[-20:])
     assert (kind, k, lam) == (1, 8, model.topology_spec["weight"])
     old = payload[:-20]
