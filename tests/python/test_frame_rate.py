@@ -164,6 +164,23 @@ def test_evaluate_counts_test_ranges_in_the_files_frames(clip120, tmp_path, caps
     assert [t["frames"] for t in tests] == [60, 24]
 
 
+def test_a_dynamics_model_at_another_rate_than_its_training_one_is_warned_of(clip120, catch_files, tmp_path,
+                                                                              capsys):
+    assert cli.main(["evaluate", "--train", str(catch_files[0]), "--test", f"{clip120}:0-40", "--method", "gpdm",
+                     "--max-iters", "5", "--json", str(tmp_path / "o.json"), "--quiet"]) == 0
+    warning = ("gplvm-ik evaluate: warning: the model's dynamics step at its training rate, 25 Hz; solving at "
+               "120 Hz (pass --fps 25 to resample to it)")
+    assert warning in capsys.readouterr().err
+    # The plain model's poses do not depend on the rate: no word.
+    assert cli.main(["evaluate", "--train", str(catch_files[0]), "--test", f"{clip120}:0-40", "--method", "sgplvm",
+                     "--max-iters", "5", "--json", str(tmp_path / "p.json"), "--quiet"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    # At one rate (--fps 25 for both): none either.
+    assert cli.main(["evaluate", "--train", str(catch_files[0]), "--test", f"{clip120}:0-40", "--method", "gpdm",
+                     "--max-iters", "5", "--fps", "25", "--json", str(tmp_path / "q.json"), "--quiet"]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
 @pytest.mark.skipif(not CMU.is_dir(), reason="../shared/data/cmu is not present")
 def test_real_60_hz_files_are_read_at_60_hz():
     motion = load_bvh(CMU / "006_14.bvh")

@@ -11,7 +11,7 @@ import sys
 from gplvm_ik import methods
 from gplvm_ik._extras import require
 from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import concatenate, load_specs, parse_spec, write_json
+from gplvm_ik.cli.files import concatenate, load_specs, parse_spec, rate_warning, write_json
 from gplvm_ik.cli.options import length_unit, parse_joints, sparse_kind
 from gplvm_ik.cli.select import SELECTION_OPTIONS, run_selection, selection_grid
 from gplvm_ik.evaluation import test_metrics
@@ -72,6 +72,8 @@ def cmd_evaluate(args) -> int:
         kind = dict(methods.lookup(args.method).model_options or {})
         kind.update(sparse_kind(args, kind))
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
+    if model is not None:
+        rate_warning("evaluate", model, [data.fps for _, data in tests])
     out = {"method": args.method, "latent_dim": latent_dim, "train_frames": int(len(train.Y)),
            "effectors": list(goals.effectors), "orientation_goals": list(goals.oriented),
            "joints": train.modelled_joints, "velocities": args.velocities,

@@ -166,6 +166,19 @@ def load_model(path, command: str) -> ScaledGPLVM:
     return model
 
 
+def rate_warning(command: str, model, rates) -> None:
+    """One line on stderr when a model whose prior steps frame by frame
+    (dynamics) is to solve clips at another rate than it was trained at."""
+    rig = model.rig
+    if model.dynamics is None or rig is None or not rig.fps:
+        return
+    other = sorted({format_rate(r) for r in rates if not same_rate(r, rig.fps)})
+    if other:
+        print(f"gplvm-ik {command}: warning: the model's dynamics step at its training rate, "
+              f"{format_rate(rig.fps)}; solving at {', '.join(other)} (pass --fps {rig.fps:g} to resample to it)",
+              file=sys.stderr)
+
+
 def write_json(path, obj) -> None:
     """Write ``obj`` as indented JSON to ``path`` (its folder made if
     missing), so a failure leaves an existing file intact."""

@@ -14,8 +14,8 @@ from gplvm_ik import selection
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.bvh import write_bvh
 from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
-from gplvm_ik.cli.files import (check_fps, load_model, load_spec, load_specs, parse_spec, status_path, write_csv,
-                                write_status)
+from gplvm_ik.cli.files import (check_fps, load_model, load_spec, load_specs, parse_spec, rate_warning, status_path,
+                                write_csv, write_status)
 from gplvm_ik.cli.options import dask_client, gltf_wanted, length_unit, parse_joints
 from gplvm_ik.cli.targets import read_targets
 from gplvm_ik.evaluation import test_metrics
@@ -115,19 +115,6 @@ def cmd_solve(args) -> int:
           f"{', '.join(map(str, written))}")
     print(status.summary())
     return _missed_exit(args, "solve", len(status.missed_frames), f"the status column of {csv_path}")
-
-
-def rate_warning(command: str, model, rates) -> None:
-    """One line on stderr when a model whose prior steps frame by frame
-    (dynamics) is to solve clips at another rate than it was trained at."""
-    rig = model.rig
-    if model.dynamics is None or rig is None or not rig.fps:
-        return
-    other = sorted({format_rate(r) for r in rates if abs(r - rig.fps) > 1e-4 * rig.fps})
-    if other:
-        print(f"gplvm-ik {command}: warning: the model's dynamics step at its training rate, "
-              f"{format_rate(rig.fps)}; solving at {', '.join(other)} (pass --fps {rig.fps:g} to resample to it)",
-              file=sys.stderr)
 
 
 def _missed_exit(args, command: str, missed: int, where: str) -> int:
