@@ -543,12 +543,13 @@ def test_keyframes_in_the_browser_solve_play_and_export(rig, tmp_path):
     with PoseProcess("--model", str(model_path), "--no-budget") as server:
         path, bvh, console = asyncio.run(scenario(server.url))
     assert console == []
-    assert path["effectors"] == ["right_hand"] and len(path["times"]) == 21
+    frames = int(np.ceil(0.8 * model.rig.fps - 1e-9)) + 1  # the keys' 0.8 s at the model's rate (the file's, 60 Hz)
+    assert path["effectors"] == ["right_hand"] and len(path["times"]) == frames and frames > 21
     ref = IKSolver(model, skeleton, ("right_hand",)).solve_trajectory(np.array(path["targets"]))
     np.testing.assert_allclose(path["y"], ref.Y, rtol=0, atol=1e-9)
     (tmp_path / "p.bvh").write_text(bvh)
     back = gplvm_ik.load_bvh(tmp_path / "p.bvh")
-    assert back.num_frames == 21
+    assert back.num_frames == frames and back.fps == pytest.approx(model.rig.fps, rel=1e-6)
 
 
 class _OtherSite(http.server.BaseHTTPRequestHandler):
