@@ -51,7 +51,8 @@ METHODS = ("sgplvm", "nn", "dls")
 
 
 def load(name: str):
-    return gplvm_ik.load_bvh(SHARED / f"{name}.bvh").to_features(joints="full", effectors=list(REACH + FEET))
+    # 25 Hz, as the published numbers were made.
+    return gplvm_ik.load_bvh(SHARED / f"{name}.bvh").to_features(25.0, joints="full", effectors=list(REACH + FEET))
 
 
 def row(method, variant, goals, result, test, label) -> dict:

@@ -70,7 +70,8 @@ def main() -> int:
         print("bench_root: ../shared/data/cmu is not present; nothing to measure (the synthetic catches' root stays "
               "within its training range)")
         return 0
-    trials = {f.stem: gplvm_ik.load_bvh(f).to_features(joints="arms", effectors=EFFECTORS) for f in files}
+    trials = {f.stem: gplvm_ik.load_bvh(f).to_features(25.0, joints="arms", effectors=EFFECTORS)
+              for f in files}  # 25 Hz, as the published numbers were made
     rows = []
     print(f"{'unseen':6} {'goals':18} {'method':8} {'root':8} {'limits':6} {'pose err (deg)':>14} {'vs free':>8} "
           f"{'met (own)':>9} {'lost (own)':>10} {'met (+25 cm)':>12} {'lost (+25 cm)':>13}")

@@ -112,7 +112,9 @@ class IKSolver:
 
     ``model`` a fitted ScaledGPLVM, ``skeleton`` the Skeleton whose pose
     layout the model was trained on (its bone lengths may differ: a test
-    subject's own skeleton), ``effectors`` the goals' effector names.
+    subject's own skeleton; a skeleton of another rig or pose layout than
+    the model's ``rig`` is a ValueError naming the first difference),
+    ``effectors`` the goals' effector names.
     ``max_ms`` is a per-frame time budget: when it runs out the frame
     returns the best answer found that meets the hard goals (at least the
     warm start's latent point with f(x) projected onto them), with status
@@ -182,6 +184,8 @@ class IKSolver:
                  screen_evaluations: int = 0, root: str = "free", limits: str = "off",
                  root_margin: float = ROOT_MARGIN, root_pad_mm: float = ROOT_PAD_MM,
                  limit_margin: float = LIMIT_MARGIN, mm_per_unit: Optional[float] = None):
+        if model.rig is not None:  # (None: a model fitted on bare poses, or an old file)
+            model.rig.check(skeleton)
         self.model = model
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]

@@ -117,8 +117,8 @@ def rig():
     if not (CMU / "002_05.bvh").is_file():
         pytest.skip("../shared/data/cmu is not present")
     effectors = list(REACH + FEET)
-    train = subsample(gplvm_ik.load_bvh(CMU / "002_06.bvh").to_features(joints="full", effectors=effectors), 150)
-    whole = gplvm_ik.load_bvh(CMU / "002_05.bvh").to_features(joints="full", effectors=effectors)
+    train = subsample(gplvm_ik.load_bvh(CMU / "002_06.bvh").to_features(25.0, joints="full", effectors=effectors), 150)
+    whole = gplvm_ik.load_bvh(CMU / "002_05.bvh").to_features(25.0, joints="full", effectors=effectors)
     Y = whole.Y[TEST_FRAMES]
     test = PoseData(Y=Y, skeleton=whole.skeleton, fps=whole.fps, trials=[(0, len(Y))])
     model = gplvm_ik.ScaledGPLVM(2).fit(train, max_iters=100, seed=0)
@@ -219,7 +219,7 @@ def test_solve_exits_3_when_planted_feet_cannot_stay_and_0_without_the_plant(rig
     moves); with both feet planted it cannot, and those frames are missed,
     the status naming the goal farthest off. Fails if the plant were ignored."""
     skeleton = Skeleton.load(rig_model.with_suffix(".skel"))
-    Y = gplvm_ik.load_bvh(CMU / "002_05.bvh").to_features(joints="full").Y[40:46]
+    Y = gplvm_ik.load_bvh(CMU / "002_05.bvh").to_features(25.0, joints="full").Y[40:46]
     t = _shifted_targets(skeleton, Y, 80.0)
     header = ",".join(f"{e}_{c}" for e in REACH for c in "xyz")
     np.savetxt(tmp_path / "t.csv", t.reshape(len(t), -1), delimiter=",", header=header, comments="")

@@ -209,8 +209,8 @@ def rig():
     files = ("002_05.bvh", "006_14.bvh")
     if not all((CMU / f).exists() for f in (*files, "006_02.bvh")):
         pytest.skip("../shared/data/cmu is not present")
-    train = subsample(PoseData.concatenate([gplvm_ik.load_bvh(CMU / f).to_features() for f in files]), 400)
-    test = gplvm_ik.load_bvh(CMU / "006_02.bvh").to_features()
+    train = subsample(PoseData.concatenate([gplvm_ik.load_bvh(CMU / f).to_features(25.0) for f in files]), 400)
+    test = gplvm_ik.load_bvh(CMU / "006_02.bvh").to_features(25.0)
     model = gplvm_ik.ScaledGPLVM(latent_dim=2).fit(train, max_iters=200, seed=0, progress=False)
     return train, test, model
 
