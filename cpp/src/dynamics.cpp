@@ -207,7 +207,15 @@ Matrix back_constraint_kernel(const MatrixRef& Ya, const MatrixRef& Yb, const Ve
       << detail::shape_of(Yb);
     detail::fail(s.str());
   }
-  const Matrix A = Ya * weights.asDiagonal(), B = Yb * weights.asDiagonal();
+  // Distances are the same about any centre; about Yb's mean the expansion
+  // |a|^2 + |b|^2 - 2 a.b below has no cancellation to speak of. About the
+  // origin it has: a column that barely varies (a hinge's off-axis
+  // quaternion entry, std 1e-9 about a mean near 1) weighted by 1/std gives
+  // entries of 1e9 whose squares (1e18) swamp the distances (~D) by
+  // rounding, and K_bc stops being positive semi-definite.
+  const Eigen::RowVectorXd centre = Yb.rows() > 0 ? Eigen::RowVectorXd(Yb.colwise().mean())
+                                                  : Eigen::RowVectorXd::Zero(Yb.cols());
+  const Matrix A = (Ya.rowwise() - centre) * weights.asDiagonal(), B = (Yb.rowwise() - centre) * weights.asDiagonal();
   Matrix K = -2.0 * A * B.transpose();
   K.colwise() += A.rowwise().squaredNorm();
   K.rowwise() += B.rowwise().squaredNorm().transpose();

@@ -153,7 +153,12 @@ TrainingObjective::TrainingObjective(const MatrixRef& Y, const FitOptions& optio
     Kbc_ = back_constraint_kernel(Y_, Y_, bc_.weights, bc_.gamma);
     Matrix R = Kbc_;
     R.diagonal().array() += 1e-3;
-    start = Eigen::LLT<Matrix>(R).solve(X0);
+    // K_bc is positive semi-definite, so this cannot fail unless the kernel
+    // is wrong; a failed factor would hand the optimiser a garbage start.
+    const Eigen::LLT<Matrix> llt(R);
+    if (llt.info() != Eigen::Success)
+      throw NumericalError("the back-constraint kernel K_bc + 1e-3 I is not positive definite");
+    start = llt.solve(X0);
   }
   theta0_.resize(nk_ + (dynamic_ ? 4 : 0) + nz_);
   theta0_.head(nx_) = Eigen::Map<const Vector>(start.data(), nx_);

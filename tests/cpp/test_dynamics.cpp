@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -184,6 +185,48 @@ TEST(BackConstraints, KernelAndDefaultWidth) {
       EXPECT_NEAR(K(i, j), std::exp(-0.5 * gamma * d2), 1e-12);
     }
   EXPECT_THROW(back_constraint_kernel(Y, Matrix::Zero(2, 3), w, gamma), std::invalid_argument);
+}
+
+// Whole-body poses have columns that barely vary about a large value (a
+// hinge's off-axis quaternion entries: std 1e-9 about 0.99). Weighted by
+// 1/std, such a column's entries are 1e9; expanding |a - b|^2 about the
+// origin then loses the distances to rounding and K_bc is indefinite (the
+// fit started from garbage and stopped with X at 1e146). The kernel must
+// match the direct distances and be positive semi-definite, and the fit
+// must keep its start, X = K_bc A, at the PCA latent points.
+TEST(BackConstraints, KernelStaysExactForColumnsThatBarelyVaryAboutALargeValue) {
+  std::mt19937_64 rng(11);
+  const Index n = 60;
+  Matrix Y = test::random_matrix(n, 4, rng, 0.05);
+  for (Index i = 0; i < n; ++i) {
+    const double s = static_cast<double>(i);
+    Y.row(i).head(2) += Eigen::RowVector2d(std::sin(0.2 * s), std::cos(0.2 * s));
+    Y(i, 2) = 0.99 + 1e-9 * Y(i, 2);  // varies, but barely
+  }
+  const Eigen::ArrayXd sd = (Y.rowwise() - Y.colwise().mean()).array().square().colwise().mean().sqrt();
+  const Vector w = sd.inverse().matrix();
+  const double gamma = default_back_constraint_gamma(Y, w);
+  const Matrix K = back_constraint_kernel(Y, Y, w, gamma);
+  for (Index i = 0; i < n; ++i)
+    for (Index j = 0; j < n; ++j) {
+      const double d2 = (w.asDiagonal() * (Y.row(i) - Y.row(j)).transpose()).squaredNorm();
+      ASSERT_NEAR(K(i, j), std::exp(-0.5 * gamma * d2), 1e-9) << i << ", " << j;
+    }
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Matrix>(K).eigenvalues().minCoeff(), -1e-9);
+
+  FitOptions o;
+  o.back_constraints = BackConstraintKind::Rbf;
+  TrainingObjective f(Y, o);
+  const Vector& t0 = f.initial_theta();
+  ASSERT_TRUE(t0.allFinite());
+  const Matrix X0 = pca_latent(Y, 2, o.seed);
+  EXPECT_LT((f.latent(t0) - X0).cwiseAbs().maxCoeff(), 0.05);
+  Vector g;
+  EXPECT_TRUE(std::isfinite(f(t0, &g)));
+  EXPECT_TRUE(g.allFinite());
+  o.minimize.max_iters = 40;
+  const FitResult r = fit_scaled_gplvm(Y, o);
+  EXPECT_LT(r.model.X().cwiseAbs().maxCoeff(), 10.0);
 }
 
 // The whole training objective: dL/dA (back constraints), dL/dX through

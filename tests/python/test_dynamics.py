@@ -2,6 +2,11 @@
 the slow numpy reference and central differences, models with structure
 (fit, back projection, files), IK that uses the dynamics, and bad input."""
 
+import json
+import pathlib
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -10,6 +15,8 @@ from gplvm_ik import datasets
 from finite_diff import central_gradient, relative_error
 import reference
 
+CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
+needs_cmu = pytest.mark.skipif(not (CMU / "006_02.bvh").is_file(), reason="../shared/data/cmu is not present")
 
 @pytest.fixture(scope="module")
 def catches():
@@ -128,3 +135,37 @@ def test_ik_adds_the_dynamics_predictive_density_to_l_ik(catches):
     assert not np.allclose(r0.X, r.X)
     with pytest.raises(ValueError, match="dynamics_weight"):
         gplvm_ik.IKSolver(model, data.skeleton, dynamics_weight=-1.0)
+
+
+def test_back_constraints_fit_poses_with_a_column_that_barely_varies_about_a_large_value(catches):
+    """A whole-body rig's hinge joints have quaternion entries that vary by
+    1e-9 about a value near 1. Weighted by 1/std their entries reach 1e9, and
+    the back-constraint kernel expanded about the origin lost every distance
+    to rounding: K_bc was indefinite, the fit started from garbage and ended
+    with X at 1e146 ("X entries must be at most 1e100"). The kernel must
+    equal the direct one, and the fit must stay near its PCA start."""
+    Y = catches.poses.Y[:80].copy()
+    rng = np.random.default_rng(4)
+    Y[:, 3] = 0.99 + 1e-9 * rng.standard_normal(len(Y))  # the w entry of a quaternion that barely turns
+    model = gplvm_ik.ScaledGPLVM(2, back_constraints="rbf").fit(Y, max_iters=30, seed=0)
+    assert np.all(np.isfinite(model.X)) and np.max(np.abs(model.X)) < 10
+    core = model.core
+    K = reference.back_constraint_kernel(Y[:6], Y, core.back_constraint_weights, core.back_constraint_gamma)
+    np.testing.assert_allclose(model.back_project(Y[:6]), K @ core.back_constraint_A, atol=1e-7)
+
+
+@needs_cmu
+def test_back_constraints_on_the_whole_body_of_two_rig_trials_fit_and_solve(tmp_path):
+    """The issue's case, small: ``evaluate --method bc --joints full`` on two
+    rig trials with the five goals stopped with "the objective is not finite
+    at the starting point"; it must train and meet every goal."""
+    out = tmp_path / "bc.json"
+    r = subprocess.run([sys.executable, "-m", "gplvm_ik", "evaluate", "--method", "bc", "--joints", "full",
+                        "--train", CMU / "006_02.bvh", CMU / "006_10.bvh", "--test", f"{CMU / '006_14.bvh'}:0-40",
+                        "--max-train-frames", "150", "--max-iters", "20", "--quiet",
+                        "--effectors", "right_hand,left_hand,head,right_foot,left_foot", "--json", out],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    test = json.loads(out.read_text())["tests"][0]
+    assert test["goal_status"]["missed"] == 0
+    assert np.isfinite(test["pose_err_deg"]["mean"])
