@@ -70,15 +70,21 @@ class NearestPoseSolver:
         d2 = np.sum(tm ** 2, axis=1)[:, None] - 2 * tm @ self._points.T + m @ (self._points ** 2).T
         return np.argmin(d2, axis=1)
 
-    def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:
+    def solve_trajectory(self, targets, orientations=None, lookup=None) -> TrajectoryResult:
         """Targets [T, 3] (or [T, E, 3]); ``orientations`` as
         ``IKSolver.solve_trajectory`` takes them: the lookup compares
         positions only (method.md section 8), DLS from the looked-up pose
-        then meets the orientation goals too."""
+        then meets the orientation goals too. ``lookup`` [T, 3] (or [T, E,
+        3]): the positions to look up by, where they are not the goals (the
+        observed joints of a missing-marker task, whose goals are their
+        rotations); default the targets."""
         t = as_targets(targets, len(self.effectors))
         o = as_orientations(orientations, len(t), self.effectors)
+        by = t if lookup is None else as_targets(lookup, len(self.effectors))
+        if len(by) != len(t):
+            raise ValueError(f"lookup must have one row per frame of the targets ({len(t)}); got {len(by)}")
         t0 = time.perf_counter()
-        idx = self._nearest(t)
+        idx = self._nearest(by)
         lookup_ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         r = TrajectoryResult._from_core(self._core.solve_trajectory(t, np.asfortranarray(self.Y[idx]), o))
         r.ms_per_frame = r.ms_per_frame + lookup_ms

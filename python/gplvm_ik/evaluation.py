@@ -32,9 +32,18 @@ def orientation_errors_deg(skeleton: Skeleton, Y, orientations, effector: str) -
 def pose_errors_deg(skeleton: Skeleton, Y, Y_true) -> np.ndarray:
     """Per frame [T], the mean over the modelled joints of the geodesic angle
     (degrees) between the solved and the true joint rotation."""
+    return joint_errors_deg(skeleton, Y, Y_true, skeleton.rotated_joints)
+
+
+def joint_errors_deg(skeleton: Skeleton, Y, Y_true, joints: Sequence[int]) -> np.ndarray:
+    """Per frame [T], the mean over ``joints`` (indices of modelled joints)
+    of the geodesic angle (degrees) between the solved and the true local
+    rotation (the missing-marker score: the missing joints)."""
     Y, Y_true = np.atleast_2d(Y), np.atleast_2d(Y_true)
+    if len(joints) == 0:
+        raise ValueError("joint_errors_deg needs at least one joint")
     angles = []
-    for j in skeleton.rotated_joints:
+    for j in joints:
         s = skeleton.core.rotation_slot(j)
         a, b = Y[:, s:s + 4], Y_true[:, s:s + 4]
         cos = np.abs(np.sum(a * b, axis=1)) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
@@ -88,13 +97,16 @@ def _stats(values) -> dict:
 
 
 def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, mm_per_unit: float,
-                 model=None, train: Optional[PoseData] = None, goals: Optional[Goals] = None) -> dict:
+                 model=None, train: Optional[PoseData] = None, goals: Optional[Goals] = None,
+                 missing_err_deg=None) -> dict:
     """method.md section 6's metrics of one solved path (``result`` of
     ``method`` on ``test``, named ``label``), as ``gplvm-ik evaluate``
     writes them; with ``model`` and ``train``, also the latent jump ratio;
     with ``goals``, also each goal's error by FK of the solved poses against
     the true path (``effectors``: name -> err_mm, and orientation_err_deg
-    where oriented)."""
+    where oriented); with ``missing_err_deg`` [T] (a missing-marker task's
+    per-frame score, ``gplvm_ik.missing``), its mean and max as
+    ``missing_err_deg`` (else None)."""
     pose_err = pose_errors_deg(test.skeleton, result.Y, test.Y)
     step_err = pose_step_errors_deg(test.skeleton, result.Y, test.Y)
     jump = None
@@ -118,6 +130,7 @@ def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, m
         "effectors": per_effector,
         "hand_err_mm": _stats(hand),
         "pose_err_deg": _stats(pose_err),
+        "missing_err_deg": None if missing_err_deg is None else _stats(np.asarray(missing_err_deg)),
         "pose_step_err_deg": _stats(step_err),
         "latent_jump_ratio": jump,
         "ms_per_frame": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),

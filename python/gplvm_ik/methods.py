@@ -16,7 +16,7 @@ import numpy as np
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.goals import Goals
 from gplvm_ik.ik import IKSolver, TrajectoryResult
-from gplvm_ik.mocap import PoseData, home_pose
+from gplvm_ik.mocap import PoseData, home_pose, mean_pose
 from gplvm_ik.model import ScaledGPLVM
 
 
@@ -28,7 +28,10 @@ class Problem:
     training poses, ``model`` the fitted model (None for a method without
     one); ``restarts`` the IK's (None: the method's default),
     ``velocity_from_previous`` the IK's rule for velocity columns (see
-    IKSolver), ``progress`` a progress bar on stderr."""
+    IKSolver), ``progress`` a progress bar on stderr; ``lookup_targets``
+    [T, E, 3] the positions the nearest-pose lookup compares (None: the
+    targets; a missing-marker task looks up by the observed joints'
+    positions, which are not position goals)."""
     model: Optional[ScaledGPLVM]
     train: PoseData
     test: PoseData
@@ -38,6 +41,7 @@ class Problem:
     restarts: Optional[int] = None
     velocity_from_previous: bool = False
     progress: bool = False
+    lookup_targets: Optional[np.ndarray] = None
 
 
 @dataclass(frozen=True)
@@ -106,6 +110,12 @@ def _dls(problem: Problem) -> TrajectoryResult:  # from the home pose
 @_register("nn", summary="nearest training pose then DLS")
 def _nearest_pose(problem: Problem) -> TrajectoryResult:
     return NearestPoseSolver(problem.train, problem.test.skeleton, list(problem.effectors)).solve_trajectory(
+        problem.targets, problem.orientations, lookup=problem.lookup_targets)
+
+
+@_register("mean", summary="the mean training pose then DLS")
+def _mean_pose(problem: Problem) -> TrajectoryResult:
+    return DLSSolver(problem.test.skeleton, mean_pose(problem.train), list(problem.effectors)).solve_trajectory(
         problem.targets, problem.orientations)
 
 

@@ -374,6 +374,16 @@ def home_pose(data: PoseData) -> np.ndarray:
     return y
 
 
+def mean_pose(data: PoseData) -> np.ndarray:
+    """The mean of every training pose [D], quaternions renormalised (the
+    tracks share a hemisphere: see ``PoseData.concatenate``)."""
+    y = np.mean(data.Y, axis=0)
+    s, P = 3 * len(data.skeleton.translated_joints), data.skeleton.pose_dim
+    q = y[s:P].reshape(-1, 4)
+    y[s:P] = (q / np.linalg.norm(q, axis=1, keepdims=True)).ravel()
+    return y
+
+
 def check_same_layout(train: PoseData, test: PoseData, label: str) -> None:
     """ValueError unless ``test`` (named ``label`` in the message) models the
     joints ``train`` does, in the same pose layout."""
@@ -392,4 +402,4 @@ def load_bvh(path) -> Motion:
 
 
 __all__ = ["BvhError", "Motion", "PoseData", "check_same_layout", "finite_difference_rates", "home_pose",
-           "load_bvh", "subsample", "write_bvh"]
+           "load_bvh", "mean_pose", "subsample", "write_bvh"]

@@ -172,6 +172,21 @@ def _limb_path(names, parents, roles: Dict[str, int], limb: str) -> List[int]:
     return path
 
 
+def limb_joints(names: Sequence[str], parents: Parents) -> Dict[str, List[int]]:
+    """The joints of each limb of ``LIMBS`` this rig has (limb -> the path
+    from the root to its end, root first), found by the naming conventions;
+    a limb whose roles are missing or off its path is left out."""
+    roles = find_roles(names)
+    out = {}
+    for limb, (end, on_path) in LIMBS.items():
+        if end in roles and all(r in roles for r in on_path):
+            try:
+                out[limb] = _limb_path(names, parents, roles, limb)
+            except ValueError:
+                continue
+    return out
+
+
 def detect(names: Sequence[str], parents: Parents, preset: str = "upper") -> RigJoints:
     """The modelled joints of a preset, as the union of the paths from the
     root to its limbs' ends: ``"upper"`` (the paper's set: the torso chain,

@@ -15,9 +15,9 @@ from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
 KEYS = {"method", "latent_dim", "train_frames", "train_seconds", "mm_per_unit", "inducing", "approximation", "tests",
-        "effectors", "orientation_goals", "joints", "selection", "velocities"}
+        "effectors", "orientation_goals", "joints", "selection", "velocities", "missing"}
 TEST_KEYS = {"file", "frames", "hand_err_mm", "pose_err_deg", "pose_step_err_deg", "latent_jump_ratio",
-             "ms_per_frame", "converged_fraction", "goals", "effectors", "goal_status"}
+             "ms_per_frame", "converged_fraction", "goals", "effectors", "goal_status", "missing_err_deg"}
 
 
 def run(*args):
@@ -59,7 +59,8 @@ def test_evaluate_writes_the_schema_and_meets_targets(catch_files, tmp_path, met
         for k in ("mean", "max"):
             assert t["effectors"]["right_hand"]["err_mm"][k] == pytest.approx(t["hand_err_mm"][k], rel=1e-6, abs=1e-9)
         assert t["converged_fraction"] == 1.0
-        assert (t["latent_jump_ratio"] is None) == (method in ("dls", "nn"))
+        assert (t["latent_jump_ratio"] is None) == (method in ("dls", "nn", "mean"))
+        assert t["missing_err_deg"] is None
     # A rerun with the same seed gives the same numbers (timings aside).
     r2 = run(*args[:-3], "--json", tmp_path / "again.json", "--quiet")
     again = json.loads((tmp_path / "again.json").read_text())

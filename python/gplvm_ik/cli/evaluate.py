@@ -18,6 +18,7 @@ from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.frame_status import FrameStatus
 from gplvm_ik.goals import Goals
 from gplvm_ik.methods import fit_model, solve_test
+from gplvm_ik.missing import MISSING_PRESETS, MissingJoints, solve_missing
 from gplvm_ik.mocap import PoseData, check_same_layout, subsample
 
 AUTO_SUMMARY = "the model gplvm-ik select would choose, by cross-validation on the training files only"
@@ -41,6 +42,16 @@ def cmd_evaluate(args) -> int:
     if auto and args.inducing is not None:
         raise CommandError("--method auto selects among dense models: --inducing does not apply")
     grid = selection_grid(args) if auto else None  # bad grids fail before any work
+    missing = args.missing
+    if missing is not None:
+        if args.effectors is not None or args.orientation is not None:
+            raise CommandError("--missing sets the goals (every observed joint's rotation and the root height): "
+                               "drop --effectors and --orientation")
+        if auto:
+            raise CommandError("--missing scores one method at a time: --method auto chooses its model on "
+                               "hand goals, give a method by name")
+        if not missing.strip():
+            raise CommandError("--missing needs a preset (" + ", ".join(MISSING_PRESETS) + ") or joint names")
     goals = Goals.parse(args.effectors, args.orientation)
     joints = parse_joints(args.joints)
     train_specs = [parse_spec(s) for s in args.train]
@@ -48,12 +59,17 @@ def cmd_evaluate(args) -> int:
     if args.plot:
         require("matplotlib", "plots", "--plot")  # before training, not after
     vel = args.velocities is not None
-    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)
+    effectors = None if missing is not None else goals.effectors  # a missing-marker task adds its own
+    train = PoseData.concatenate([load_spec(s, joints=joints, effectors=effectors, velocities=vel)
                                   for s in train_specs])
     train = subsample(train, args.max_train_frames)
-    tests = [(s, load_spec(s, joints=joints, effectors=goals.effectors, velocities=vel)) for s in test_specs]
+    tests = [(s, load_spec(s, joints=joints, effectors=effectors, velocities=vel)) for s in test_specs]
     for s, data in tests:
         check_same_layout(train, data, s.label)
+    task = None
+    if missing is not None:  # before training: a bad preset or joint fails first
+        task = MissingJoints.of(train.skeleton, missing)
+        goals = task.goals
     mm, how = length_unit(args, train.skeleton)
     if how != "given":
         print(f"gplvm-ik evaluate: assuming {mm:.6g} mm per file unit ({how[len('inferred: '):]}); pass "
@@ -76,12 +92,18 @@ def cmd_evaluate(args) -> int:
            "joints": train.modelled_joints, "velocities": args.velocities,
            "inducing": args.inducing, "approximation": args.approximation if args.inducing else None,
            "train_seconds": float(seconds), "mm_per_unit": float(mm),
-           "selection": None if chosen is None else chosen.to_dict(), "tests": []}
+           "selection": None if chosen is None else chosen.to_dict(),
+           "missing": None if task is None else {"label": task.label, "joints": list(task.missing)}, "tests": []}
     summaries = []  # per test path: which frames missed a hard goal
     for k, (spec, data) in enumerate(tests):
-        result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
-                                     restarts=restarts, velocity_from_previous=args.velocities == "fixed")
-        metrics = test_metrics(method, result, data, spec.label, mm, model, train, goals)
+        if task is None:
+            result, targets = solve_test(method, model, train, data, progress=not args.quiet, goals=goals,
+                                         restarts=restarts, velocity_from_previous=args.velocities == "fixed")
+            missing_err = None
+        else:
+            solved = solve_missing(method, model, train, data, task, restarts=restarts, progress=not args.quiet)
+            result, targets, data, missing_err = solved.result, solved.positions, solved.test, solved.errors_deg
+        metrics = test_metrics(method, result, data, spec.label, mm, model, train, goals, missing_err)
         status = FrameStatus.of(result, data.skeleton, goals.effectors, targets, mm, goals.orientations(data))
         metrics["goal_status"] = status.to_dict()
         summaries.append(status.summary())
@@ -92,11 +114,17 @@ def cmd_evaluate(args) -> int:
             print(f"wrote {path}")
     write_json(args.json, out)
     for t, summary in zip(out["tests"], summaries):
+        shown = t["effectors"].items()
+        if task is not None:  # a goal per observed joint: the worst position and the worst rotation
+            shown = [max(shown, key=lambda item: item[1]["err_mm"]["max"]),
+                     max(shown, key=lambda item: item[1]["orientation_err_deg"]["max"])]
         goal_errors = ", ".join(f"{n} {e['err_mm']['max']:.3g} mm" + (
             f" {e['orientation_err_deg']['max']:.3g} deg" if "orientation_err_deg" in e else "")
-            for n, e in t["effectors"].items())
-        print(f"{t['file']}: largest goal errors {goal_errors}, pose error {t['pose_err_deg']['mean']:.3g} deg "
-              f"mean, {_latency(t['ms_per_frame'])} ({how} units); {summary}")
+            for n, e in dict(shown).items())
+        missed = "" if task is None else \
+            f"missing joints ({task.label}) error {t['missing_err_deg']['mean']:.3g} deg mean, "
+        print(f"{t['file']}: largest goal errors {goal_errors}, {missed}pose error {t['pose_err_deg']['mean']:.3g} "
+              f"deg mean, {_latency(t['ms_per_frame'])} ({how} units); {summary}")
     return 0
 
 

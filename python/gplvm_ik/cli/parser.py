@@ -17,6 +17,7 @@ from gplvm_ik.cli.select import add_selection_arguments, cmd_select
 from gplvm_ik.cli.solve import cmd_batch, cmd_solve
 from gplvm_ik.cli.train import cmd_train
 from gplvm_ik.methods import TRAIN_KINDS
+from gplvm_ik.missing import MISSING_PRESETS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -142,6 +143,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_training_arguments(ev)
     add_mm_per_unit_argument(ev)
     add_goal_arguments(ev)
+    ev.add_argument("--missing", metavar="PRESET|JOINTS", default=None,
+                    help="a missing-marker task in place of the goals: these joints are missing, a preset ("
+                         + ", ".join(MISSING_PRESETS) + ") or comma-separated modelled joints; every other "
+                         "modelled joint's rotation and the root height are observed, and each test path is "
+                         "scored on the missing joints' mean geodesic error, missing_err_deg (default: none)")
     add_velocity_argument(ev)
     add_sparse_arguments(ev)
     add_selection_arguments(ev)
