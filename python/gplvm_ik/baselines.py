@@ -100,7 +100,10 @@ class OracleSolver:
     training latent point (the best three refined by L-BFGS), then f(x)
     projected onto the goals as IK does. It says how much of a pose error is
     the model's capacity (what the oracle still misses) and how much is the
-    search (the rest)."""
+    search (the rest). A true pose's quaternions are first put in the
+    hemisphere of the training mean's (q and -q are one rotation, but the
+    metric tells them apart: a test trial loaded on its own can hold a
+    joint's track, a thigh near 180 degrees, in the other hemisphere)."""
 
     def __init__(self, model, skeleton: Skeleton, effectors=("right_hand",), starts: int = 3):
         self.model = model
@@ -111,10 +114,26 @@ class OracleSolver:
         self._active = active
         self._w = np.asarray(model.w)[active]
         self._train_f = model.predict(model.X)[0][:, active]
+        self._mean = np.asarray(model.core.mean)
+        P = skeleton.pose_dim
+        # (slot, rate slot or None) of each quaternion: its velocity columns flip with it.
+        self._quaternions = [(s, P + s if skeleton.has_velocities else None)
+                             for s in (skeleton.core.rotation_slot(j) for j in skeleton.rotated_joints)]
+
+    def aligned(self, y_true) -> np.ndarray:
+        """y_true [D] with each quaternion (and its rate) in the hemisphere of the training mean's."""
+        y = np.array(y_true, float)
+        for s, r in self._quaternions:
+            if y[s:s + 4] @ self._mean[s:s + 4] < 0:
+                y[s:s + 4] *= -1
+                if r is not None:
+                    y[r:r + 4] *= -1
+        return y
 
     def nearest_latent(self, y_true) -> np.ndarray:
-        """x [q] minimising |W (y_true - f(x))|^2."""
-        y = np.asarray(y_true, float)[self._active]
+        """x [q] minimising |W (y_true - f(x))|^2, y_true's quaternions in
+        the training mean's hemisphere (``aligned``)."""
+        y = self.aligned(y_true)[self._active]
         d = np.sum(((self._train_f - y) * self._w) ** 2, axis=1)
         best_x, best = self.model.X[int(np.argmin(d))], np.inf
         for i in np.argsort(d)[: self.starts]:

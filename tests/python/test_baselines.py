@@ -67,6 +67,25 @@ def test_oracle_finds_the_training_latent_points(catches, model):
     assert eo < ei + 0.5
 
 
+def test_oracle_ignores_the_sign_of_a_true_quaternion(catches, model):
+    """q and -q are one rotation: a test trial loaded on its own can hold a
+    joint's track in the other hemisphere from the training data's, and the
+    oracle must find the same latent point for it (it matched -q against
+    f(x) and chose nonsense: 62.7 degrees on a missing leg, docs/benchmarks)."""
+    data = catches.poses
+    idx = np.array([3, 17, 60, 101])
+    flipped = data.Y[idx].copy()
+    s = data.skeleton.core.rotation_slot(data.skeleton.joint_index("right_forearm"))
+    flipped[:, s:s + 4] *= -1
+    oracle = OracleSolver(model, data.skeleton)
+    for y, f in zip(data.Y[idx], flipped):
+        np.testing.assert_allclose(oracle.aligned(f), oracle.aligned(y))
+        np.testing.assert_allclose(oracle.nearest_latent(f), oracle.nearest_latent(y), atol=1e-9)
+    targets = data.skeleton.effector_positions(data.Y[idx])
+    r = oracle.solve_trajectory(targets, flipped)
+    assert np.max(evaluation.pose_errors_deg(data.skeleton, r.Y, data.Y[idx])) < 1.0
+
+
 def test_project_keeps_the_latent_point_and_meets_the_goal(catches, model):
     solver = gplvm_ik.IKSolver(model, catches.skeleton)
     X = model.X[[4, 9]] + 0.05
