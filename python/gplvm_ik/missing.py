@@ -111,8 +111,8 @@ class MissingJoints:
 
     @property
     def effectors(self) -> Tuple[str, ...]:
-        """The goals' effectors: one at each observed joint, named as the
-        joint (the root's carries its height too)."""
+        """The goals' effectors, one at each observed joint and named as
+        the joint (the root's carries its height too)."""
         return self.observed
 
     @property
