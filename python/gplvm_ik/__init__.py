@@ -16,12 +16,13 @@ from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_w
                             topology_objective, topology_prior_weights)
 from gplvm_ik.selection import Selection, select
 from gplvm_ik.skeleton import Skeleton
-from gplvm_ik import baselines, datasets, evaluation, selection  # submodules reachable as gplvm_ik.NAME
+from gplvm_ik import baselines, datasets, evaluation, missing, selection  # submodules reachable as gplvm_ik.NAME
 
 __all__ = [
     "baselines",
     "datasets",
     "evaluation",
+    "missing",
     "selection",
     "BvhError",
     "FileFormatError",

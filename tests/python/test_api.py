@@ -20,6 +20,7 @@ def test_public_names_after_import_gplvm_ik():
         "         'gpdm_objective', 'lle_weights', 'topology_objective', 'topology_prior_weights']\n"
         "assert all(hasattr(gplvm_ik, n) for n in names)\n"
         "assert callable(gplvm_ik.baselines.DLSSolver) and callable(gplvm_ik.datasets.synthetic_catches)\n"
+        "assert callable(gplvm_ik.missing.solve_missing)\n"
         "assert issubclass(gplvm_ik.NumericalError, ValueError) and issubclass(gplvm_ik.FileFormatError, ValueError)\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
