@@ -19,6 +19,14 @@ joints' mean geodesic error (degrees):
   dls      classical IK from the home pose: the missing joints stay near home
   oracle   the model's best latent point knowing the truth (a diagnostic)
 
+A poor test, kept as the first look it was: training and test frames come
+from one trial, frames 179 and 180 are neighbours, and the catch-and-throw
+repeats, so the test poses have near-copies among the training ones (on the
+long rig trials the nearest stored missing joints are half as far from the
+truth with the first two thirds of the same trial as with five other trials:
+docs/benchmarks.md). examples/missing_markers.py splits by trial, through
+gplvm_ik.missing (gplvm-ik evaluate --missing).
+
 Usage: python examples/missing_joints.py   (needs ../shared/data/cmu)
 """
 
