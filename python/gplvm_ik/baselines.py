@@ -99,15 +99,21 @@ class NearestPoseSolver:
         d2 = np.sum(tm ** 2, axis=1)[:, None] - 2 * tm @ self._points.T + m @ (self._points ** 2).T
         return np.argmin(d2, axis=1)
 
-    def solve_trajectory(self, targets, orientations=None) -> TrajectoryResult:
+    def solve_trajectory(self, targets, orientations=None, lookup=None) -> TrajectoryResult:
         """Targets [T, 3] (or [T, E, 3]); ``orientations`` as
         ``IKSolver.solve_trajectory`` takes them: the lookup compares
         positions only (method.md section 8), DLS from the looked-up pose
-        then meets the orientation goals too."""
+        then meets the orientation goals too. ``lookup`` [T, 3] (or [T, E,
+        3]): the positions to look up by, where they are not the goals (the
+        observed joints of a missing-marker task, whose goals are their
+        rotations); default the targets."""
         t = as_targets(targets, len(self.effectors))
         o = as_orientations(orientations, len(t), self.effectors)
+        by = t if lookup is None else as_targets(lookup, len(self.effectors))
+        if len(by) != len(t):
+            raise ValueError(f"lookup must have one row per frame of the targets ({len(t)}); got {len(by)}")
         t0 = time.perf_counter()
-        idx = self._nearest(t)
+        idx = self._nearest(by)
         lookup_ms = (time.perf_counter() - t0) * 1e3 / max(len(t), 1)
         r = TrajectoryResult._from_core(self._core.solve_trajectory(t, np.asfortranarray(self.Y[idx]), o))
         r.ms_per_frame = r.ms_per_frame + lookup_ms
@@ -123,7 +129,10 @@ class OracleSolver:
     training latent point (the best three refined by L-BFGS), then f(x)
     projected onto the goals as IK does. It says how much of a pose error is
     the model's capacity (what the oracle still misses) and how much is the
-    search (the rest)."""
+    search (the rest). A true pose's quaternions are first put in the
+    hemisphere of the training mean's (q and -q are one rotation, but the
+    metric tells them apart: a test trial loaded on its own can hold a
+    joint's track, a thigh near 180 degrees, in the other hemisphere)."""
 
     def __init__(self, model, skeleton: Skeleton, effectors=("right_hand",), starts: int = 3):
         self.model = model
@@ -134,10 +143,26 @@ class OracleSolver:
         self._active = active
         self._w = np.asarray(model.w)[active]
         self._train_f = model.predict(model.X)[0][:, active]
+        self._mean = np.asarray(model.core.mean)
+        P = skeleton.pose_dim
+        # (slot, rate slot or None) of each quaternion: its velocity columns flip with it.
+        self._quaternions = [(s, P + s if skeleton.has_velocities else None)
+                             for s in (skeleton.core.rotation_slot(j) for j in skeleton.rotated_joints)]
+
+    def aligned(self, y_true) -> np.ndarray:
+        """y_true [D] with each quaternion (and its rate) in the hemisphere of the training mean's."""
+        y = np.array(y_true, float)
+        for s, r in self._quaternions:
+            if y[s:s + 4] @ self._mean[s:s + 4] < 0:
+                y[s:s + 4] *= -1
+                if r is not None:
+                    y[r:r + 4] *= -1
+        return y
 
     def nearest_latent(self, y_true) -> np.ndarray:
-        """x [q] minimising |W (y_true - f(x))|^2."""
-        y = np.asarray(y_true, float)[self._active]
+        """x [q] minimising |W (y_true - f(x))|^2, y_true's quaternions in
+        the training mean's hemisphere (``aligned``)."""
+        y = self.aligned(y_true)[self._active]
         d = np.sum(((self._train_f - y) * self._w) ** 2, axis=1)
         best_x, best = self.model.X[int(np.argmin(d))], np.inf
         for i in np.argsort(d)[: self.starts]:

@@ -16,7 +16,7 @@ import numpy as np
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.goals import Goals
 from gplvm_ik.ik import IKSolver, TrajectoryResult
-from gplvm_ik.mocap import PoseData, home_pose
+from gplvm_ik.mocap import PoseData, home_pose, mean_pose
 from gplvm_ik.model import ScaledGPLVM
 
 
@@ -30,7 +30,10 @@ class Problem:
     ``velocity_from_previous`` the IK's rule for velocity columns (see
     IKSolver), ``progress`` a progress bar on stderr, ``bounds`` the bound
     keywords every solver takes (``root``, ``limits``, their margins,
-    ``mm_per_unit``; see gplvm_ik.bounds; None: a free root, no limits)."""
+    ``mm_per_unit``; see gplvm_ik.bounds; None: a free root, no limits);
+    ``lookup_targets`` [T, E, 3] the positions the nearest-pose lookup
+    compares (None: the targets; a missing-marker task looks up by the
+    observed joints' positions, which are not position goals)."""
     model: Optional[ScaledGPLVM]
     train: PoseData
     test: PoseData
@@ -41,6 +44,7 @@ class Problem:
     velocity_from_previous: bool = False
     progress: bool = False
     bounds: Optional[Mapping[str, Any]] = None
+    lookup_targets: Optional[np.ndarray] = None
 
     @property
     def bound_options(self) -> Dict[str, Any]:
@@ -115,7 +119,15 @@ def _dls(problem: Problem) -> TrajectoryResult:  # from the home pose
 @_register("nn", summary="nearest training pose then DLS")
 def _nearest_pose(problem: Problem) -> TrajectoryResult:
     return NearestPoseSolver(problem.train, problem.test.skeleton, list(problem.effectors),
-                             **problem.bound_options).solve_trajectory(problem.targets, problem.orientations)
+                             **problem.bound_options).solve_trajectory(problem.targets, problem.orientations,
+                                                                        lookup=problem.lookup_targets)
+
+
+@_register("mean", summary="the mean training pose then DLS")
+def _mean_pose(problem: Problem) -> TrajectoryResult:
+    return DLSSolver(problem.test.skeleton, mean_pose(problem.train), list(problem.effectors),
+                     train_poses=problem.train.Y, **problem.bound_options).solve_trajectory(
+        problem.targets, problem.orientations)
 
 
 # The other kinds of model, solved as sgplvm is.
