@@ -141,10 +141,7 @@ IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRe
   r.status = ev.hard > options_.feasible_tol ? IkStatus::Infeasible : IkStatus::Converged;
   r.objective = w.last_value;
   r.iterations = 1;
-  r.model_seconds = w.model_seconds;
-  r.kinematics_seconds = w.kinematics_seconds;
-  r.projection_iterations = w.projection_iterations;
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  detail::record_costs(r, w, start);
   return r;
 }
 

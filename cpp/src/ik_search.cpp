@@ -196,10 +196,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   // goals as classical IK would, the least change from it that meets them.
   if (best.status == IkStatus::Infeasible && options_.reach_margin > 0 && time_left()) reach(goals, y0, best, w);
   best.iterations = evaluations;
-  best.model_seconds = w.model_seconds;
-  best.kinematics_seconds = w.kinematics_seconds;
-  best.projection_iterations = w.projection_iterations;
-  best.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  detail::record_costs(best, w, start);
   return best;
 }
 

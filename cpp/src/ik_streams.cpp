@@ -115,30 +115,11 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
   const Index E = static_cast<Index>(solver_->effectors().size());
   check_path_goals(targets, weights, orientations, orientation_weights, E);
   const Index T = targets.rows(), q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
-  TrajectoryResult out;
-  out.X.resize(T, q);
-  out.Y.resize(T, D);
-  out.errors.resize(T);
-  out.orientation_errors.resize(T);
-  out.objectives.resize(T);
-  out.seconds.resize(T);
-  out.model_seconds.resize(T);
-  out.kinematics_seconds.resize(T);
+  TrajectoryResult out(T, q, D);
   std::vector<IkGoal> goals(static_cast<size_t>(E));
   for (Index t = 0; t < T; ++t) {
     frame_goals(targets, t, weights, orientations, orientation_weights, goals);
-    const IkResult r = step(goals);
-    out.X.row(t) = r.x.transpose();
-    out.Y.row(t) = r.y.transpose();
-    out.errors[t] = r.error;
-    out.orientation_errors[t] = r.orientation_error;
-    out.objectives[t] = r.objective;
-    out.statuses.push_back(r.status);
-    out.iterations.push_back(r.iterations);
-    out.seconds[t] = r.seconds;
-    out.model_seconds[t] = r.model_seconds;
-    out.kinematics_seconds[t] = r.kinematics_seconds;
-    out.projection_iterations.push_back(r.projection_iterations);
+    out.set(t, step(goals));
   }
   return out;
 }

@@ -165,32 +165,14 @@ void bind_ik(py::module_& m) {
             if (X.rows() != targets.rows())
               throw std::invalid_argument("project needs targets [T, 3E] and X [T, q] with the same T");
             const Index T = X.rows();
-            TrajectoryResult out;
-            out.X = X;
-            out.Y.resize(T, s.skeleton().feature_dim());
-            out.errors.resize(T);
-            out.orientation_errors.resize(T);
-            out.objectives.resize(T);
-            out.seconds.resize(T);
-            out.model_seconds.resize(T);
-            out.kinematics_seconds.resize(T);
+            TrajectoryResult out(T, X.cols(), s.skeleton().feature_dim());
             {
               py::gil_scoped_release release;
               IkWorkspace ws(s);
               std::vector<IkGoal> goals;
               for (Index t = 0; t < T; ++t) {
                 frame_goals(targets, t, weights, orientations, orientation_weights, goals);
-                const IkResult r = s.project(goals, X.row(t).transpose(), ws);
-                out.Y.row(t) = r.y.transpose();
-                out.errors[t] = r.error;
-                out.orientation_errors[t] = r.orientation_error;
-                out.objectives[t] = r.objective;
-                out.statuses.push_back(r.status);
-                out.iterations.push_back(r.iterations);
-                out.seconds[t] = r.seconds;
-                out.model_seconds[t] = r.model_seconds;
-                out.kinematics_seconds[t] = r.kinematics_seconds;
-                out.projection_iterations.push_back(r.projection_iterations);
+                out.set(t, s.project(goals, X.row(t).transpose(), ws));
               }
             }
             return out;

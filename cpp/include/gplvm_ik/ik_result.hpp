@@ -45,6 +45,29 @@ struct TrajectoryResult {
   Vector seconds;                  // [T] per frame
   Vector model_seconds, kinematics_seconds;  // [T] per frame (see IkResult)
   std::vector<int> projection_iterations;    // [T]
+
+  TrajectoryResult() = default;
+  // A path of T frames, latent dimension q and pose dimension D, to be
+  // filled frame by frame with set.
+  TrajectoryResult(Index T, Index q, Index D)
+      : X(T, q), Y(T, D), errors(T), orientation_errors(T), objectives(T), statuses(static_cast<size_t>(T)),
+        iterations(static_cast<size_t>(T)), seconds(T), model_seconds(T), kinematics_seconds(T),
+        projection_iterations(static_cast<size_t>(T)) {}
+  // Frame t of every field from one frame's result (its latent point too).
+  void set(Index t, const IkResult& r) {
+    const auto k = static_cast<size_t>(t);
+    X.row(t) = r.x.transpose();
+    Y.row(t) = r.y.transpose();
+    errors[t] = r.error;
+    orientation_errors[t] = r.orientation_error;
+    objectives[t] = r.objective;
+    statuses[k] = r.status;
+    iterations[k] = r.iterations;
+    seconds[t] = r.seconds;
+    model_seconds[t] = r.model_seconds;
+    kinematics_seconds[t] = r.kinematics_seconds;
+    projection_iterations[k] = r.projection_iterations;
+  }
 };
 
 }  // namespace gplvm_ik

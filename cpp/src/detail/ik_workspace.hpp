@@ -148,6 +148,15 @@ using Impl = IkWorkspace::Impl;
 
 inline double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// A frame's answer gets the workspace's cost counters (all its starts) and
+// the time since the frame's start.
+inline void record_costs(IkResult& r, const Impl& w, Clock::time_point start) {
+  r.model_seconds = w.model_seconds;
+  r.kinematics_seconds = w.kinematics_seconds;
+  r.projection_iterations = w.projection_iterations;
+  r.seconds = since(start);
+}
+
 // The workspace's per-solve state, before each solve of one start (either
 // formulation) or projection: what the NLopt callbacks read, and nothing
 // carried over from the last start but the frame's bounds, prior and clock.
