@@ -14,8 +14,7 @@ from gplvm_ik._arrays import as_float, as_matrix, as_vector
 from gplvm_ik._goal_arrays import as_frame_goals, as_orientations, as_targets
 from gplvm_ik._progress import ProgressBar
 from gplvm_ik.model import ScaledGPLVM
-from gplvm_ik.bounds import (LIMIT_MARGIN, ROOT_MARGIN, ROOT_PAD_MM, check_limits, check_margin, check_root_mode,
-                             root_pad)
+from gplvm_ik.bounds import LIMIT_MARGIN, ROOT_MARGIN, ROOT_PAD_MM, check_limits, root_pad
 from gplvm_ik.skeleton import Skeleton
 
 
@@ -199,10 +198,12 @@ class IKSolver:
         opts.restart_evaluations = int(restart_evaluations)
         opts.shared_restart_budget = bool(shared_restart_budget)
         opts.screen_evaluations = int(screen_evaluations)
-        opts.root, limits = check_root_mode(root), check_limits(limits)
-        opts.root_margin = check_margin("root_margin", as_float("root_margin", root_margin))
-        opts.joint_limits = limits == "data"
-        opts.limit_margin = check_margin("limit_margin", as_float("limit_margin", limit_margin))
+        # The C++ options check the mode and the margins (the solver's
+        # constructor); the limits' words and the pad's unit are Python's.
+        opts.root = str(root)
+        opts.root_margin = as_float("root_margin", root_margin)
+        opts.joint_limits = check_limits(limits) == "data"
+        opts.limit_margin = as_float("limit_margin", limit_margin)
         if opts.root == "bounded":
             opts.root_pad = root_pad(skeleton, as_float("root_pad_mm", root_pad_mm), mm_per_unit)
         opts.formulation = str(formulation)
