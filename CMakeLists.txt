@@ -63,6 +63,7 @@ add_library(gplvm_ik
   cpp/src/io.cpp
   cpp/src/skeleton.cpp
   cpp/src/pose_likelihood.cpp
+  cpp/src/pose_prior.cpp
   cpp/src/ik_solver.cpp
   cpp/src/ik_bounds.cpp
   cpp/src/ik_goals.cpp

@@ -10,21 +10,25 @@
 namespace gplvm_ik {
 
 void IkSolver::make_bounds() {
-  const ScaledGplvm& model = *model_;
+  const PosePrior& prior = *prior_;
+  const Matrix& Y = prior.training_poses();
+  const Vector& mean = prior.pose_mean();
+  const Vector& scale = prior.pose_scale();
   const Skeleton& skeleton = *skeleton_;
   // Bounds on z = [x, ya]: the latent cloud and the pose range, widened.
-  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim();
+  const Index q = prior_->latent_dim(), da = prior_->active_dim();
   lower_.resize(q + da);
   upper_.resize(q + da);
   for (Index c = 0; c < q; ++c) {
-    const double lo = model.X().col(c).minCoeff(), hi = model.X().col(c).maxCoeff(), pad = 0.5 * (hi - lo) + 1.0;
-    lower_[c] = (lo - pad) * latent_scale_;
-    upper_[c] = (hi + pad) * latent_scale_;
+    const Matrix& X = prior.training_latent();
+    const double lo = X.col(c).minCoeff(), hi = X.col(c).maxCoeff(), pad = 0.5 * (hi - lo) + 1.0;
+    lower_[c] = (lo - pad) * prior.latent_scales()[c];
+    upper_[c] = (hi + pad) * prior.latent_scales()[c];
   }
   for (Index k = 0; k < da; ++k) {
-    const Index col = likelihood_.active()[static_cast<size_t>(k)];
-    const double lo = model.Y().col(col).minCoeff(), hi = model.Y().col(col).maxCoeff(), pad = hi - lo;
-    const double wk = model.w()[col], mu = model.mean()[col];
+    const Index col = prior_->active()[static_cast<size_t>(k)];
+    const double lo = Y.col(col).minCoeff(), hi = Y.col(col).maxCoeff(), pad = hi - lo;
+    const double wk = scale[col], mu = mean[col];
     lower_[q + k] = (lo - pad - mu) * wk;
     upper_[q + k] = (hi + pad - mu) * wk;
   }
@@ -42,7 +46,7 @@ void IkSolver::make_bounds() {
       for (Index c = 0; c < 4; ++c) kind[static_cast<size_t>(skeleton.rotation_slot(j) + c)] = root ? 2 : 3;
   }
   std::vector<Index> active_of(static_cast<size_t>(D), -1);
-  for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(likelihood_.active()[static_cast<size_t>(k)])] = k;
+  for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(prior_->active()[static_cast<size_t>(k)])] = k;
   const bool root_boxed = options_.root != RootMode::Free;
   for (Index col = 0; col < D; ++col) {
     const int c = kind[static_cast<size_t>(col)];
@@ -55,10 +59,10 @@ void IkSolver::make_bounds() {
     if (k < 0 || (c != 3 && options_.root != RootMode::Bounded)) continue;  // constant, or set per frame (Fixed)
     // The training range widened by the margin of itself (and root_pad on
     // the root's translation), tighter than the search's own bounds.
-    const double lo = model.Y().col(col).minCoeff(), hi = model.Y().col(col).maxCoeff();
+    const double lo = Y.col(col).minCoeff(), hi = Y.col(col).maxCoeff();
     const double pad = c == 3 ? options_.limit_margin * (hi - lo)
                               : options_.root_margin * (hi - lo) + (c == 1 ? options_.root_pad : 0.0);
-    const double wk = model.w()[col], mu = model.mean()[col];
+    const double wk = scale[col], mu = mean[col];
     lower_[q + k] = (lo - pad - mu) * wk;
     upper_[q + k] = (hi + pad - mu) * wk;
   }
@@ -66,9 +70,9 @@ void IkSolver::make_bounds() {
   pose_lower_.resize(da);
   pose_upper_.resize(da);
   for (Index k = 0; k < da; ++k) {
-    const Index col = likelihood_.active()[static_cast<size_t>(k)];
-    pose_lower_[k] = model.mean()[col] + lower_[q + k] / model.w()[col];
-    pose_upper_[k] = model.mean()[col] + upper_[q + k] / model.w()[col];
+    const Index col = prior_->active()[static_cast<size_t>(k)];
+    pose_lower_[k] = mean[col] + lower_[q + k] / scale[col];
+    pose_upper_[k] = mean[col] + upper_[q + k] / scale[col];
   }
 }
 
@@ -79,12 +83,12 @@ void IkSolver::frame_bounds(const VectorRef& y0, IkWorkspace::Impl& w) const {
   if (y0.size() != skeleton_->feature_dim())
     detail::fail("y0 must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " +
                  std::to_string(y0.size()));
-  const Index q = likelihood_.latent_dim();
+  const Index q = prior_->latent_dim();
   if (options_.root == RootMode::Fixed)
     for (const Index k : root_active_) {
-      const Index col = likelihood_.active()[static_cast<size_t>(k)];
+      const Index col = prior_->active()[static_cast<size_t>(k)];
       w.pose_lower[k] = w.pose_upper[k] = y0[col];
-      w.lower[q + k] = w.upper[q + k] = (y0[col] - model_->mean()[col]) * model_->w()[col];
+      w.lower[q + k] = w.upper[q + k] = (y0[col] - prior_->pose_mean()[col]) * prior_->pose_scale()[col];
     }
   // A reach keeps to the same box (a constant entry at its value).
   for (const auto& [col, k] : boxed_columns_) {

@@ -11,10 +11,10 @@
 namespace gplvm_ik::detail {
 
 void scatter(const IkSolver& s, const double* z, Vector& y_full) {
-  const Index q = s.likelihood().latent_dim();
-  const auto& active = s.likelihood().active();
-  const Vector& mean = s.model().mean();
-  const Vector& w = s.model().w();
+  const Index q = s.prior().latent_dim();
+  const auto& active = s.prior().active();
+  const Vector& mean = s.prior().pose_mean();
+  const Vector& w = s.prior().pose_scale();
   for (size_t k = 0; k < active.size(); ++k) {
     const Index c = active[k];
     y_full[c] = mean[c] + z[q + static_cast<Index>(k)] / w[c];
@@ -47,8 +47,8 @@ double orientation_rows(const IkSolver& s, Impl& w, Index e, const IkGoal& g, Ei
 
 GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians) {
   const auto& goals = *w.goals;
-  const auto& active = s.likelihood().active();
-  const Index da = s.likelihood().active_dim();
+  const auto& active = s.prior().active();
+  const Index da = s.prior().active_dim();
   GoalEval out;
   auto add_rows = [&](const auto& J, const Eigen::Vector3d& r, double weight) {
     for (int a = 0; a < 3; ++a) {

@@ -23,28 +23,28 @@ double joint_objective(unsigned n, const double* z, double* grad, void* data) {
   auto* w = static_cast<Impl*>(data);
   try {
     const IkSolver& s = *w->solver;
-    const Index q = s.likelihood().latent_dim(), da = s.likelihood().active_dim();
-    const auto& active = s.likelihood().active();
-    const Vector& wk = s.model().w();
+    const Index q = s.prior().latent_dim(), da = s.prior().active_dim();
+    const auto& active = s.prior().active();
+    const Vector& wk = s.prior().pose_scale();
     scatter(s, z, w->y_full);
     detail::couple_full(s, *w, w->y_full);  // a path's velocity entries follow the pose: not free
     for (Index k = 0; k < da; ++k) w->ya[k] = w->y_full[active[static_cast<size_t>(k)]];
     // z starts with xi = sqrt(gamma) x: latent steps in units of the kernel's length scale.
-    const double rx = s.latent_scale();
-    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
+    const Vector& rx = s.latent_scales();
+    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx[a];
     const Vector& x = w->x;
     ++w->evaluations;
     const double c = s.objective_scale();
     double value;
     const Clock::time_point t0 = Clock::now();
-    if (grad) value = s.likelihood().value_and_gradient(x, w->ya, w->likelihood, w->gx, w->gy);
-    else value = s.likelihood().value(x, w->ya, w->likelihood);
+    if (grad) value = s.prior().value_and_gradient(x, w->ya, *w->prior_ws, w->gx, w->gy);
+    else value = s.prior().value(x, w->ya, *w->prior_ws);
     value += latent_prior_value(w->prior, x, grad ? &w->gx : nullptr);
     w->model_seconds += since(t0);
     value *= c;
     if (grad) {
       detail::fold_gradient(s, *w, w->gy);
-      Eigen::Map<Vector>(grad, q) = (c / rx) * w->gx;
+      Eigen::Map<Vector>(grad, q) = c * w->gx.cwiseQuotient(rx);
       for (Index k = 0; k < da; ++k) grad[q + k] = c * w->gy[k] / wk[active[static_cast<size_t>(k)]];
     }
     // Soft goals: weight * |residual|^2 (positions and orientations).
@@ -76,9 +76,9 @@ void joint_constraints(unsigned m, double* result, unsigned n, const double* z, 
   auto* w = static_cast<Impl*>(data);
   try {
     const IkSolver& s = *w->solver;
-    const Index q = s.likelihood().latent_dim();
-    const auto& active = s.likelihood().active();
-    const Vector& wk = s.model().w();
+    const Index q = s.prior().latent_dim();
+    const auto& active = s.prior().active();
+    const Vector& wk = s.prior().pose_scale();
     scatter(s, z, w->y_full);
     const Clock::time_point t0 = Clock::now();
     const GoalEval ev = evaluate_goals(s, *w, grad != nullptr);
@@ -107,15 +107,16 @@ void joint_constraints(unsigned m, double* result, unsigned n, const double* z, 
 
 IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                                IkWorkspace& workspace) const {
-  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
+  const Index q = prior_->latent_dim(), da = prior_->active_dim(), n = q + da;
+  const Vector& scales = prior_->latent_scales();
   Impl& w = *workspace.impl_;
   detail::begin_solve(w, *this, goals);
   for (Index c = 0; c < q; ++c)
-    w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * latent_scale_, w.lower[c], w.upper[c]);
+    w.z[static_cast<size_t>(c)] = std::clamp(x0[c] * scales[c], w.lower[c], w.upper[c]);
   for (Index k = 0; k < da; ++k) {
-    const Index col = likelihood_.active()[static_cast<size_t>(k)];
-    w.z[static_cast<size_t>(q + k)] =
-        std::clamp((y0[col] - model_->mean()[col]) * model_->w()[col], w.lower[q + k], w.upper[q + k]);
+    const Index col = prior_->active()[static_cast<size_t>(k)];
+    w.z[static_cast<size_t>(q + k)] = std::clamp((y0[col] - prior_->pose_mean()[col]) * prior_->pose_scale()[col],
+                                                 w.lower[q + k], w.upper[q + k]);
   }
   w.best_z = w.z;
 
@@ -148,10 +149,10 @@ IkResult IkSolver::solve_joint(const std::vector<IkGoal>& goals, const VectorRef
   r.status = detail::status_of(code, ev.hard > options_.feasible_tol, w.cut);
   r.error = ev.position_error;
   r.orientation_error = ev.orientation_error;
-  r.x = Eigen::Map<const Vector>(w.z.data(), q) / latent_scale_;
+  r.x = Eigen::Map<const Vector>(w.z.data(), q).cwiseQuotient(scales);
   r.y = w.y_full;
-  for (Index k = 0; k < da; ++k) w.ya[k] = w.y_full[likelihood_.active()[static_cast<size_t>(k)]];
-  r.objective = likelihood_.value(r.x, w.ya, w.likelihood) + ev.soft + latent_prior_value(w.prior, r.x);
+  for (Index k = 0; k < da; ++k) w.ya[k] = w.y_full[prior_->active()[static_cast<size_t>(k)]];
+  r.objective = prior_->value(r.x, w.ya, *w.prior_ws) + ev.soft + latent_prior_value(w.prior, r.x);
   r.iterations = w.evaluations;
   return r;
 }

@@ -10,8 +10,9 @@ namespace gplvm_ik::detail {
 
 namespace {
 
-// H^-1 v for H = M / s2 + 2 Js^T Omega Js (M = W^2 diagonal), by Woodbury:
-// H^-1 = P - P Js^T (Omega^-1 / 2 + Js P Js^T)^-1 Js P with P = s2 M^-1.
+// H^-1 v for H = C + 2 Js^T Omega Js (C = diag(c), the prior's precision),
+// by Woodbury: H^-1 = P - P Js^T (Omega^-1 / 2 + Js P Js^T)^-1 Js P with
+// P = C^-1.
 void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Matrix>* soft, const Vector& v, Eigen::Ref<Vector> out) {
   out = w.P.cwiseProduct(v);
   if (ns == 0) return;
@@ -27,7 +28,7 @@ void apply_h_inverse(Impl& w, Index ns, const Eigen::LDLT<Matrix>* soft, const V
 // residual F_k = G(y_k) - y_k by its recent differences dF (whitened
 // norm). Gauss-Newton ignores the goals' curvature and so converges only
 // linearly; the fit recovers the slow directions from the iterates.
-void anderson(Impl& w, const Vector& w2, double s2, int it, const Vector& lower, const Vector& upper) {
+void anderson(Impl& w, const Vector& prec, int it, const Vector& lower, const Vector& upper) {
   constexpr int depth = Impl::kAndersonDepth;
   if (it == 0) w.aa_count = 0;
   w.aa_f = w.ya - w.col;
@@ -48,8 +49,8 @@ void anderson(Impl& w, const Vector& w2, double s2, int it, const Vector& lower,
   Eigen::Matrix3d N = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   for (int i = 0; i < m; ++i) {
-    b[i] = w.aa_dF.col(i).dot(w2.cwiseProduct(w.aa_f)) / s2;
-    for (int j = 0; j <= i; ++j) N(i, j) = N(j, i) = w.aa_dF.col(i).dot(w2.cwiseProduct(w.aa_dF.col(j))) / s2;
+    b[i] = w.aa_dF.col(i).dot(prec.cwiseProduct(w.aa_f));
+    for (int j = 0; j <= i; ++j) N(i, j) = N(j, i) = w.aa_dF.col(i).dot(prec.cwiseProduct(w.aa_dF.col(j)));
   }
   const double ridge = 1e-10 * N.trace() + 1e-300;
   for (int i = 0; i < m; ++i) N(i, i) += ridge;
@@ -61,22 +62,24 @@ void anderson(Impl& w, const Vector& w2, double s2, int it, const Vector& lower,
 
 }  // namespace
 
-// The pose that minimises L_IK(x, y) over y for the goals, starting from
-// f(x): Gauss-Newton on the KKT conditions M (y - f) / s2 + (soft terms) =
-// Jh^T lambda, Jh-constraints met. Fixed points are exact KKT points.
+// The pose that minimises L(x, y) over y for the goals, starting from the
+// prior's centre m(x): Gauss-Newton on the KKT conditions C (y - m) + (soft
+// terms) = Jh^T lambda, Jh-constraints met (C = diag(c), the prior's
+// precision). Fixed points are exact KKT points.
 // Leaves the pose (varying entries) in w.ya and returns the largest hard
 // goal residual; w.last_soft holds the soft penalty.
-double project(const IkSolver& s, Impl& w, double s2) {
-  const auto& active = s.likelihood().active();
-  const Index da = s.likelihood().active_dim();
-  const Vector& w2 = s.likelihood().weights_squared();
+double project(const IkSolver& s, Impl& w) {
+  const auto& active = s.prior().active();
+  const Index da = s.prior().active_dim();
+  const Vector& prec = w.prior_ws->prec;
+  const Vector& f = w.prior_ws->f;
   // Poses stay inside the solver's box (the data's range, widened). Near
   // the last met projection of this solve (within a fifth of a kernel
   // length) the start is f(x) plus its correction y* - f: the same
   // solution, a few Gauss-Newton iterations sooner.
-  const bool near = w.have_offset && s.model().kernel().gamma * (w.x - w.offset_x).squaredNorm() < 0.04;
-  if (near) w.ya = (w.likelihood.f + w.offset).cwiseMax(w.pose_lower).cwiseMin(w.pose_upper);
-  else w.ya = w.likelihood.f.cwiseMax(w.pose_lower).cwiseMin(w.pose_upper);
+  const bool near = w.have_offset && s.prior().distance2(w.x, w.offset_x) < 0.04;
+  if (near) w.ya = (f + w.offset).cwiseMax(w.pose_lower).cwiseMin(w.pose_upper);
+  else w.ya = f.cwiseMax(w.pose_lower).cwiseMin(w.pose_upper);
   couple_velocities(s, w, w.ya);  // a path's velocity entries follow the pose (ik_velocity.cpp)
   double best_hard = std::numeric_limits<double>::infinity(), best_phi = 0;
   w.best_ya = w.ya;
@@ -100,7 +103,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
     const GoalEval ev = evaluate_goals(s, w, true);
     const Index nh = ev.nh, ns = ev.ns;
     const double hard = ev.hard, soft = ev.soft;
-    const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
+    const double phi = 0.5 * (w.ya - f).dot(prec.cwiseProduct(w.ya - f)) + soft;
     any_hard = nh > 0;
     if (improves(hard, phi, any_hard)) {
       best_hard = hard;
@@ -108,13 +111,13 @@ double project(const IkSolver& s, Impl& w, double s2) {
       w.best_ya = w.ya;
       w.last_soft = soft;
     }
-    // g = M (y - f) / s2 + 2 Js^T Omega rs.
-    w.g = w2.cwiseProduct(w.ya - w.likelihood.f) / s2;
+    // g = C (y - m) + 2 Js^T Omega rs.
+    w.g = prec.cwiseProduct(w.ya - f);
     if (ns > 0) w.g.noalias() += 2.0 * w.Js.topRows(ns).transpose() * w.omega.head(ns).cwiseProduct(w.rs.head(ns));
     fold_gradient(s, w, w.g);
     // Entries at a bound whose step points outward are held this iteration
     // (P_k = 0 removes them from H^-1); the step is then solved again.
-    coupled_inverse_metric(s, w, s2, w.P);
+    coupled_inverse_metric(s, w, w.P);
     for (int pass = 0; pass < 2; ++pass) {
       // The factorisations reuse the workspace's storage (no allocation once
       // the goal count is fixed).
@@ -160,8 +163,8 @@ double project(const IkSolver& s, Impl& w, double s2) {
     // when the step is small next to the correction y - f (both in
     // whitened units, where L_IK's curvature is about 1) or down to the
     // rounding of y: the last step is plain, every other one accelerated.
-    const double size = std::sqrt(w.step.dot(w2.cwiseProduct(w.step)) / s2);
-    const double rounding = 1e-15 * std::sqrt(w.ya.dot(w2.cwiseProduct(w.ya)) / s2);
+    const double size = std::sqrt(w.step.dot(prec.cwiseProduct(w.step)));
+    const double rounding = 1e-15 * std::sqrt(w.ya.dot(prec.cwiseProduct(w.ya)));
     const double tol = w.final_projection ? 1e-9 : 1e-6;
     // Met: to kMet, or to the tolerance at which a goal counts as met once
     // the goals' residual stops falling: several goals of different kinds
@@ -197,14 +200,14 @@ double project(const IkSolver& s, Impl& w, double s2) {
     for (Index k = 0; k < da; ++k) w.ya[k] = std::clamp(w.ya[k], w.pose_lower[k], w.pose_upper[k]);
     couple_velocities(s, w, w.ya);
     if (done) break;
-    anderson(w, w2, s2, it, w.pose_lower, w.pose_upper);
+    anderson(w, prec, it, w.pose_lower, w.pose_upper);
     couple_velocities(s, w, w.ya);
   }
   // The final iterate's goals were not measured yet: measure once more.
   for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
   const GoalEval last = evaluate_goals(s, w, false);
   const double hard = last.hard, soft = last.soft;
-  const double phi = (w.ya - w.likelihood.f).dot(w2.cwiseProduct(w.ya - w.likelihood.f)) / (2 * s2) + soft;
+  const double phi = 0.5 * (w.ya - f).dot(prec.cwiseProduct(w.ya - f)) + soft;
   if (improves(hard, phi, any_hard) || (!any_hard && phi <= best_phi)) {
     best_hard = hard;
     w.last_soft = soft;
@@ -214,7 +217,7 @@ double project(const IkSolver& s, Impl& w, double s2) {
   for (Index k = 0; k < da; ++k) w.y_full[active[static_cast<size_t>(k)]] = w.ya[k];
   w.last_hard = best_hard;
   if (best_hard <= s.options().constraint_tol) {
-    w.offset = w.ya - w.likelihood.f;
+    w.offset = w.ya - f;
     w.offset_x = w.x;
     w.have_offset = true;
   }

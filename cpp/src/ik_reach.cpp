@@ -16,14 +16,14 @@ void IkSolver::make_reach() {
   // learned answer, toward the least change from it.
   std::vector<std::string> names;
   for (const Index e : effectors_) names.push_back(skeleton_->effectors()[static_cast<size_t>(e)].name);
-  reach_ = std::make_shared<const DlsSolver>(*skeleton_, model_->mean(), std::move(names));
+  reach_ = std::make_shared<const DlsSolver>(*skeleton_, prior_->fixed_pose(), std::move(names));
   // The translation columns come first in the pose; a constant one's
   // bounds are its value, a varying one's the search's.
   const Index R = 3 * static_cast<Index>(skeleton_->translated_joints().size()), D = skeleton_->feature_dim();
   reach_lower_ = y_fixed_.head(R);
   reach_upper_ = y_fixed_.head(R);
-  for (Index k = 0; k < likelihood_.active_dim(); ++k) {
-    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+  for (Index k = 0; k < prior_->active_dim(); ++k) {
+    const Index col = prior_->active()[static_cast<size_t>(k)];
     if (col < R && col < D) {
       reach_lower_[col] = pose_lower_[k];
       reach_upper_[col] = pose_upper_[k];
@@ -88,8 +88,8 @@ void IkSolver::reach(const std::vector<IkGoal>& goals, const Vector& y0, IkResul
   best.y = w.reach_saved;
   best.error = ev.position_error;
   best.orientation_error = ev.orientation_error;
-  for (Index k = 0; k < likelihood_.active_dim(); ++k) w.ya[k] = best.y[likelihood_.active()[static_cast<size_t>(k)]];
-  best.objective = likelihood_.value(best.x, w.ya, w.likelihood) + ev.soft + latent_prior_value(w.prior, best.x);
+  for (Index k = 0; k < prior_->active_dim(); ++k) w.ya[k] = best.y[prior_->active()[static_cast<size_t>(k)]];
+  best.objective = prior_->value(best.x, w.ya, *w.prior_ws) + ev.soft + latent_prior_value(w.prior, best.x);
   best.status = IkStatus::Reached;
 }
 

@@ -20,34 +20,35 @@ using detail::Impl;
 using detail::evaluate_goals;
 using detail::since;
 
-// The reduced objective: L_IK(x, y*(x)) (+ soft penalties), scaled, over
-// z = sqrt(gamma) x; its gradient is dL_IK/dx at (x, y*) (envelope theorem).
+// The reduced objective: L(x, y*(x)) (+ soft penalties), scaled, over
+// z = sqrt(gamma) x (each entry by its GP's gamma); its gradient is dL/dx at
+// (x, y*) (envelope theorem).
 double reduced_objective(unsigned n, const double* z, double* grad, void* data) {
   auto* w = static_cast<Impl*>(data);
   try {
     const IkSolver& s = *w->solver;
     const Index q = static_cast<Index>(n);
-    const double rx = s.latent_scale(), c = s.objective_scale();
-    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx;
+    const Vector& rx = s.latent_scales();
+    const double c = s.objective_scale();
+    for (Index a = 0; a < q; ++a) w->x[a] = z[a] / rx[a];
     ++w->evaluations;
     const Clock::time_point t0 = Clock::now();
     // The answer's final projection is usually at SLSQP's last point: its
     // prediction is still in the workspace.
     const bool again = w->have_last_z && std::equal(z, z + n, w->last_z.begin());
-    const double s2 = again ? w->last_s2 : s.likelihood().predict(w->x, w->likelihood);
+    if (!again) s.prior().predict(w->x, *w->prior_ws);
     std::copy(z, z + n, w->last_z.begin());
-    w->last_s2 = s2;
     w->have_last_z = true;
     const Clock::time_point t1 = Clock::now();
-    const double hard = detail::project(s, *w, s2);
+    const double hard = detail::project(s, *w);
     const Clock::time_point t2 = Clock::now();
-    const double value = s.likelihood().finish(w->x, w->ya, w->likelihood, s2, w->gx, w->gy) + w->last_soft +
+    const double value = s.prior().finish(w->x, w->ya, *w->prior_ws, w->gx, w->gy) + w->last_soft +
                          latent_prior_value(w->prior, w->x, &w->gx);
     w->last_value = value;
     w->model_seconds += std::chrono::duration<double>(t1 - t0).count() + since(t2);
     w->kinematics_seconds += std::chrono::duration<double>(t2 - t1).count();
     if (grad)
-      for (Index a = 0; a < q; ++a) grad[a] = c * w->gx[a] / rx;
+      for (Index a = 0; a < q; ++a) grad[a] = c * w->gx[a] / rx[a];
     if (hard < w->best_violation) {
       w->best_violation = hard;
       std::copy(z, z + n, w->best_z.begin());
@@ -68,12 +69,12 @@ double reduced_objective(unsigned n, const double* z, double* grad, void* data) 
 }  // namespace
 
 IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorRef& x0, IkWorkspace& workspace) const {
-  const Index q = likelihood_.latent_dim();
+  const Index q = prior_->latent_dim();
+  const Vector& scales = prior_->latent_scales();
   Impl& w = *workspace.impl_;
   detail::begin_solve(w, *this, goals);
-  double z[16];  // q is small (the model's latent dimension)
-  if (q > 16) detail::fail("the reduced IK formulation supports latent dimensions up to 16");
-  for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * latent_scale_, w.lower[c], w.upper[c]);
+  double z[detail::kMaxReducedLatent];  // q is small (the model's latent dimension, or a few of them)
+  for (Index c = 0; c < q; ++c) z[c] = std::clamp(x0[c] * scales[c], w.lower[c], w.upper[c]);
   std::copy(z, z + q, w.best_z.begin());
   const nlopt_result code = detail::run(
       detail::make_slsqp(static_cast<unsigned>(q), reduced_objective, w, w.lower.data(), w.upper.data(),
@@ -91,7 +92,7 @@ IkResult IkSolver::solve_reduced(const std::vector<IkGoal>& goals, const VectorR
     else reduced_objective(static_cast<unsigned>(q), z, nullptr, &w);
   }
   IkResult r;
-  r.x = Eigen::Map<const Vector>(z, q) / latent_scale_;
+  r.x = Eigen::Map<const Vector>(z, q).cwiseQuotient(scales);
   r.y = w.y_full;
   const GoalEval ev = evaluate_goals(*this, w, false);
   r.error = ev.position_error;
@@ -122,13 +123,13 @@ IkResult IkSolver::project(const std::vector<IkGoal>& goals, const VectorRef& x,
 
 IkResult IkSolver::project_impl(const std::vector<IkGoal>& goals, const VectorRef& x, IkWorkspace::Impl& w) const {
   const auto start = std::chrono::steady_clock::now();
-  const Index q = likelihood_.latent_dim();
+  const Index q = prior_->latent_dim();
   if (x.size() != q) detail::fail("x must have q = " + std::to_string(q) + " entries; got " + std::to_string(x.size()));
   detail::require_finite("x", x);
   detail::begin_solve(w, *this, goals);
   w.final_projection = true;
   std::vector<double> z(static_cast<size_t>(q));
-  for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * latent_scale_;
+  for (Index a = 0; a < q; ++a) z[static_cast<size_t>(a)] = x[a] * prior_->latent_scales()[a];
   reduced_objective(static_cast<unsigned>(q), z.data(), nullptr, &w);
   if (w.error) std::rethrow_exception(w.error);
   IkResult r;

@@ -19,18 +19,11 @@ using detail::Impl;
 }  // namespace
 
 void IkSolver::make_restart_candidates() {
-  if (model_->is_sparse()) {
-    candidate_X_ = model_->inducing();
-    candidate_Y_ = model_->predict(candidate_X_).mean;
-  } else {
-    candidate_X_ = model_->X();
-    candidate_Y_ = model_->Y();
-  }
+  const Matrix& poses = prior_->candidate_poses();
   const Index E = static_cast<Index>(effectors_.size());
-  train_effectors_.resize(candidate_X_.rows(), 3 * E);
+  train_effectors_.resize(poses.rows(), 3 * E);
   for (Index e = 0; e < E; ++e)
-    train_effectors_.middleCols<3>(3 * e) =
-        skeleton_->effector_positions(candidate_Y_, effectors_[static_cast<size_t>(e)]);
+    train_effectors_.middleCols<3>(3 * e) = skeleton_->effector_positions(poses, effectors_[static_cast<size_t>(e)]);
 }
 
 bool IkSolver::better(const IkResult& a, const IkResult& b) const {
@@ -43,7 +36,7 @@ bool IkSolver::better(const IkResult& a, const IkResult& b) const {
 
 IkResult IkSolver::solve_from(const std::vector<IkGoal>& goals, const VectorRef& x0, const VectorRef& y0,
                               IkWorkspace& workspace) const {
-  const Index q = likelihood_.latent_dim(), da = likelihood_.active_dim(), n = q + da;
+  const Index q = prior_->latent_dim(), da = prior_->active_dim(), n = q + da;
   if (x0.size() != q) detail::fail("x0 must have q = " + std::to_string(q) + " entries; got " + std::to_string(x0.size()));
   if (y0.size() != skeleton_->feature_dim())
     detail::fail("y0 must have D = " + std::to_string(skeleton_->feature_dim()) + " entries; got " + std::to_string(y0.size()));
@@ -62,7 +55,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
   frame_bounds(y0, *workspace.impl_);
   Impl& w = *workspace.impl_;
   set_previous(w, previous);
-  const Index q = likelihood_.latent_dim();
+  const Index q = prior_->latent_dim();
   if (prior.active()) {
     if (prior.mean.size() != q || !prior.mean.allFinite() || !(std::isfinite(prior.variance) && prior.variance > 0) ||
         !std::isfinite(prior.weight))
@@ -90,7 +83,6 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     evaluations = 1;
   }
   auto time_left = [&] { return !w.has_deadline || !detail::past_deadline(w); };
-  const double gamma = model_->kernel().gamma;
   const bool joint = options_.formulation == IkFormulation::Joint;
   // The starts: the warm one, then the dynamics' mean, the back projection
   // and the restarts.
@@ -121,7 +113,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
                                    : std::numeric_limits<int>::max();
     int restart_used = 0;
     auto try_start = [&](const VectorRef& xs, const VectorRef& ys, double min_d2) {
-      if (gamma * (xs - best.x).squaredNorm() < min_d2 || !time_left()) return;
+      if (prior_->distance2(xs, best.x) < min_d2 || !time_left()) return;
       const int cap = std::min({options_.max_evaluations, options_.restart_evaluations, restart_budget - restart_used});
       if (cap < 1) return;
       const int trial = options_.screen_evaluations;
@@ -146,7 +138,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
     // The reduced formulation starts from x alone; only the joint one needs a
     // start pose (f(x), one more GP prediction).
     if (prior.active()) try_start(prior.mean, joint ? predicted_pose(prior.mean) : Vector(y0), 1e-2);
-    if (model_->back_constraints().enabled()) {
+    if (model_ && model_->back_constraints().enabled()) {
       const Vector xs = model_->back_project(y0.transpose()).row(0).transpose();
       try_start(xs, joint ? predicted_pose(xs) : Vector(y0), 1e-2);
     }
@@ -168,7 +160,7 @@ IkResult IkSolver::solve(const std::vector<IkGoal>& goals, const VectorRef& x0, 
       for (size_t c = 0; c < k; ++c) {
         // A seed within one kernel length of the answer so far adds nothing.
         const Index i = w.distance[c].second;
-        try_start(candidate_X_.row(i).transpose(), candidate_Y_.row(i).transpose(), 1.0);
+        try_start(prior_->candidate_latent().row(i).transpose(), prior_->candidate_poses().row(i).transpose(), 1.0);
       }
     }
   };

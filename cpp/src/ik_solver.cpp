@@ -68,13 +68,22 @@ void check_options(const IkOptions& o) {
 
 IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vector<std::string> effectors,
                    IkOptions options)
-    : model_(&model), skeleton_(&skeleton), likelihood_(model), options_(options) {
-  if (model.output_dim() != skeleton.feature_dim()) {
+    : IkSolver(std::make_shared<const FlatPrior>(model), skeleton, std::move(effectors), options) {}
+
+IkSolver::IkSolver(std::shared_ptr<const PosePrior> prior, const Skeleton& skeleton,
+                   std::vector<std::string> effectors, IkOptions options)
+    : prior_(std::move(prior)), skeleton_(&skeleton), options_(options) {
+  if (!prior_) detail::fail("IK needs a pose prior (a model)");
+  model_ = prior_->flat();
+  if (prior_->output_dim() != skeleton.feature_dim()) {
     std::ostringstream s;
-    s << "the model's poses have D = " << model.output_dim() << " entries but the skeleton's layout has "
+    s << "the model's poses have D = " << prior_->output_dim() << " entries but the skeleton's layout has "
       << skeleton.feature_dim() << ": they do not describe the same features";
     detail::fail(s.str());
   }
+  if (prior_->latent_dim() > detail::kMaxReducedLatent)
+    detail::fail("IK supports latent vectors of up to " + std::to_string(detail::kMaxReducedLatent) +
+                 " entries; the model's has " + std::to_string(prior_->latent_dim()));
   if (effectors.empty()) detail::fail("IK needs at least one effector");
   for (const std::string& name : effectors) {
     effectors_.push_back(skeleton.effector_index(name));
@@ -82,16 +91,11 @@ IkSolver::IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vect
     scale_ = std::max(scale_, detail::chain_length(skeleton, e.joint) + e.offset.norm());
   }
   check_options(options_);
-  y_fixed_ = model.mean();
-  // z starts with xi = sqrt(gamma) x: latent steps in units of the kernel's
-  // length scale; sigma^2 >= 1/beta: scaling L_IK by 1/beta keeps its
-  // curvature near 1.
-  latent_scale_ = std::sqrt(model.kernel().gamma);
-  objective_scale_ = 1.0 / model.kernel().beta;
+  y_fixed_ = prior_->fixed_pose();
   make_bounds();  // ik_bounds.cpp
   make_reach();   // ik_reach.cpp
-  if (model.dynamics().enabled())
-    dynamics_ = std::make_shared<const DynamicsPredictor>(model.X(), model.sequences(), model.dynamics());
+  if (model_ && model_->dynamics().enabled())
+    dynamics_ = std::make_shared<const DynamicsPredictor>(model_->X(), model_->sequences(), model_->dynamics());
   make_velocity_coupling();   // ik_velocity.cpp
   make_restart_candidates();  // ik_search.cpp
 }
@@ -116,24 +120,24 @@ LatentPrior IkSolver::dynamics_prior(const MatrixRef& recent) const {
 void IkSolver::dynamics_prior(const MatrixRef& recent, LatentPrior& p, Vector& scratch) const {
   p.weight = 0;
   if (!dynamics_ || recent.rows() < dynamics_->order()) return;
-  if (recent.cols() != likelihood_.latent_dim()) detail::fail("recent latent points must be [p, q]");
+  if (recent.cols() != prior_->latent_dim()) detail::fail("recent latent points must be [p, q]");
   detail::require_finite("recent latent points", recent);
-  p.mean.resize(likelihood_.latent_dim());  // no-ops once sized
+  p.mean.resize(prior_->latent_dim());  // no-ops once sized
   p.variance = dynamics_->predict(recent, p.mean, scratch);
   p.weight = dynamics_->weight() * options_.dynamics_weight;
 }
 
-Vector IkSolver::home_latent() const {
-  Vector x = Vector::Zero(likelihood_.latent_dim());
-  for (Index t : model_->trial_starts()) x += model_->X().row(t).transpose();
-  return x / static_cast<double>(model_->trial_starts().size());
-}
+Vector IkSolver::home_latent() const { return prior_->home(); }
 
 Vector IkSolver::predicted_pose(const VectorRef& x) const {
-  PoseLikelihood::Workspace ws(likelihood_);
-  likelihood_.predict(x, ws);
+  if (x.size() != prior_->latent_dim())
+    detail::fail("x must have q = " + std::to_string(prior_->latent_dim()) + " entries; got " +
+                 std::to_string(x.size()));
+  detail::require_finite("x", x);
+  const auto ws = prior_->workspace();
+  prior_->predict(x, *ws);
   Vector y = y_fixed_;
-  for (Index k = 0; k < likelihood_.active_dim(); ++k) y[likelihood_.active()[static_cast<size_t>(k)]] = ws.f[k];
+  for (Index k = 0; k < prior_->active_dim(); ++k) y[prior_->active()[static_cast<size_t>(k)]] = ws->f[k];
   return y;
 }
 

@@ -78,7 +78,7 @@ IkStream::IkStream(const IkSolver& solver, const VectorRef& x0, const VectorRef&
 }
 
 void IkStream::reset(const VectorRef& x0, const VectorRef& y0) {
-  const Index q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
+  const Index q = solver_->prior().latent_dim(), D = solver_->skeleton().feature_dim();
   if (x0.size() != q) detail::fail("x0 must have q = " + std::to_string(q) + " entries; got " + std::to_string(x0.size()));
   if (y0.size() != D) detail::fail("y0 must have D = " + std::to_string(D) + " entries; got " + std::to_string(y0.size()));
   detail::require_finite("x0", x0);
@@ -91,7 +91,7 @@ void IkStream::reset(const VectorRef& x0, const VectorRef& y0) {
 void IkStream::reset() {
   x_ = x0_;
   y_ = y0_;
-  recent_ = Matrix::Zero(std::max(solver_->dynamics_order(), 1), solver_->likelihood().latent_dim());
+  recent_ = Matrix::Zero(std::max(solver_->dynamics_order(), 1), solver_->prior().latent_dim());
   frames_ = 0;
 }
 
@@ -114,7 +114,7 @@ TrajectoryResult IkStream::steps(const MatrixRef& targets, const VectorRef& weig
                                  const VectorRef& orientation_weights) {
   const Index E = static_cast<Index>(solver_->effectors().size());
   check_path_goals(targets, weights, orientations, orientation_weights, E);
-  const Index T = targets.rows(), q = solver_->likelihood().latent_dim(), D = solver_->skeleton().feature_dim();
+  const Index T = targets.rows(), q = solver_->prior().latent_dim(), D = solver_->skeleton().feature_dim();
   TrajectoryResult out(T, q, D);
   std::vector<IkGoal> goals(static_cast<size_t>(E));
   for (Index t = 0; t < T; ++t) {

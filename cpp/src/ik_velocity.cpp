@@ -1,8 +1,8 @@
 // Velocity columns in IK (a skeleton with velocity_fps > 0): at a path's
 // frame after the first each varying velocity entry is fps (y_p - y_prev_p)
 // of its pose entry p, an equality eliminated by substitution. L_IK's terms
-// w2_p (y_p - f_p)^2 + w2_v (fps (y_p - y_prev_p) - f_v)^2 are then one
-// quadratic in y_p of curvature w2_p + fps^2 w2_v, so the projection's
+// c_p (y_p - m_p)^2 + c_v (fps (y_p - y_prev_p) - m_v)^2 are then one
+// quadratic in y_p of curvature c_p + fps^2 c_v, so the projection's
 // metric stays diagonal and its Gauss-Newton step exact. Also the
 // solver's side of it: the rule made from the skeleton, a frame's previous
 // pose, and with_velocities.
@@ -19,7 +19,7 @@ bool coupled(const IkSolver& s, const Impl& w) { return w.has_previous && !s.vel
 void couple_velocities(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> ya) {
   if (!coupled(s, w)) return;
   const VelocityCoupling& c = s.velocity_coupling();
-  const Vector& fixed = s.model().mean();  // a constant column's value
+  const Vector& fixed = s.prior().fixed_pose();  // a constant column's value
   for (size_t i = 0; i < c.velocity.size(); ++i) {
     const Index p = c.pose[i], col = c.pose_column[i];
     const double y = p >= 0 ? ya[p] : fixed[col];
@@ -30,7 +30,7 @@ void couple_velocities(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> ya) 
 void couple_full(const IkSolver& s, const Impl& w, Vector& y_full) {
   if (!coupled(s, w)) return;
   const VelocityCoupling& c = s.velocity_coupling();
-  const auto& active = s.likelihood().active();
+  const auto& active = s.prior().active();
   for (size_t i = 0; i < c.velocity.size(); ++i) {
     const Index col = c.pose_column[i];
     y_full[active[static_cast<size_t>(c.velocity[i])]] = c.fps * (y_full[col] - w.previous[col]);
@@ -53,14 +53,14 @@ void fold_gradient(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> g) {
   }
 }
 
-void coupled_inverse_metric(const IkSolver& s, const Impl& w, double s2, Eigen::Ref<Vector> P) {
-  const Vector& w2 = s.likelihood().weights_squared();
-  P = s2 * w2.cwiseInverse();
+void coupled_inverse_metric(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> P) {
+  const Vector& c2 = w.prior_ws->prec;
+  P = c2.cwiseInverse();
   if (!coupled(s, w)) return;
   const VelocityCoupling& c = s.velocity_coupling();
   for (size_t i = 0; i < c.velocity.size(); ++i) {
     const Index v = c.velocity[i], p = c.pose[i];
-    if (p >= 0) P[p] = s2 / (w2[p] + c.fps * c.fps * w2[v]);
+    if (p >= 0) P[p] = 1.0 / (c2[p] + c.fps * c.fps * c2[v]);
     P[v] = 0.0;
   }
 }
@@ -71,12 +71,12 @@ namespace gplvm_ik {
 
 void IkSolver::make_velocity_coupling() {
   if (!skeleton_->has_velocities()) return;
-  const Index P = skeleton_->pose_dim(), da = likelihood_.active_dim();
+  const Index P = skeleton_->pose_dim(), da = prior_->active_dim();
   std::vector<Index> active_of(static_cast<size_t>(skeleton_->feature_dim()), -1);
-  for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(likelihood_.active()[static_cast<size_t>(k)])] = k;
+  for (Index k = 0; k < da; ++k) active_of[static_cast<size_t>(prior_->active()[static_cast<size_t>(k)])] = k;
   velocity_.fps = skeleton_->velocity_fps();
   for (Index k = 0; k < da; ++k) {
-    const Index col = likelihood_.active()[static_cast<size_t>(k)];
+    const Index col = prior_->active()[static_cast<size_t>(k)];
     if (col < P) continue;
     velocity_.velocity.push_back(k);
     velocity_.pose_column.push_back(col - P);

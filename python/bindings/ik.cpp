@@ -127,10 +127,60 @@ void bind_ik(py::module_& m) {
       .def_readonly("kinematics_seconds", &TrajectoryResult::kinematics_seconds)
       .def_readonly("projection_iterations", &TrajectoryResult::projection_iterations);
 
+  // Pose priors (pose_prior.hpp), held by shared pointer: a solver and a
+  // blend share them.
+  py::class_<PosePrior, std::shared_ptr<PosePrior>>(m, "PosePrior")
+      .def_property_readonly("latent_dim", &PosePrior::latent_dim)
+      .def_property_readonly("output_dim", &PosePrior::output_dim)
+      .def_property_readonly("active", &PosePrior::active)
+      .def_property_readonly("home", [](const PosePrior& p) { return Vector(p.home()); })
+      .def(
+          "objective",
+          [](const PosePrior& p, const VectorRef& z, const VectorRef& y) {
+            if (y.size() != p.output_dim())
+              throw std::invalid_argument("y must have D = " + std::to_string(p.output_dim()) + " entries");
+            const auto ws = p.workspace();
+            Vector ya(p.active_dim()), gz(p.latent_dim()), gya(p.active_dim());
+            for (Index k = 0; k < p.active_dim(); ++k) ya[k] = y[p.active()[static_cast<size_t>(k)]];
+            const double v = p.value_and_gradient(z, ya, *ws, gz, gya);
+            Vector gy = Vector::Zero(y.size());
+            for (Index k = 0; k < p.active_dim(); ++k) gy[p.active()[static_cast<size_t>(k)]] = gya[k];
+            return py::make_tuple(v, gz, gy);
+          },
+          py::arg("z"), py::arg("y"), "L(z, y) and its gradients (dL/dz [Q], dL/dy [D]; 0 for constant columns).")
+      .def(
+          "centre",
+          [](const PosePrior& p, const VectorRef& z) {
+            if (z.size() != p.latent_dim())
+              throw std::invalid_argument("z must have Q = " + std::to_string(p.latent_dim()) + " entries");
+            const auto ws = p.workspace();
+            p.predict(z, *ws);
+            return py::make_tuple(Vector(ws->f), Vector(ws->prec));
+          },
+          py::arg("z"), "(m(z), c(z)) over the varying entries: the centre and precision of L in y.");
+  py::class_<FlatPrior, PosePrior, std::shared_ptr<FlatPrior>>(m, "FlatPrior")
+      .def(py::init<const ScaledGplvm&>(), py::arg("model"), py::keep_alive<1, 2>());
+  py::class_<BlendPrior, PosePrior, std::shared_ptr<BlendPrior>>(m, "BlendPrior")
+      .def(py::init([](const std::vector<std::shared_ptr<PosePrior>>& priors, std::vector<double> weights) {
+             return std::make_shared<BlendPrior>(
+                 std::vector<std::shared_ptr<const PosePrior>>(priors.begin(), priors.end()), std::move(weights));
+           }),
+           py::arg("priors"), py::arg("weights"))
+      .def_property_readonly("weights", &BlendPrior::weights)
+      .def_property_readonly("offsets", &BlendPrior::offsets)
+      .def_property_readonly("kept", &BlendPrior::kept);
+
   py::class_<IkSolver>(m, "IkSolver")
       .def(py::init<const ScaledGplvm&, const Skeleton&, std::vector<std::string>, IkOptions>(), py::arg("model"),
            py::arg("skeleton"), py::arg("effectors"), py::arg("options"), py::keep_alive<1, 2>(),
            py::keep_alive<1, 3>())
+      .def(py::init([](const std::shared_ptr<PosePrior>& prior, const Skeleton& skeleton,
+                       std::vector<std::string> effectors, const IkOptions& options) {
+             return std::make_unique<IkSolver>(std::shared_ptr<const PosePrior>(prior), skeleton,
+                                               std::move(effectors), options);
+           }),
+           py::arg("prior"), py::arg("skeleton"), py::arg("effectors"), py::arg("options"), py::keep_alive<1, 3>())
+      .def_property_readonly("latent_dim", [](const IkSolver& s) { return s.prior().latent_dim(); })
       .def("home_latent", &IkSolver::home_latent)
       .def("predicted_pose", &IkSolver::predicted_pose, py::arg("x"))
       .def_property_readonly("scale", &IkSolver::scale)

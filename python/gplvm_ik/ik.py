@@ -175,7 +175,7 @@ class IKSolver:
     g(y) of the previous frame's pose. The hand goal stays hard.
     """
 
-    def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, effectors=("right_hand",), *,
+    def __init__(self, model, skeleton: Skeleton, effectors=("right_hand",), *, blend=None,
                  weights=None, max_evaluations: int = 300, max_ms: Optional[float] = None,
                  restarts: int = 2, restart_evaluations: int = 15, shared_restart_budget: bool = False,
                  formulation: str = "reduced", orientation_weights=None, home: Optional[np.ndarray] = None,
@@ -183,9 +183,12 @@ class IKSolver:
                  screen_evaluations: int = 0, root: str = "free", limits: str = "off",
                  root_margin: float = ROOT_MARGIN, root_pad_mm: float = ROOT_PAD_MM,
                  limit_margin: float = LIMIT_MARGIN, mm_per_unit: Optional[float] = None):
-        if model.rig is not None:  # (None: a model fitted on bare poses, or an old file)
-            model.rig.check(skeleton)
+        models, self.blend = _blend_of(model, blend)
+        for m in models:
+            if m.rig is not None:  # (None: a model fitted on bare poses, or an old file)
+                m.rig.check(skeleton)
         self.model = model
+        self.models = models
         self.skeleton = skeleton
         self.effectors = [str(e) for e in effectors]
         opts = _core.IkOptions()
@@ -211,7 +214,12 @@ class IKSolver:
         opts.velocity_from_previous = bool(velocity_from_previous)
         opts.reach_margin = as_float("reach_margin", reach_margin)
         # The options live in the C++ solver only; the properties below read them back.
-        self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
+        if len(models) == 1 and isinstance(model, ScaledGPLVM):
+            self._core = _core.IkSolver(model.core, skeleton.core, self.effectors, opts)
+        else:
+            priors = [m._pose_prior() for m in models]
+            self._prior = priors[0] if len(priors) == 1 else _core.BlendPrior(priors, list(self.blend))
+            self._core = _core.IkSolver(self._prior, skeleton.core, self.effectors, opts)
         E = len(self.effectors)
         self.weights = np.zeros(E) if weights is None else as_vector("weights", weights)
         if self.weights.shape != (E,):
@@ -221,6 +229,27 @@ class IKSolver:
         if self.orientation_weights.shape != (E,):
             raise ValueError(f"orientation_weights must have one entry per effector ({E})")
         self.home = self._core.home_latent() if home is None else as_vector("home", home)
+
+    @property
+    def latent_dim(self) -> int:
+        """Entries of the latent vector x of this solver's answers (with a
+        blend, the weighted models' latent vectors one after another; see
+        ``latent_parts``)."""
+        return self._core.latent_dim
+
+    def latent_parts(self, x) -> List[Optional[np.ndarray]]:
+        """x [latent_dim] split per model (one model: [x]); a blend's model of
+        weight 0 has no part of x (None)."""
+        x = as_vector("x", x)
+        if x.shape != (self.latent_dim,):
+            raise ValueError(f"x must have {self.latent_dim} entries; got {x.shape}")
+        if len(self.models) == 1:
+            return [x]
+        parts: List[Optional[np.ndarray]] = [None] * len(self.models)
+        offsets = list(self._prior.offsets) + [self.latent_dim]
+        for i, j in enumerate(self._prior.kept):
+            parts[j] = x[offsets[i]:offsets[i + 1]]
+        return parts
 
     @property
     def restarts(self) -> int:
@@ -364,6 +393,54 @@ class IKSolver:
         return [TrajectoryResult._from_core(r)
                 for r in self._core.solve_trajectories(ts, self.weights, x, y, int(threads or 0), os_,
                                                        self.orientation_weights)]
+
+
+def _blend_of(model, blend):
+    """(the models, their normalised blend weights) of IKSolver's ``model``
+    and ``blend`` arguments: one model (weight 1; ``blend`` must be None), or
+    a sequence of models with ``blend`` one weight >= 0 per model (default:
+    equal) or, for two models, a number s in [0, 1] meaning (1 - s, s)."""
+    if isinstance(model, (list, tuple)):
+        models = list(model)
+        if not models:
+            raise ValueError("IKSolver needs a model, or a non-empty sequence of models to blend")
+        for i, m in enumerate(models):
+            if not hasattr(m, "_pose_prior"):
+                raise ValueError(f"model {i} of the blend is a {type(m).__name__}, not a fitted model")
+        if blend is None:
+            w = np.full(len(models), 1.0 / len(models))
+        elif np.ndim(blend) == 0:
+            if len(models) != 2:
+                raise ValueError(f"a blend weight s in [0, 1] blends two models; got {len(models)} models (pass one "
+                                 "weight per model)")
+            s = as_float("blend", blend)
+            if not 0.0 <= s <= 1.0:
+                raise ValueError(f"blend s must be in [0, 1]; got {s}")
+            w = np.array([1.0 - s, s])
+        else:
+            w = as_vector("blend", blend)
+            if w.shape != (len(models),):
+                raise ValueError(f"blend must have one weight per model ({len(models)}); got {w.shape}")
+            if np.any(w < 0) or not np.all(np.isfinite(w)) or w.sum() <= 0:
+                raise ValueError(f"blend weights must be finite, >= 0 and not all 0; got {w.tolist()}")
+            w = w / w.sum()
+        widths = {m.core.output_dim for m in models}
+        if len(widths) > 1:
+            raise ValueError(f"the blended models describe poses of different widths {sorted(widths)}: blend models "
+                             "of the same rig and joints")
+        rigs = [(i, m.rig) for i, m in enumerate(models) if m.rig is not None]
+        for i, r in rigs[1:]:
+            first = rigs[0][1]
+            if (r.joint_names, r.translated_joints, r.rotated_joints) != (first.joint_names, first.translated_joints,
+                                                                          first.rotated_joints):
+                raise ValueError(f"the blended models {rigs[0][0]} and {i} were trained on different rigs or joints: "
+                                 "blend models of the same rig and joints")
+        return models, tuple(float(v) for v in w)
+    if blend is not None:
+        raise ValueError("blend weights need a sequence of models to blend: IKSolver([model_a, model_b], ..., blend=s)")
+    if not hasattr(model, "_pose_prior"):
+        raise ValueError(f"IKSolver needs a fitted model; got a {type(model).__name__}")
+    return [model], (1.0,)
 
 
 def pose_objective(model: ScaledGPLVM, x, y):

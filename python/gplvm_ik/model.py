@@ -353,6 +353,10 @@ class ScaledGPLVM:
         return self
 
     # -- the learned model ----------------------------------------------
+    def _pose_prior(self) -> _core.PosePrior:
+        """The model's L_IK as the C++ IK's pose prior (for IKSolver's blends)."""
+        return _core.FlatPrior(self.core)
+
     @property
     def core(self) -> _core.ScaledGplvm:
         """The C++ model (for other parts of gplvm_ik)."""

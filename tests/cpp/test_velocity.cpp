@@ -50,14 +50,14 @@ double velocity_residual(const IkSolver& solver, const Vector& y, const Vector& 
   const VelocityCoupling& c = solver.velocity_coupling();
   double worst = 0;
   for (size_t i = 0; i < c.velocity.size(); ++i) {
-    const Index v = solver.likelihood().active()[static_cast<size_t>(c.velocity[i])], p = c.pose_column[i];
+    const Index v = solver.prior().active()[static_cast<size_t>(c.velocity[i])], p = c.pose_column[i];
     worst = std::max(worst, std::abs(y[v] - c.fps * (y[p] - prev[p])));
   }
   return worst;
 }
 
 Vector varying(const IkSolver& solver, const Vector& y) {
-  const auto& active = solver.likelihood().active();
+  const auto& active = solver.prior().active();
   Vector out(static_cast<Index>(active.size()));
   for (size_t k = 0; k < active.size(); ++k) out[static_cast<Index>(k)] = y[active[k]];
   return out;
@@ -107,7 +107,7 @@ TEST(VelocityIk, TheProjectionMinimisesOverTheCoupledPoseExactly) {
   const IkSolver solver(f.model, f.skeleton, {"tip"}, o);
   ASSERT_FALSE(solver.velocity_coupling().empty());
   IkWorkspace ws(solver);
-  PoseLikelihood::Workspace lw(solver.likelihood());
+  const auto lw = solver.prior().workspace();
   std::mt19937_64 rng(8);
   const Index q = 2;
   for (Index i : {6, 14, 23}) {
@@ -117,8 +117,8 @@ TEST(VelocityIk, TheProjectionMinimisesOverTheCoupledPoseExactly) {
     const IkResult r = solver.project(goals, x, ws, &prev);
     ASSERT_EQ(r.status, IkStatus::Converged);
     EXPECT_LT(velocity_residual(solver, r.y, prev), 1e-12);
-    Vector gx(q), gy(solver.likelihood().active_dim());
-    solver.likelihood().value_and_gradient(x, varying(solver, r.y), lw, gx, gy);
+    Vector gx(q), gy(solver.prior().active_dim());
+    solver.prior().value_and_gradient(x, varying(solver, r.y), *lw, gx, gy);
     const Vector numeric = test::central_gradient(
         [&](const Vector& v) { return solver.project(goals, v, ws, &prev).objective; }, x, 1e-5);
     EXPECT_LT(test::relative_error(gx, numeric), 1e-5) << "frame " << i;
@@ -127,7 +127,7 @@ TEST(VelocityIk, TheProjectionMinimisesOverTheCoupledPoseExactly) {
     const IkResult first = solver.project(goals, x, ws);
     const Vector f_x = solver.predicted_pose(x);
     for (Index v : solver.velocity_coupling().velocity) {
-      const Index col = solver.likelihood().active()[static_cast<size_t>(v)];
+      const Index col = solver.prior().active()[static_cast<size_t>(v)];
       EXPECT_NEAR(first.y[col], f_x[col], 1e-12 * (1 + std::abs(f_x[col])));
     }
     EXPECT_GT(velocity_residual(solver, first.y, prev), 1e-3);

@@ -52,8 +52,8 @@ def goal_errors(skeleton, Y, targets) -> np.ndarray:
 def test_every_frame_classical_ik_meets_the_learned_ik_meets(shot, formulation, restarts):
     train, test, model, _, raised = shot
     classical = dls(train, test, raised)
-    learned = gplvm_ik.IKSolver(model, test.skeleton, list(EFFECTORS), formulation=formulation,
-                                restarts=restarts).solve_trajectory(raised)
+    solver = gplvm_ik.IKSolver(model, test.skeleton, list(EFFECTORS), formulation=formulation, restarts=restarts)
+    learned = solver.solve_trajectory(raised)
     statuses = np.array(learned.statuses)
     dls_met = np.array(classical.statuses) != "infeasible"
     assert dls_met[41:48].all()  # the case: DLS meets these
@@ -61,7 +61,7 @@ def test_every_frame_classical_ik_meets_the_learned_ik_meets(shot, formulation, 
     assert missed.size == 0, f"frames {missed} missed: {statuses[missed]}, {learned.errors[missed]}"
     # Met for real, measured on the poses returned (1e-5 of the body's size: the solver's feasible_tol).
     errors = goal_errors(test.skeleton, learned.Y, raised)
-    assert np.all(errors[dls_met] < 1e-3), errors[dls_met].max()
+    assert np.all(errors[dls_met] <= 1e-5 * solver.scale), errors[dls_met].max()
     # The raised frames are the ones that needed the reach, and only those.
     reached = np.flatnonzero(statuses == "reached")
     assert reached.size > 0 and set(reached) <= set(range(40, 52)), reached

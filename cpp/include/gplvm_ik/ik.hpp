@@ -17,6 +17,7 @@
 #include "gplvm_ik/dynamics.hpp"
 #include "gplvm_ik/ik_result.hpp"
 #include "gplvm_ik/pose_likelihood.hpp"
+#include "gplvm_ik/pose_prior.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
 #include "gplvm_ik/skeleton.hpp"
 
@@ -202,6 +203,12 @@ class IkSolver {
   // order targets are given. The model's pose layout must be the skeleton's.
   IkSolver(const ScaledGplvm& model, const Skeleton& skeleton, std::vector<std::string> effectors,
            IkOptions options = {});
+  // The same over any pose prior (pose_prior.hpp): a hierarchical model's,
+  // a blend of models'. The latent vector x of solve, paths and results is
+  // then the prior's z. Dynamics and back constraints give starts only to
+  // a FlatPrior's model.
+  IkSolver(std::shared_ptr<const PosePrior> prior, const Skeleton& skeleton, std::vector<std::string> effectors,
+           IkOptions options = {});
 
   // One pose for goals[E]; starts from (x0, y0) (the previous frame's
   // answer) and, besides the restarts, from the prior's mean when it is
@@ -259,11 +266,13 @@ class IkSolver {
   Vector home_latent() const;
   Vector predicted_pose(const VectorRef& x) const;
 
-  const PoseLikelihood& likelihood() const { return likelihood_; }
-  Index num_candidates() const { return candidate_X_.rows(); }
-  const ScaledGplvm& model() const { return *model_; }
-  double objective_scale() const { return objective_scale_; }
-  double latent_scale() const { return latent_scale_; }
+  const PosePrior& prior() const { return *prior_; }
+  Index num_candidates() const { return prior_->candidate_latent().rows(); }
+  // The flat model (a FlatPrior's), or null.
+  const ScaledGplvm* flat_model() const { return model_; }
+  double objective_scale() const { return prior_->objective_scale(); }
+  // [Q] z = latent_scales * x: the search's steps in kernel lengths.
+  const Vector& latent_scales() const { return prior_->latent_scales(); }
   // Bounds on the varying pose entries: the training range widened by
   // itself; a Bounded root's entries within its own bounds (a Fixed root's
   // are set per frame, in the workspace).
@@ -305,24 +314,20 @@ class IkSolver {
   // Goals met first, then the lower objective (or, both unmet, the smaller
   // error: the larger of the position error over the scale and the angle).
   bool better(const IkResult& a, const IkResult& b) const;
-  // Restart candidates: the training points (X, Y) of a dense model, the
-  // inducing points and their predicted poses (Z, f(Z)) of a sparse one, so
-  // that a frame's cost does not grow with N.
-  Matrix candidate_X_, candidate_Y_;  // [C, q], [C, D]
+  // Restart candidates: the prior's seeds (the training points of a dense
+  // model, the inducing points and their predicted poses of a sparse one).
   Matrix train_effectors_;   // [C, 3E] effector positions of the candidates' poses
   std::shared_ptr<const DynamicsPredictor> dynamics_;  // null without dynamics
   std::shared_ptr<const DlsSolver> reach_;  // classical IK for goals beyond the pose bounds (see reach)
 
-  const ScaledGplvm* model_;
+  std::shared_ptr<const PosePrior> prior_;
+  const ScaledGplvm* model_;  // the FlatPrior's model, or null
   const Skeleton* skeleton_;
-  PoseLikelihood likelihood_;
   std::vector<Index> effectors_;
   IkOptions options_;
   Vector y_fixed_;           // [D] the constant columns at their values
   Vector lower_, upper_;     // bounds on z = [x, u], u the whitened varying pose entries
   double scale_ = 1.0;
-  double objective_scale_ = 1.0;
-  double latent_scale_ = 1.0;
   Vector pose_lower_, pose_upper_;
   // Where a reach may put the root translation columns (see reach_margin):
   // [3 R] for the skeleton's translated joints, in pose units.

@@ -18,27 +18,29 @@ namespace gplvm_ik {
 
 namespace detail {
 using Clock = std::chrono::steady_clock;
+// The reduced formulation keeps z on the stack: up to this many latent entries.
+constexpr Index kMaxReducedLatent = 64;
 }
 
 struct IkWorkspace::Impl {
   using Clock = detail::Clock;
   explicit Impl(const IkSolver& s)
-      : likelihood(s.likelihood()),
+      : prior_ws(s.prior().workspace()),
         skeleton(s.skeleton()),
         y_full(s.y_fixed_),
         J(3, s.skeleton().feature_dim()),
-        gx(s.likelihood().latent_dim()),
-        gy(s.likelihood().active_dim()),
-        ya(s.likelihood().active_dim()),
-        x(s.likelihood().latent_dim()),
-        z(static_cast<size_t>(s.likelihood().latent_dim() + s.likelihood().active_dim())),
+        gx(s.prior().latent_dim()),
+        gy(s.prior().active_dim()),
+        ya(s.prior().active_dim()),
+        x(s.prior().latent_dim()),
+        z(static_cast<size_t>(s.prior().latent_dim() + s.prior().active_dim())),
         best_z(z.size()),
         distance(static_cast<size_t>(s.num_candidates())),
         // Sized in place: copying a fresh LDLT reads its unset info field.
         soft_ldlt(6 * static_cast<Index>(s.effectors().size())),
         hard_ldlt(6 * static_cast<Index>(s.effectors().size())) {
     // Up to 6 rows per effector: its position and its orientation.
-    const Index da = s.likelihood().active_dim(), e3 = 6 * static_cast<Index>(s.effectors().size());
+    const Index da = s.prior().active_dim(), e3 = 6 * static_cast<Index>(s.effectors().size());
     Jh.resize(e3, da);
     Js.resize(e3, da);
     B.resize(da, e3);
@@ -57,14 +59,14 @@ struct IkWorkspace::Impl {
     S.resize(e3, e3);
     C.resize(e3, e3);
     offset.resize(da);
-    last_z.resize(static_cast<size_t>(s.likelihood().latent_dim()));
+    last_z.resize(static_cast<size_t>(s.prior().latent_dim()));
     aa_dF.resize(da, kAndersonDepth);
     aa_dG.resize(da, kAndersonDepth);
     aa_f.resize(da);
     aa_fprev.resize(da);
     aa_gprev.resize(da);
-    offset_x.resize(s.likelihood().latent_dim());
-    prior.mean = Vector::Zero(s.likelihood().latent_dim());
+    offset_x.resize(s.prior().latent_dim());
+    prior.mean = Vector::Zero(s.prior().latent_dim());
     reach_saved.resize(s.skeleton().feature_dim());
     lower = s.lower_;
     upper = s.upper_;
@@ -76,7 +78,7 @@ struct IkWorkspace::Impl {
     reach_targets.resize(1, 3 * static_cast<Index>(s.effectors().size()));
     reach_orientations.resize(1, 4 * static_cast<Index>(s.effectors().size()));
   }
-  PoseLikelihood::Workspace likelihood;
+  std::unique_ptr<PosePrior::Workspace> prior_ws;  // m(z), c(z) at the last prediction
   SkeletonWorkspace skeleton;
   Vector y_full;  // [D]
   Matrix J;       // [3, D]
@@ -103,10 +105,9 @@ struct IkWorkspace::Impl {
   // projection gave up early on a cycling Gauss-Newton iteration (gave_up):
   // this time none gives up.
   bool patient = false, gave_up = false;
-  // The point of the last reduced evaluation and its sigma^2 (its
-  // prediction fills the likelihood workspace).
+  // The point of the last reduced evaluation (its prediction fills the
+  // prior's workspace).
   std::vector<double> last_z;
-  double last_s2 = 0;
   bool have_last_z = false;
   // Anderson acceleration of the projection: recent differences.
   static constexpr int kAndersonDepth = 3;
@@ -189,10 +190,11 @@ struct GoalEval {
 // rows (w.Js, w.rs = residual, w.omega = weight).
 GoalEval evaluate_goals(const IkSolver& s, Impl& w, bool jacobians);
 
-// The pose that minimises L_IK(x, y) over y for the goals, from f(x) (in
-// w.likelihood.f, predicted at w.x with variance s2): leaves it in w.ya and
-// w.y_full, returns the largest hard goal residual (see ik_projection.cpp).
-double project(const IkSolver& s, Impl& w, double s2);
+// The pose that minimises L(x, y) over y for the goals, from the prior's
+// centre m(x) with precision c(x) (in w.prior_ws, predicted at w.x): leaves
+// it in w.ya and w.y_full, returns the largest hard goal residual (see
+// ik_projection.cpp).
+double project(const IkSolver& s, Impl& w);
 
 // Velocity columns (see VelocityCoupling), all no-ops unless the solve has a
 // previous pose and the model has velocity columns.
@@ -207,10 +209,10 @@ void couple_step(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> step);
 // The gradient over the free entries from one over all varying entries:
 // each pose entry gains fps times its velocity entry's, which becomes 0.
 void fold_gradient(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> g);
-// The diagonal of L_IK's curvature in the projection's metric, s2 times its
-// inverse: s2 / w2 for the free entries, s2 / (w2_p + fps^2 w2_v) for a
-// coupled pose entry, 0 for the velocity entries (not free).
-void coupled_inverse_metric(const IkSolver& s, const Impl& w, double s2, Eigen::Ref<Vector> P);
+// The inverse of L's curvature in y (diagonal, c the prior's precision):
+// 1 / c for the free entries, 1 / (c_p + fps^2 c_v) for a coupled pose
+// entry, 0 for the velocity entries (not free).
+void coupled_inverse_metric(const IkSolver& s, const Impl& w, Eigen::Ref<Vector> P);
 
 // Past the frame's deadline? Then the search stops (a forced stop of the
 // running SLSQP, remembered as a cut).

@@ -166,6 +166,26 @@ def load_model(path, command: str) -> ScaledGPLVM:
     return model
 
 
+def blended(args, model, skeleton, what: str, command: str):
+    """(the model or models IKSolver takes, their blend weight or None):
+    ``model`` alone, or with --blend-model the two, the second checked
+    against ``skeleton`` (named ``what``) as the first is, and --blend."""
+    path = getattr(args, "blend_model", None)
+    if not path:
+        return model, None
+    if not 0.0 <= args.blend <= 1.0:
+        raise CommandError(f"--blend must be in [0, 1] (the second model's weight); got {args.blend:g}")
+    if not os.path.isfile(path):
+        raise CommandError(f"no such file: {path}")
+    other = load_model(path, command)
+    if other.rig is not None:
+        other.rig.check(skeleton, what, trained=f"the blend model {path} was trained on")
+    if other.core.output_dim != model.core.output_dim:
+        raise CommandError(f"the blend model {path} describes poses of D = {other.core.output_dim} entries, the "
+                           f"model {args.model} of {model.core.output_dim}: blend models of the same rig and joints")
+    return [model, other], float(args.blend)
+
+
 def rate_warning(command: str, model, rates) -> None:
     """One line on stderr when a model whose prior steps frame by frame
     (dynamics) is to solve clips at another rate than it was trained at."""

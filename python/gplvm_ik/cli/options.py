@@ -99,6 +99,16 @@ def add_model_argument(p, required: bool = True) -> None:
                         + ("" if required else "; default: none, give --train instead"))
 
 
+def add_blend_arguments(p) -> None:
+    """--blend-model FILE and --blend S: IK under two models at once (style blending)."""
+    p.add_argument("--blend-model", metavar="FILE", default=None,
+                   help="a second model of the same rig and joints (as gplvm-ik train saved it): IK under both at "
+                        "once, their likelihoods weighted (1 - S) and S (style blending; default: none)")
+    p.add_argument("--blend", type=float, default=0.5, metavar="S",
+                   help="with --blend-model: the second model's weight S in [0, 1]; 0 gives the first model's "
+                        "answer, 1 the second's (default %(default)s)")
+
+
 def add_mm_per_unit_argument(p) -> None:
     """--mm-per-unit F: the files' length unit."""
     p.add_argument("--mm-per-unit", type=float, default=None, metavar="F",

@@ -8,7 +8,8 @@ import sys
 
 from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
-from gplvm_ik.cli.options import (add_allow_missed_argument, add_bound_arguments, add_fps_argument,
+from gplvm_ik.cli.options import (add_allow_missed_argument, add_blend_arguments, add_bound_arguments,
+                                  add_fps_argument,
                                   add_gltf_argument, add_goal_arguments, add_mm_per_unit_argument,
                                   add_model_argument, add_plant_arguments, add_quiet_argument,
                                   add_restarts_argument, add_sparse_arguments, add_training_arguments,
@@ -83,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "missed a hard goal (every file still written; --allow-missed: 0), 2 for bad "
                                        "input.")
     add_model_argument(solve)
+    add_blend_arguments(solve)
     solve.add_argument("--skeleton", metavar="FILE", help="skeleton file (default: the model's .skel)")
     paths = solve.add_mutually_exclusive_group(required=True)
     paths.add_argument("--targets", metavar="CSV",

@@ -14,8 +14,8 @@ from gplvm_ik import selection
 from gplvm_ik.batch import solve_clips
 from gplvm_ik.bvh import write_bvh
 from gplvm_ik.cli.errors import EXIT_MISSED, CommandError
-from gplvm_ik.cli.files import (check_fps, load_model, load_spec, load_specs, parse_spec, rate_warning, status_path,
-                                write_csv, write_status)
+from gplvm_ik.cli.files import (blended, check_fps, load_model, load_spec, load_specs, parse_spec, rate_warning,
+                                status_path, write_csv, write_status)
 from gplvm_ik.cli.options import bound_options, dask_client, gltf_wanted, length_unit, parse_joints
 from gplvm_ik.cli.targets import read_targets
 from gplvm_ik.evaluation import effector_steps, test_metrics
@@ -100,13 +100,15 @@ def cmd_solve(args) -> int:
     rate_warning("solve", model, [fps])
     mm, unit = length_unit(args, skeleton)
     restarts, fixed, bounds = _ik_restarts(args), _velocity_rule(args), bound_options(args)
+    models, blend = blended(args, model, skeleton, skel_path if args.targets else os.path.basename(args.bvh), "solve")
     if goals.planted and args.targets:  # no source: plant where the first frame, solved without the plant, stands
-        first = IKSolver(model, skeleton, goals.effectors, restarts=restarts, velocity_from_previous=fixed,
-                         **bounds).solve_trajectory(
+        first = IKSolver(models, skeleton, goals.effectors, blend=blend, restarts=restarts,
+                         velocity_from_previous=fixed, **bounds).solve_trajectory(
             targets[:1], orientations=None if orientations is None else {e: q[:1] for e, q in orientations.items()})
         targets = goals.with_plant(targets, goals.plant_at(skeleton, first.Y[0]))
-    result = IKSolver(model, skeleton, goals.solved_effectors, restarts=restarts, velocity_from_previous=fixed,
-                      **bounds).solve_trajectory(targets, progress=not args.quiet, orientations=orientations)
+    result = IKSolver(models, skeleton, goals.solved_effectors, blend=blend, restarts=restarts,
+                      velocity_from_previous=fixed, **bounds).solve_trajectory(targets, progress=not args.quiet,
+                                                                               orientations=orientations)
     status = FrameStatus.of(result, skeleton, goals.solved_effectors, targets, mm, orientations)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
