@@ -122,6 +122,34 @@ class NearestPoseSolver:
         return r
 
 
+class _NearestLatent:
+    """The latent point of one GP (a core ``ScaledGplvm``) whose mean f(x)
+    is nearest a target in its metric |W (t - f(x))|^2 over its varying
+    columns: from every training latent point, the best ``starts`` refined by
+    L-BFGS."""
+
+    def __init__(self, core, starts: int):
+        self.core = core
+        self.starts = int(starts)
+        self.active = np.asarray(core.active_columns)
+        self.w = np.asarray(core.w)[self.active]
+        self.X = np.asarray(core.X)
+        self.train_f = np.asarray(core.predict(self.X).mean)[:, self.active]
+
+    def __call__(self, target) -> np.ndarray:
+        t = np.asarray(target, float)[self.active]
+        d = np.sum(((self.train_f - t) * self.w) ** 2, axis=1)
+        best_x, best = self.X[int(np.argmin(d))], np.inf
+        for i in np.argsort(d)[: self.starts]:
+            def cost(x):
+                f = np.asarray(self.core.predict(x[None, :]).mean)[0, self.active]
+                return float(np.sum(((f - t) * self.w) ** 2))
+            r = minimize(cost, self.X[i], method="L-BFGS-B")
+            if r.fun < best:
+                best, best_x = r.fun, r.x
+        return np.asarray(best_x)
+
+
 class OracleSolver:
     """A diagnostic, not a method: it needs the true poses. Per frame, the
     latent point whose f(x) is nearest the true pose in L_IK's metric
@@ -132,18 +160,26 @@ class OracleSolver:
     search (the rest). A true pose's quaternions are first put in the
     hemisphere of the training mean's (q and -q are one rotation, but the
     metric tells them apart: a test trial loaded on its own can hold a
-    joint's track, a thigh near 180 degrees, in the other hemisphere)."""
+    joint's track, a thigh near 180 degrees, in the other hemisphere).
+
+    For a hierarchical model (``HierarchicalGPLVM``) the pose's centre
+    depends on each part's latent point alone: each part's is the nearest
+    for its own columns, and the root's the one whose mean leaf latents are
+    nearest the parts' (the pose does not depend on it)."""
 
     def __init__(self, model, skeleton: Skeleton, effectors=("right_hand",), starts: int = 3):
         self.model = model
         self.effectors = [str(e) for e in effectors]
         self.solver = IKSolver(model, skeleton, effectors, restarts=0)
         self.starts = int(starts)
-        active = np.asarray(model.core.active_columns)
-        self._active = active
-        self._w = np.asarray(model.w)[active]
-        self._train_f = model.predict(model.X)[0][:, active]
-        self._mean = np.asarray(model.core.mean)
+        parts = getattr(model.core, "parts", None)
+        if parts is None:  # a flat model: one GP over every column
+            self._parts = [(None, _NearestLatent(model.core, starts))]
+            self._root = None
+        else:
+            self._parts = [(np.asarray(p.columns), _NearestLatent(p.model, starts)) for p in parts]
+            self._root = _NearestLatent(model.core.root, starts)
+        self._mean = np.asarray(model.core.mean) if self._root is None else np.asarray(model.Y).mean(axis=0)
         P = skeleton.pose_dim
         # (slot, rate slot or None) of each quaternion: its velocity columns flip with it.
         self._quaternions = [(s, P + s if skeleton.has_velocities else None)
@@ -160,19 +196,14 @@ class OracleSolver:
         return y
 
     def nearest_latent(self, y_true) -> np.ndarray:
-        """x [q] minimising |W (y_true - f(x))|^2, y_true's quaternions in
-        the training mean's hemisphere (``aligned``)."""
-        y = self.aligned(y_true)[self._active]
-        d = np.sum(((self._train_f - y) * self._w) ** 2, axis=1)
-        best_x, best = self.model.X[int(np.argmin(d))], np.inf
-        for i in np.argsort(d)[: self.starts]:
-            def cost(x):
-                f = self.model.predict(x[None, :])[0][0, self._active]
-                return float(np.sum(((f - y) * self._w) ** 2))
-            r = minimize(cost, self.model.X[i], method="L-BFGS-B")
-            if r.fun < best:
-                best, best_x = r.fun, r.x
-        return best_x
+        """x [latent_dim] minimising |W (y_true - f(x))|^2, y_true's
+        quaternions in the training mean's hemisphere (``aligned``); for a
+        hierarchical model z = [x_0, x_1, ..., x_P], part by part."""
+        y = self.aligned(y_true)
+        if self._root is None:
+            return self._parts[0][1](y)
+        leaf = np.concatenate([nearest(y[columns]) for columns, nearest in self._parts])
+        return np.concatenate([self._root(leaf), leaf])
 
     def solve_trajectory(self, targets, Y_true, orientations=None) -> TrajectoryResult:
         """Targets [T, 3] (or [T, E, 3]) and optional ``orientations`` as

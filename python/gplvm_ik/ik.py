@@ -114,6 +114,17 @@ class IKSolver:
     subject's own skeleton; a skeleton of another rig or pose layout than
     the model's ``rig`` is a ValueError naming the first difference),
     ``effectors`` the goals' effector names.
+
+    Style blending (Grochow et al. 2004, section 5): ``model`` a sequence of
+    models of the same rig and joints and ``blend`` their weights (one per
+    model, >= 0, normalised; for two models also a number s in [0, 1]
+    meaning (1 - s, s); default equal) solve under the weighted sum of
+    their likelihoods, one pose for all, each model with its own latent
+    point: the answers' x holds them side by side (``latent_parts`` splits
+    it). A model of weight 0 is left out, so s = 0 gives the first model's
+    answer and s = 1 the second's, exactly; between them the answer moves
+    continuously with s from a warm start, except where the minimum it
+    follows vanishes into another (the blend is not convex).
     ``max_ms`` is a per-frame time budget: when it runs out the frame
     returns the best answer found that meets the hard goals (at least the
     warm start's latent point with f(x) projected onto them), with status
