@@ -61,6 +61,8 @@ add_library(gplvm_ik
   cpp/src/training_objective.cpp
   cpp/src/training.cpp
   cpp/src/io.cpp
+  cpp/src/hierarchical.cpp
+  cpp/src/hierarchical_training.cpp
   cpp/src/skeleton.cpp
   cpp/src/pose_likelihood.cpp
   cpp/src/ik_solver.cpp

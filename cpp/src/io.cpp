@@ -24,6 +24,14 @@ namespace detail {
 
 namespace {
 constexpr char kMagic[8] = {'G', 'P', 'L', 'V', 'M', 'I', 'K', '\x1a'};
+
+// What a kind tag holds, for the message of a file of another kind.
+std::string kind_description(const std::string& kind) {
+  if (kind == "SGPL") return "a scaled GPLVM ('SGPL')";
+  if (kind == "HGPL") return "a hierarchical GP-LVM ('HGPL')";
+  if (kind == "SKEL") return "a skeleton ('SKEL')";
+  return "a '" + kind + "' record";
+}
 }
 
 void write_container(const std::string& path, const char kind[4], const std::string& payload) {
@@ -86,8 +94,15 @@ std::string parse_container(const std::string& bytes, const char kind[4], const 
     throw FileFormatError(s.str());
   }
   const std::string got_kind = r.raw(4, "kind");
-  if (got_kind != std::string(kind, 4))
-    throw FileFormatError(what + " holds a '" + got_kind + "' record, not '" + std::string(kind, 4) + "'");
+  if (got_kind != std::string(kind, 4)) {
+    const std::string want(kind, 4);
+    std::string message = what + " holds " + kind_description(got_kind) + ", not " + kind_description(want);
+    if (got_kind == "HGPL" && want == "SGPL")
+      message += "; load it with HierarchicalGplvm::load (Python: gplvm_ik.HierarchicalGPLVM.load or gplvm_ik.load_model)";
+    else if (got_kind == "SGPL" && want == "HGPL")
+      message += "; load it with ScaledGplvm::load (Python: gplvm_ik.ScaledGPLVM.load or gplvm_ik.load_model)";
+    throw FileFormatError(message);
+  }
   const std::uint64_t size = r.u64();
   if (size > r.remaining()) r.truncated("payload");
   std::string payload = r.raw(static_cast<std::size_t>(size), "payload");
@@ -97,15 +112,42 @@ std::string parse_container(const std::string& bytes, const char kind[4], const 
   return payload;
 }
 
+std::string container_kind(const std::string& bytes, const std::string& what) {
+  ByteReader r(bytes, what);
+  if (bytes.size() < 8 || bytes.compare(0, 8, std::string(kMagic, 8)) != 0)
+    throw FileFormatError(what + " is not a gplvm_ik file (bad magic)");
+  r.raw(8, "magic");
+  const std::uint32_t version = r.u32();
+  if (version != kFormatVersion) {
+    std::ostringstream s;
+    s << what << " has format version " << version << "; this build reads version " << kFormatVersion;
+    throw FileFormatError(s.str());
+  }
+  return r.raw(4, "kind");
+}
+
 }  // namespace detail
 
 namespace {
 constexpr char kModelKind[4] = {'S', 'G', 'P', 'L'};
 }
 
-namespace {
+std::string model_file_kind(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument("cannot open file '" + path + "'");
+  std::string head(16, '\0');
+  in.read(head.data(), 16);
+  head.resize(static_cast<std::size_t>(in.gcount()));
+  const std::string what = "model file '" + path + "'";
+  const std::string kind = detail::container_kind(head, what);
+  if (kind == "SGPL") return "scaled";
+  if (kind == "HGPL") return "hierarchical";
+  throw FileFormatError(what + " holds " + detail::kind_description(kind) + ", not a model");
+}
 
-std::string model_payload(const ScaledGplvm& model) {
+namespace detail {
+
+std::string scaled_gplvm_payload(const ScaledGplvm& model) {
   detail::ByteWriter w;
   w.matrix(model.Y());
   w.matrix(model.X());
@@ -151,8 +193,13 @@ std::string model_payload(const ScaledGplvm& model) {
   return w.bytes();
 }
 
-ScaledGplvm parse_model(const std::string& payload, const std::string& what);
+}  // namespace detail
 
+namespace {
+std::string model_payload(const ScaledGplvm& model) { return detail::scaled_gplvm_payload(model); }
+ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
+  return detail::parse_scaled_gplvm(payload, what);
+}
 }  // namespace
 
 void save_model(const ScaledGplvm& model, const std::string& path) {
@@ -169,9 +216,9 @@ ScaledGplvm model_from_bytes(const std::string& bytes) {
   return parse_model(detail::parse_container(bytes, kModelKind, "model bytes"), "model bytes");
 }
 
-namespace {
+namespace detail {
 
-ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
+ScaledGplvm parse_scaled_gplvm(const std::string& payload, const std::string& what) {
   detail::ByteReader r(payload, what);
   const Matrix Y = r.matrix("Y");
   const Matrix X = r.matrix("X");
@@ -255,6 +302,6 @@ ScaledGplvm parse_model(const std::string& payload, const std::string& what) {
   }
 }
 
-}  // namespace
+}  // namespace detail
 
 }  // namespace gplvm_ik

@@ -2,6 +2,7 @@
 // Everything a C++ host needs: #include <gplvm_ik/gplvm_ik.hpp>.
 #include "gplvm_ik/blas.hpp"
 #include "gplvm_ik/errors.hpp"
+#include "gplvm_ik/hierarchical.hpp"
 #include "gplvm_ik/ik.hpp"
 #include "gplvm_ik/io.hpp"
 #include "gplvm_ik/kernel.hpp"

@@ -67,6 +67,9 @@ class SgplvmObjective {
   // L (lower triangle) and A = K^-1 Yc.
   double value_at_jitter(const MatrixRef& X, const KernelParams& params, const VectorRef& w, double jitter);
   const Matrix& cholesky_factor() const { return K_; }
+  // After value_and_gradient, solved_data() holds A W = K^-1 Yc W instead,
+  // so dL/dYc = A W^2 = solved_data() W (the hierarchical model's root,
+  // whose data are variables, reads it with W = I).
   const Matrix& solved_data() const { return A_; }
 
   // Diagonal jitter the last evaluation needed (0 when the plain K factored).

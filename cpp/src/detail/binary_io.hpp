@@ -154,5 +154,21 @@ std::string read_container(const std::string& path, const char kind[4]);
 // container around a payload.
 std::string parse_container(const std::string& bytes, const char kind[4], const std::string& what);
 std::string container_bytes(const char kind[4], const std::string& payload);
+// The 4-byte kind tag of a container's bytes (at least its first 16),
+// after checking its magic and version.
+std::string container_kind(const std::string& bytes, const std::string& what);
+
+}  // namespace gplvm_ik::detail
+
+namespace gplvm_ik {
+class ScaledGplvm;
+}
+
+namespace gplvm_ik::detail {
+
+// A scaled GPLVM's record (io.cpp), which the hierarchical model's file
+// embeds once per part and for the root.
+std::string scaled_gplvm_payload(const ScaledGplvm& model);
+ScaledGplvm parse_scaled_gplvm(const std::string& payload, const std::string& what);
 
 }  // namespace gplvm_ik::detail
