@@ -7,6 +7,7 @@ pybind11_add_module(_core MODULE
   skeleton.cpp
   ik.cpp
   sparse.cpp
+  hierarchical.cpp
 )
 target_link_libraries(_core PRIVATE gplvm_ik::gplvm_ik gplvm_ik_warnings)
 install(TARGETS _core LIBRARY DESTINATION gplvm_ik COMPONENT python)

@@ -8,5 +8,6 @@ void bind_gplvm(pybind11::module_& m);
 void bind_skeleton(pybind11::module_& m);
 void bind_ik(pybind11::module_& m);
 void bind_sparse(pybind11::module_& m);
+void bind_hierarchical(pybind11::module_& m);
 
 }  // namespace gplvm_ik::python

@@ -32,6 +32,7 @@ PYBIND11_MODULE(_core, m) {
   });
   gplvm_ik::python::bind_gplvm(m);
   gplvm_ik::python::bind_sparse(m);
+  gplvm_ik::python::bind_hierarchical(m);
   gplvm_ik::python::bind_skeleton(m);
   gplvm_ik::python::bind_ik(m);
 }

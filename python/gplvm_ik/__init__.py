@@ -15,6 +15,7 @@ from gplvm_ik.mocap import Motion, PoseData, load_bvh
 from gplvm_ik.model_rig import ModelRig
 from gplvm_ik.model import (ScaledGPLVM, gpdm_objective, initial_inducing, lle_weights, sgplvm_objective,
                             topology_objective, topology_prior_weights)
+from gplvm_ik.hierarchical import HierarchicalGPLVM, body_parts, load_model
 from gplvm_ik.selection import Selection, select
 from gplvm_ik.skeleton import Skeleton
 from gplvm_ik import baselines, datasets, evaluation, missing, selection  # submodules reachable as gplvm_ik.NAME
@@ -27,6 +28,7 @@ __all__ = [
     "selection",
     "BvhError",
     "FileFormatError",
+    "HierarchicalGPLVM",
     "IKResult",
     "IKSolver",
     "IKStream",
@@ -42,7 +44,9 @@ __all__ = [
     "TrajectoryResult",
     "cmake_dir",
     "include_dir",
+    "body_parts",
     "load_bvh",
+    "load_model",
     "pose_objective",
     "gpdm_objective",
     "lle_weights",
