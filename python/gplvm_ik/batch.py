@@ -24,6 +24,7 @@ import numpy as np
 from gplvm_ik._progress import ProgressBar
 from gplvm_ik._goal_arrays import as_orientations, as_targets
 from gplvm_ik.ik import IKSolver, TrajectoryResult
+from gplvm_ik.hierarchical import HierarchicalGPLVM
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.skeleton import Skeleton
 
@@ -41,7 +42,7 @@ def _options_key(ik_options: dict) -> Tuple:
     return tuple(sorted((k, repr(v)) for k, v in ik_options.items()))
 
 
-def _worker_solve(model: ScaledGPLVM, skeleton: Skeleton, targets, ik_options: dict,
+def _worker_solve(model: Union[ScaledGPLVM, HierarchicalGPLVM], skeleton: Skeleton, targets, ik_options: dict,
                   orientations=None) -> TrajectoryResult:
     """On a worker: one clip with this worker's cached solver."""
     key = (id(model), id(skeleton), _options_key(ik_options))
@@ -63,7 +64,7 @@ def _per_clip_skeletons(skeleton: SkeletonArg, n: int) -> List[Skeleton]:
     return skeletons
 
 
-def solve_clips(model: ScaledGPLVM, skeleton: SkeletonArg, clips: Sequence[Any], client=None, *,
+def solve_clips(model: Union[ScaledGPLVM, HierarchicalGPLVM], skeleton: SkeletonArg, clips: Sequence[Any], client=None, *,
                 progress: bool = False, threads: Optional[int] = None, orientations: Optional[Sequence[Any]] = None,
                 **ik_options) -> List[TrajectoryResult]:
     """Solve every clip's target path (each [T, 3], or [T, E, 3] with several
@@ -78,8 +79,8 @@ def solve_clips(model: ScaledGPLVM, skeleton: SkeletonArg, clips: Sequence[Any],
     ``dask.distributed.Client``: the cluster's workers. ``progress`` draws a
     progress bar on stderr, one step per finished clip.
     """
-    if not isinstance(model, ScaledGPLVM) or not model.is_fitted:
-        raise ValueError("model must be a fitted ScaledGPLVM")
+    if not isinstance(model, (ScaledGPLVM, HierarchicalGPLVM)) or not model.is_fitted:
+        raise ValueError("model must be a fitted ScaledGPLVM or HierarchicalGPLVM")
     clips = list(clips)
     skeletons = _per_clip_skeletons(skeleton, len(clips))
     effectors = [str(e) for e in ik_options.get("effectors", ("right_hand",))]

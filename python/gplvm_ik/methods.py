@@ -15,6 +15,7 @@ import numpy as np
 
 from gplvm_ik.baselines import DLSSolver, NearestPoseSolver, OracleSolver
 from gplvm_ik.goals import Goals
+from gplvm_ik.hierarchical import HierarchicalGPLVM
 from gplvm_ik.ik import IKSolver, TrajectoryResult
 from gplvm_ik.mocap import PoseData, home_pose, mean_pose
 from gplvm_ik.model import ScaledGPLVM
@@ -56,7 +57,8 @@ class Problem:
 class Method:
     """A method of solving test paths: its ``name``, ``solve`` (a Problem ->
     TrajectoryResult), ``model_options`` (the ScaledGPLVM keywords of the
-    model it needs, e.g. ``{"back_constraints": "rbf"}``; None: it needs no
+    model it needs, e.g. ``{"back_constraints": "rbf"}``, or
+    ``{"model": "hierarchical"}`` for a HierarchicalGPLVM; None: it needs no
     model), ``trainable`` (``gplvm-ik train --kind`` makes its model) and
     ``summary`` (the words the command's help gives it)."""
     name: str
@@ -140,6 +142,12 @@ for _name, _options, _summary in (("bc", {"back_constraints": "rbf"}, "back cons
     _register(_name, _options, summary=_summary)(_scaled_gplvm_ik)
 
 
+# The hierarchical GP-LVM (a latent space per body part under a root one),
+# solved by the same IK over its latent vector z = [x_0, x_1, ..., x_P].
+_register("hier", {"model": "hierarchical"}, summary="hierarchical GP-LVM: a latent space per body part")(
+    _scaled_gplvm_ik)
+
+
 @_register("oracle", {}, trainable=False,  # a diagnostic of a model, not a kind of one
            summary="diagnostic: the model's best pose, found knowing the truth")
 def _oracle(problem: Problem) -> TrajectoryResult:
@@ -163,9 +171,17 @@ def lookup(name: str) -> Method:
 
 
 def fit_model(data: PoseData, latent_dim: int, max_iters: int, seed: int, progress: bool = True, **kind):
-    """(a ScaledGPLVM of ``kind``, e.g. ``back_constraints="rbf"``, fitted to ``data``; seconds it took)."""
+    """(a ScaledGPLVM of ``kind``, e.g. ``back_constraints="rbf"``, fitted to
+    ``data``; seconds it took). ``model="hierarchical"`` makes a
+    HierarchicalGPLVM instead (``latent_dim`` its root's q_0; its keywords,
+    e.g. ``part_latent_dim``, in ``kind``)."""
     t0 = time.perf_counter()
-    model = ScaledGPLVM(latent_dim=latent_dim, **kind).fit(data, max_iters=max_iters, seed=seed, progress=progress)
+    model: Any
+    if kind.pop("model", "scaled") == "hierarchical":
+        model = HierarchicalGPLVM(latent_dim=latent_dim, **kind)
+    else:
+        model = ScaledGPLVM(latent_dim=latent_dim, **kind)
+    model.fit(data, max_iters=max_iters, seed=seed, progress=progress)
     return model, time.perf_counter() - t0
 
 

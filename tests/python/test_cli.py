@@ -10,7 +10,7 @@ import pytest
 
 import solved_csv
 from gltf_reference import joint_positions
-from gplvm_ik import cli, load_bvh, methods, units
+from gplvm_ik import HierarchicalGPLVM, cli, load_bvh, load_model, methods, units
 from gplvm_ik.model import ScaledGPLVM
 
 CMU = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu"
@@ -233,9 +233,13 @@ def test_train_makes_every_kind_of_model(catch_files, tmp_path, kind):
             "--max-iters", "10", "--quiet")
     assert r.returncode == 0, r.stderr
     assert f"trained a {kind} model (q = {q})" in r.stdout
-    model = ScaledGPLVM.load(tmp_path / "m.gplvm")
+    model = load_model(tmp_path / "m.gplvm")
     want = methods.MODEL_KINDS[kind]
     assert model.latent_dim == q
+    if want.get("model") == "hierarchical":
+        assert isinstance(model, HierarchicalGPLVM) and model.core.root_latent_dim == q
+        assert [name for name, _ in model.parts] == ["torso", "right_arm"]  # the default joints, "upper"
+        return
     assert model.has_back_constraints == (want.get("back_constraints") == "rbf")
     assert model.dynamics == want.get("dynamics")
     assert model.topology == want.get("topology")

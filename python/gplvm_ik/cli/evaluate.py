@@ -12,7 +12,7 @@ from gplvm_ik import methods
 from gplvm_ik._extras import require
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.cli.files import concatenate, load_specs, parse_spec, rate_warning, write_json
-from gplvm_ik.cli.options import bound_options, length_unit, parse_joints, sparse_kind
+from gplvm_ik.cli.options import bound_options, hierarchical_kind, length_unit, parse_joints, sparse_kind
 from gplvm_ik.cli.select import SELECTION_OPTIONS, run_selection, selection_grid
 from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.frame_status import FrameStatus
@@ -91,6 +91,7 @@ def cmd_evaluate(args) -> int:
     elif methods.lookup(args.method).needs_model:
         kind = dict(methods.lookup(args.method).model_options or {})
         kind.update(sparse_kind(args, kind))
+        kind.update(hierarchical_kind(args, kind, "--method"))
         model, seconds = fit_model(train, args.latent_dim, args.max_iters, args.seed, progress=not args.quiet, **kind)
     if model is not None:
         rate_warning("evaluate", model, [data.fps for _, data in tests])

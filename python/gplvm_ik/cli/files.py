@@ -15,11 +15,12 @@ import re
 import sys
 from collections import Counter
 from dataclasses import dataclass
-from typing import Iterable, List, Optional, Sequence, Tuple
+from typing import Iterable, List, Optional, Sequence, Tuple, Union
 
 from gplvm_ik._files import write_atomically
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.frame_status import FrameStatus
+from gplvm_ik.hierarchical import HierarchicalGPLVM, load_model as load_any_model
 from gplvm_ik.mocap import Motion, PoseData, format_rate, load_bvh, same_rate
 from gplvm_ik.model import ScaledGPLVM
 from gplvm_ik.model_rig import ModelRig
@@ -154,11 +155,11 @@ def concatenate(parts: Sequence[PoseData], specs: Sequence[FileSpec]) -> PoseDat
     return PoseData.concatenate(parts)
 
 
-def load_model(path, command: str) -> ScaledGPLVM:
-    """The model file at ``path``; a file that does not say what it was
-    trained on (written before models kept their rig) loads with one line
-    on stderr saying what it lacks."""
-    model = ScaledGPLVM.load(path)
+def load_model(path, command: str) -> Union[ScaledGPLVM, HierarchicalGPLVM]:
+    """The model file at ``path``, of either kind (``gplvm_ik.load_model``);
+    a file that does not say what it was trained on (written before models
+    kept their rig) loads with one line on stderr saying what it lacks."""
+    model = load_any_model(path)
     if model.rig is None:
         print(f"gplvm-ik {command}: warning: {path} does not record what it was trained on (written before model "
               "files kept their rig, or fitted on bare poses): --joints must be given as at train and files of "

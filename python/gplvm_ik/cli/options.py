@@ -35,6 +35,9 @@ def sparse_kind(args, kind: dict) -> dict:
         return {}
     if args.inducing < 1:
         raise CommandError(f"--inducing must be a positive number of inducing points; got {args.inducing}")
+    if kind.get("model") == "hierarchical":
+        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with hier "
+                           "(sparse hierarchical models are not available)")
     if kind.get("back_constraints") or kind.get("dynamics"):
         raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with back "
                            "constraints or dynamics")
@@ -84,6 +87,25 @@ def add_training_arguments(p, latent_dim: bool = True, frames: bool = True,
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of every random choice (training's start, the synthetic catches): the same seed, "
                         "the same model (default %(default)s)")
+
+
+def add_part_latent_argument(p) -> None:
+    """--part-latent-dim Q: each body part's latent dimension (--kind/--method hier)."""
+    p.add_argument("--part-latent-dim", type=int, default=None, metavar="Q",
+                   help="with hier: each body part's latent dimension q_i (default 2); --latent-dim is the "
+                        "root's")
+
+
+def hierarchical_kind(args, kind: dict, what: str) -> dict:
+    """The hierarchical model's keywords from --part-latent-dim (refused for
+    another kind of model; ``what`` names the option that chose it)."""
+    if args.part_latent_dim is None:
+        return {}
+    if kind.get("model") != "hierarchical":
+        raise CommandError(f"--part-latent-dim applies to the hierarchical model ({what} hier)")
+    if args.part_latent_dim < 1:
+        raise CommandError(f"--part-latent-dim must be >= 1; got {args.part_latent_dim}")
+    return {"part_latent_dim": args.part_latent_dim}
 
 
 def add_quiet_argument(p) -> None:

@@ -10,7 +10,8 @@ from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
 from gplvm_ik.cli.options import (add_allow_missed_argument, add_bound_arguments, add_fps_argument,
                                   add_gltf_argument, add_goal_arguments, add_mm_per_unit_argument,
-                                  add_model_argument, add_plant_arguments, add_quiet_argument,
+                                  add_model_argument, add_part_latent_argument, add_plant_arguments,
+                                  add_quiet_argument,
                                   add_restarts_argument, add_sparse_arguments, add_training_arguments,
                                   add_velocity_argument, add_velocity_rule_argument)
 from gplvm_ik.cli.pose import cmd_pose
@@ -60,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_velocity_argument(train, rule=False)
     add_fps_argument(train, "resample the BVH files to HZ frames per second, and say so; the model keeps the rate")
     add_sparse_arguments(train)
+    add_part_latent_argument(train)
     add_quiet_argument(train)
     train.set_defaults(func=cmd_train)
 
@@ -177,6 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_velocity_argument(ev)
     add_fps_argument(ev)
     add_sparse_arguments(ev)
+    add_part_latent_argument(ev)
     add_selection_arguments(ev)
     ev.add_argument("--json", required=True, metavar="OUT", help="the metrics' file (JSON), written at the end")
     ev.add_argument("--plot", metavar="DIR", help="also write fig4_poses.png there: the truth, this method and DLS "

@@ -8,8 +8,9 @@ import pathlib
 from gplvm_ik import datasets
 from gplvm_ik.cli.errors import CommandError
 from gplvm_ik.cli.files import concatenate, load_specs, parse_spec
-from gplvm_ik.cli.options import parse_joints, sparse_kind
+from gplvm_ik.cli.options import hierarchical_kind, parse_joints, sparse_kind
 from gplvm_ik.goals import Goals
+from gplvm_ik.hierarchical import HierarchicalGPLVM
 from gplvm_ik.methods import METHODS, TRAIN_KINDS, fit_model, lookup
 from gplvm_ik.mocap import format_rate, subsample
 
@@ -21,6 +22,7 @@ def cmd_train(args) -> int:
         raise CommandError(f"--kind {args.kind} makes no model{why}; choose one of: {', '.join(TRAIN_KINDS)}")
     kind = dict(lookup(args.kind).model_options or {})
     kind.update(sparse_kind(args, kind))
+    kind.update(hierarchical_kind(args, kind, "--kind"))
     if args.bvh:
         effectors = Goals.parse(args.effectors).effectors if args.effectors else None
         specs = [parse_spec(s) for s in args.bvh]
@@ -39,6 +41,6 @@ def cmd_train(args) -> int:
     data.skeleton.save(skel)
     print(f"trained a {args.kind} model (q = {args.latent_dim}) on {len(data.Y)} frames at {format_rate(data.fps)} "
           f"in {seconds:.1f} s "
-          f"({model.fit_status}); L_GP = {model.objective():.6g}")
+          f"({model.fit_status}); {'L' if isinstance(model, HierarchicalGPLVM) else 'L_GP'} = {model.objective():.6g}")
     print(f"model: {out}  skeleton: {skel}")
     return 0
