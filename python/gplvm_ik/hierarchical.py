@@ -296,7 +296,7 @@ class HierarchicalGPLVM:
         return out
 
     latent = property(lambda self: self.core.latent,
-                      doc="[N, q_0 + sum q_i] = [X_0, X_1, ..., X_P]: the IK's latent vector per frame.")
+                      doc="The IK's latent vector per frame, [X_0, X_1, ..., X_P] side by side [N, q_0 + sum q_i].")
     root_latent = property(lambda self: self.core.root.X, doc="The root's latent points X_0 [N, q_0].")
     leaf_latent = property(lambda self: self.core.root.Y, doc="The parts' latent points [X_1 ... X_P] [N, sum q_i].")
     Y = property(lambda self: self.core.Y, doc="Training poses [N, D].")
