@@ -66,6 +66,7 @@ add_library(gplvm_ik
   cpp/src/skeleton.cpp
   cpp/src/pose_likelihood.cpp
   cpp/src/pose_prior.cpp
+  cpp/src/pose_prior_hierarchical.cpp
   cpp/src/ik_solver.cpp
   cpp/src/ik_bounds.cpp
   cpp/src/ik_goals.cpp

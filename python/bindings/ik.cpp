@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "bindings.hpp"
+#include "gplvm_ik/hierarchical.hpp"
 #include "gplvm_ik/ik.hpp"
 
 namespace py = pybind11;
@@ -160,6 +161,8 @@ void bind_ik(py::module_& m) {
           py::arg("z"), "(m(z), c(z)) over the varying entries: the centre and precision of L in y.");
   py::class_<FlatPrior, PosePrior, std::shared_ptr<FlatPrior>>(m, "FlatPrior")
       .def(py::init<const ScaledGplvm&>(), py::arg("model"), py::keep_alive<1, 2>());
+  py::class_<HierarchicalPrior, PosePrior, std::shared_ptr<HierarchicalPrior>>(m, "HierarchicalPrior")
+      .def(py::init<const HierarchicalGplvm&>(), py::arg("model"), py::keep_alive<1, 2>());
   py::class_<BlendPrior, PosePrior, std::shared_ptr<BlendPrior>>(m, "BlendPrior")
       .def(py::init([](const std::vector<std::shared_ptr<PosePrior>>& priors, std::vector<double> weights) {
              return std::make_shared<BlendPrior>(

@@ -268,6 +268,10 @@ class HierarchicalGPLVM:
         return self
 
     # -- the learned model ----------------------------------------------
+    def _pose_prior(self) -> _core.PosePrior:
+        """The model's joint density of a pose and its latent vector as the C++ IK's pose prior (IKSolver's)."""
+        return _core.HierarchicalPrior(self.core)
+
     @property
     def core(self) -> _core.HierarchicalGplvm:
         """The C++ model (for other parts of gplvm_ik)."""
