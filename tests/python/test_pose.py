@@ -2,13 +2,15 @@
 path and its BVH, message validation), the server's Host and Origin checks,
 a fuzz of malformed messages, the time budget, and the page in real headless
 Chromium: drags by real mouse events whose every drawn pose equals
-IKSolver's answer for the same goals."""
+IKSolver's answer for the same goals. With two models (style blending) the
+session's blend weight, its validation, and the page's blend slider."""
 
 from __future__ import annotations
 
 import asyncio
 import http.server
 import json
+import re
 import socket
 import subprocess
 import struct
@@ -78,19 +80,28 @@ def _solve_all(session):
     return out
 
 
+def _ik(shared: PoseModel, names, blend=None) -> IKSolver:
+    """The IKSolver the server solves these goals with, at the blend weight
+    ``blend`` of its second model (None: one model)."""
+    model = shared.model if blend is None else shared.models
+    return IKSolver(model, shared.skeleton, tuple(names), blend=blend, restarts=shared.restarts)
+
+
 def _replay(shared: PoseModel, poses) -> None:
     """Every pose answer equals IKSolver's: the same goals, in the order the
     server solved them, through IKSolver(model, skeleton, subset).stream()
+    (with two models, IKSolver([a, b], ..., blend=s) at the answer's s)
     started where the server started its stream."""
     stream = None
     for p in poses:
         names = tuple(p["solved"]["effectors"])
+        blend = p.get("blend")
         if not names:
-            x, y = IKSolver(shared.model, shared.skeleton).start()
+            x, y = _ik(shared, shared.effectors[:1], blend).start()
             stream = None
         else:
             if p["start"] is not None:
-                solver = IKSolver(shared.model, shared.skeleton, names, restarts=shared.restarts)
+                solver = _ik(shared, names, blend)
                 stream = solver.stream(np.array(p["start"]["x"]), np.array(p["start"]["y"]))
             assert stream is not None, "a pose of goals without a stream start"
             o = {k: np.array(v) for k, v in p["solved"]["orientations"].items()}
@@ -159,7 +170,7 @@ def test_pins_hold_while_another_handle_moves_and_each_goal_set_has_its_solver(r
     poses += _solve_all(s)
     assert poses[-1]["solved"]["effectors"] == ["right_hand"] and poses[-1]["start"] is not None
     _replay(shared, poses)
-    assert set(shared._solvers) >= {("right_hand",), ("right_hand", "head")}
+    assert set(shared._solvers) >= {(("right_hand",), None), (("right_hand", "head"), None)}  # (goals, no blend)
 
 
 def test_keyframes_give_the_interpolated_path_solve_trajectory_solves_and_its_bvh(rig, tmp_path):
@@ -240,6 +251,7 @@ BAD_MESSAGES = [
     ('{"type": "keyframe", "time": -1}', "time must be"), ('{"type": "keyframe", "time": "1"}', "number"),
     ('{"type": "keyframe_delete", "index": 0}', "index"), ('{"type": "path"}', "two keyframes"),
     ("[" * 100000 + "]" * 100000, "too long"), ("[" * 20000 + "]" * 20000, "not JSON"),
+    ('{"type": "blend", "s": 0.5}', "one model"),
 ]
 
 
@@ -282,8 +294,8 @@ def server(synthetic):
     class Running:
         pass
 
-    async def start(max_ms=None):
-        shared = PoseModel(*synthetic, max_ms=max_ms)
+    async def start(max_ms=None, model=None, **options):
+        shared = PoseModel(synthetic[0] if model is None else model, synthetic[1], max_ms=max_ms, **options)
         r = Running()
         r.log = []
         r.server, r.runner, r.url = await pose_server.start(shared, "127.0.0.1", 0, log=_Log(r.log))
@@ -716,3 +728,268 @@ def test_a_page_that_goes_away_mid_answer_is_one_quiet_line(synthetic, tmp_path)
     assert log.count("disconnected") == 3, log  # the two killed pages and the one that closed
     assert "Traceback" not in log and "Error handling request" not in log, log
     assert all(line.startswith("gplvm-ik pose:") for line in log.splitlines()), log
+
+
+# -- the style blend: two models and the page's slider -----------------------------------
+
+@pytest.fixture(scope="module")
+def pair(synthetic):
+    """``synthetic``'s model and a second one of the same rig: another
+    catcher (seed 4), q = 3; and the skeleton."""
+    model_a, skeleton = synthetic
+    d = datasets.synthetic_catches(n_trials=3, seed=4)
+    model_b = gplvm_ik.ScaledGPLVM(3).fit(d.poses, max_iters=100, seed=0, progress=False)
+    return model_a, model_b, skeleton
+
+
+def _posed(shared: PoseModel, messages):
+    """A session's answers: the home pose, then each message's."""
+    s = PoseSession(shared)
+    out = _solve_all(s)
+    for m in messages:
+        s.handle(json.dumps(m))
+        out += _solve_all(s)
+    return s, out
+
+
+def _reach(skeleton, model):
+    """Two drags of the right hand away from the home pose, then its pin there."""
+    hand = skeleton.effector_positions(IKSolver(model, skeleton).start()[1], "right_hand")
+    t1, t2 = hand + [0.08, 0.05, -0.04], hand + [0.15, 0.1, -0.05]
+    return [{"type": "drag", "effector": "right_hand", "target": t1.tolist(), "seq": 0},
+            {"type": "drag", "effector": "right_hand", "target": t2.tolist(), "seq": 1},
+            {"type": "pin", "effector": "right_hand", "pinned": True, "target": t2.tolist(), "seq": 2},
+            {"type": "release", "effector": "right_hand", "seq": 3}], t2
+
+
+def test_a_blend_at_s_0_or_1_poses_exactly_as_that_model_alone(pair):
+    model_a, model_b, sk = pair
+    messages, _ = _reach(sk, model_a)
+    ends = []
+    for s, alone in ((0.0, model_a), (1.0, model_b)):
+        shared = PoseModel([model_a, model_b], sk, blend=s)
+        assert shared.init_message()["blend"]["s"] == s
+        _, blended = _posed(shared, messages)
+        _, single = _posed(PoseModel(alone, sk), messages)
+        assert PoseModel(alone, sk).init_message()["blend"] is None
+        assert [p["seq"] for p in blended] == [p["seq"] for p in single] and len(blended) >= 4
+        for p, q in zip(blended, single):
+            assert p["blend"] == s and q["blend"] is None and p["status"] == q["status"]
+            np.testing.assert_allclose(p["y"], q["y"], rtol=0, atol=1e-8)
+            np.testing.assert_allclose(p["x"], q["x"], rtol=0, atol=1e-8)
+            assert p["view"] == (0 if s == 0.0 else 1) and p["view_x"] == p["x"]
+            assert p["sigma2"] == pytest.approx(q["sigma2"], rel=1e-8)
+        ends.append(np.array(blended[-1]["y"]))
+    assert np.max(np.abs(ends[0] - ends[1])) > 1e-3  # two styles: the same goals, other poses
+
+
+def test_moving_the_blend_re_solves_the_goals_from_the_pose_shown(pair):
+    """s = 0 -> 1 -> 0.5 in one session: each answer is IKSolver's at that
+    s for the same pin, warm-started from the pose shown, each model's part
+    of x carried where the new layout has it (a model coming in at weight
+    > 0 starts from its home part), and the answer at s = 1 is model B's."""
+    model_a, model_b, sk = pair
+    shared = PoseModel([model_a, model_b], sk, blend=0.0, names=("a.gplvm", "b.gplvm"))
+    assert shared.init_message()["blend"]["names"] == ["a.gplvm", "b.gplvm"]
+    messages, target = _reach(sk, model_a)
+    s, poses = _posed(shared, messages)
+    before = poses[-1]
+    assert s.handle(json.dumps({"type": "blend", "s": 1, "seq": 4})) == []
+    (at_b,) = _solve_all(s)
+    assert at_b["seq"] == 4 and at_b["blend"] == 1.0 and at_b["view"] == 1
+    assert at_b["start"]["y"] == before["y"]  # the warm start: the pose shown
+    home_b = IKSolver(model_b, sk).home
+    np.testing.assert_array_equal(at_b["start"]["x"], home_b)  # B had no part of x at s = 0
+    alone = IKSolver(model_b, sk, ("right_hand",), restarts=shared.restarts).stream(
+        np.array(at_b["start"]["x"]), np.array(at_b["start"]["y"])).step(target)
+    np.testing.assert_allclose(at_b["y"], alone.y, rtol=0, atol=1e-8)
+    assert np.max(np.abs(np.array(at_b["y"]) - before["y"])) > 1e-3
+    s.handle(json.dumps({"type": "blend", "s": 0.5, "seq": 5}))
+    (mid,) = _solve_all(s)
+    qa, qb = model_a.latent_dim, model_b.latent_dim
+    assert len(mid["x"]) == qa + qb and mid["view"] == 0 and mid["view_x"] == mid["x"][:qa]
+    np.testing.assert_array_equal(mid["start"]["x"][qa:], at_b["x"])  # B's part carried over
+    np.testing.assert_array_equal(mid["start"]["x"][:qa], IKSolver(model_a, sk).home)
+    for p in (at_b, mid):  # the pin held
+        hand = sk.effector_positions(np.array(p["y"]), "right_hand")
+        assert np.linalg.norm(hand - target) * shared.mm_per_unit < 1e-3
+    _replay(shared, poses + [at_b, mid])
+    # With nothing pinned the blend moves the home pose.
+    s.handle(json.dumps({"type": "home", "seq": 6}))
+    s.handle(json.dumps({"type": "blend", "s": 1.0, "seq": 7}))
+    (home,) = _solve_all(s)
+    assert home["status"] == "home" and home["seq"] == 7
+    np.testing.assert_allclose(home["y"], IKSolver(model_b, sk).start()[1], rtol=0, atol=1e-12)
+
+
+def test_a_slider_s_many_stops_keep_a_bounded_number_of_solvers(pair):
+    from gplvm_ik.pose.session import MAX_SOLVERS
+    model_a, model_b, sk = pair
+    shared = PoseModel([model_a, model_b], sk)
+    messages, _ = _reach(sk, model_a)
+    s, _ = _posed(shared, messages[2:3])
+    for i in range(MAX_SOLVERS + 6):
+        s.handle(json.dumps({"type": "blend", "s": i / 100, "seq": 10 + i}))
+        assert _solve_all(s)[0]["blend"] == i / 100
+    assert len(shared._solvers) == MAX_SOLVERS
+
+
+def test_blend_models_and_weights_are_checked(pair):
+    model_a, model_b, sk = pair
+    with pytest.raises(ValueError, match=r"in \[0, 1\]"):
+        PoseModel([model_a, model_b], sk, blend=1.5)
+    with pytest.raises(ValueError, match="finite"):
+        PoseModel([model_a, model_b], sk, blend=float("nan"))
+    with pytest.raises(ValueError, match="needs two models"):
+        PoseModel(model_a, sk, blend=0.5)
+    with pytest.raises(ValueError, match="one model, or two"):
+        PoseModel([model_a, model_b, model_a], sk)
+    with pytest.raises(ValueError, match="name the two models"):
+        PoseModel([model_a, model_b], sk, names=("a.gplvm",))
+
+
+BAD_BLENDS = [
+    ('{"type": "blend", "s": NaN, "seq": 1}', "NaN is not a number JSON allows"),
+    ('{"type": "blend", "s": 2.0, "seq": 1}', r"s must be in \[0, 1\] \(the second model's weight\); got 2"),
+    ('{"type": "blend", "s": -0.1}', r"s must be in \[0, 1\]"),
+    ('{"type": "blend", "s": "0.5"}', "s must be a number; got str"),
+    ('{"type": "blend", "s": true}', "s must be a number; got bool"),
+    ('{"type": "blend", "s": null}', "s must be a number; got NoneType"),
+    ('{"type": "blend", "s": [0.5]}', "s must be a number; got list"),
+    ('{"type": "blend", "s": 1e400}', "s must be finite"),
+    ('{"type": "blend"}', "'blend' needs 's'"),
+    ('{"type": "blend", "s": 0.5, "weight": 0.5}', "'blend' takes no field 'weight'"),
+]
+
+
+@needs_aiohttp
+def test_a_bad_blend_message_gets_an_error_reply_and_the_server_answers_the_next(server, pair):
+    model_a, model_b, _ = pair
+
+    async def scenario():
+        r = await server(model=[model_a, model_b], blend=0.25, names=("a.gplvm", "b.gplvm"))
+        one = await server()
+        try:
+            async with aiohttp.ClientSession() as http:
+                async with http.ws_connect(r.url + "ws") as ws:
+                    init = json.loads((await ws.receive()).data)
+                    assert init["blend"]["s"] == 0.25 and init["blend"]["names"] == ["a.gplvm", "b.gplvm"]
+                    assert [m["q"] for m in init["blend"]["models"]] == [2, 3]
+                    assert len(init["blend"]["latents"]) == 2 and init["latent"] == init["blend"]["latents"][0]
+                    home = json.loads((await ws.receive()).data)
+                    assert home["type"] == "pose" and home["blend"] == 0.25
+                    for i, (text, why) in enumerate(BAD_BLENDS):
+                        await ws.send_str(text)
+                        reply = json.loads((await ws.receive()).data)
+                        assert reply["type"] == "error", (text, reply)
+                        assert re.search(why, reply["message"]), (text, reply["message"])
+                        # ... and it keeps serving: a good one is answered with the pose at that s.
+                        await ws.send_str(json.dumps({"type": "blend", "s": i / 10, "seq": i}))
+                        pose = json.loads((await ws.receive()).data)
+                        assert pose["type"] == "pose" and pose["seq"] == i and pose["blend"] == i / 10
+            async with aiohttp.ClientSession() as http:  # one model: nothing to blend
+                async with http.ws_connect(one.url + "ws") as ws:
+                    assert json.loads((await ws.receive()).data)["blend"] is None
+                    assert json.loads((await ws.receive()).data)["blend"] is None
+                    await ws.send_str(json.dumps({"type": "blend", "s": 0.5}))
+                    reply = json.loads((await ws.receive()).data)
+                    assert reply["type"] == "error" and "one model" in reply["message"]
+        finally:
+            await r.runner.cleanup()
+            await one.runner.cleanup()
+    asyncio.run(scenario())
+
+
+@pytest.fixture(scope="module")
+def catch_blend_file(catch_files, tmp_path_factory):
+    """A second model of the catch rig, b.gplvm: trained on the other catch
+    files with q = 3 (its skeleton beside it)."""
+    from gplvm_ik.cli import main
+    path = tmp_path_factory.mktemp("blend") / "b.gplvm"
+    assert main(["train", "--bvh", *map(str, catch_files[1:]), "--latent-dim", "3", "--out", str(path),
+                 "--max-iters", "30", "--quiet"]) == 0
+    return path
+
+
+_SLIDER = ("(function () { const box = document.querySelector('[data-role=blend-box]'), "
+           "r = document.querySelector('[data-role=blend]'), b = r.getBoundingClientRect(); "
+           "return {hidden: box.hidden, shown: box.getBoundingClientRect().height > 0, value: r.value, "
+           "labels: [document.querySelector('[data-role=blend-a]').textContent, "
+           "document.querySelector('[data-role=blend-b]').textContent], "
+           "left: b.left, right: b.right, y: b.top + b.height / 2}; })()")
+
+
+@needs_browser
+@needs_aiohttp
+def test_the_page_has_a_blend_slider_with_two_models_that_reposes_the_character(catch_model_file, catch_blend_file,
+                                                                                tmp_path):
+    model_a, model_b = (gplvm_ik.ScaledGPLVM.load(p) for p in (catch_model_file, catch_blend_file))
+    skeleton = gplvm_ik.Skeleton.load(catch_model_file.with_suffix(".skel"))
+    shared = PoseModel([model_a, model_b], skeleton)
+
+    async def two(url):
+        async with Browser(tmp_path / "profile") as b:
+            page = await b.page(url)
+            await page.wait_for("window.gplvmPose.ready")
+            slider = await page.evaluate(_SLIDER)
+            h = await page.evaluate("window.gplvmPose.handles()")
+            await page.drag(_path_from(h["right_hand"], 50, -30, 12))
+            await _settle(page)
+            await page.click("input[data-effector='right_hand']")  # pin it where it was dragged
+            await _settle(page)
+            pinned = len(await page.evaluate("window.gplvmPose.log"))
+            # Real mouse drags of the slider's thumb: from where s = 0.4 puts it to the right end, then the left.
+            mid, y = slider["left"] + 0.4 * (slider["right"] - slider["left"]), slider["y"]
+            await page.drag([(mid + (slider["right"] + 5 - mid) * i / 10, y) for i in range(11)])
+            await _settle(page)
+            at_right = await page.evaluate("[document.querySelector('[data-role=blend]').value, "
+                                           "window.gplvmPose.log.length]")
+            end = slider["right"] - 4  # on the thumb, now at the right end
+            await page.drag([(end - (end - slider["left"] + 5) * i / 10, y) for i in range(11)])
+            await _settle(page)
+            at_left = await page.evaluate("document.querySelector('[data-role=blend]').value")
+            readout = await page.evaluate("document.querySelector('[data-role=blend-readout]').textContent")
+            await page.screenshot(tmp_path / "blend.png")
+            log = await page.evaluate("window.gplvmPose.log")
+            errors = await page.evaluate("window.gplvmPose.errors")
+            return slider, pinned, at_right, at_left, readout, log, errors, page.console_errors
+
+    async def one(url):
+        async with Browser(tmp_path / "profile-one") as b:
+            page = await b.page(url)
+            await page.wait_for("window.gplvmPose.ready")
+            return await page.evaluate(_SLIDER), await page.evaluate("window.gplvmPose.log[0].blend")
+
+    with PoseProcess("--model", str(catch_model_file), "--blend-model", str(catch_blend_file), "--blend", "0.4",
+                     "--no-budget") as server:
+        slider, pinned, at_right, at_left, readout, log, errors, console = asyncio.run(two(server.url))
+    assert errors == [] and console == [], (errors, console)
+    assert slider["shown"] and not slider["hidden"] and slider["value"] == "0.4"
+    assert slider["labels"] == ["m.gplvm", "b.gplvm"]
+    assert at_right[0] == "1" and at_left == "0" and readout.startswith("s = 0.00: m.gplvm weighted 1.00")
+    before, moved = log[pinned - 1], log[pinned:]
+    assert before["blend"] == 0.4 and {p["blend"] for p in moved} >= {1.0, 0.0}
+    assert log[at_right[1] - 1]["blend"] == 1.0 and log[-1]["blend"] == 0.0
+    # The pose changed with the slider, the pinned hand stayed on its target.
+    assert np.max(np.abs(np.array(log[at_right[1] - 1]["y"]) - before["y"])) > 1e-3
+    assert all(p["solved"]["targets"] == before["solved"]["targets"] for p in moved)
+    assert {p["view"] for p in moved} == {0, 1}
+    _replay(shared, log)  # and every pose drawn is IKSolver's at its s
+    with PoseProcess("--model", str(catch_model_file), "--no-budget") as server:
+        slider, blend = asyncio.run(one(server.url))
+    assert slider["hidden"] and not slider["shown"] and blend is None
+
+
+@needs_aiohttp
+def test_pose_blend_model_needs_a_saved_model_and_an_s_in_0_1(catch_model_file, catch_blend_file, tmp_path):
+    def pose(*args):
+        r = subprocess.run([sys.executable, "-m", "gplvm_ik", "pose", *args], capture_output=True, text=True,
+                           cwd=tmp_path)
+        return r.returncode, r.stderr.strip()
+    code, err = pose("--train", "a.bvh", "--blend-model", str(catch_blend_file))
+    assert code == 2 and err == ("gplvm-ik pose: error: --blend-model blends two saved models: give it with --model "
+                                 "A.gplvm, not --train")
+    code, err = pose("--model", str(catch_model_file), "--blend-model", str(catch_blend_file), "--blend", "1.5")
+    assert code == 2 and "--blend must be in [0, 1]" in err
+    code, err = pose("--model", str(catch_model_file), "--blend-model", "missing.gplvm")
+    assert code == 2 and "no such file: missing.gplvm" in err

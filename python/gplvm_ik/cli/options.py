@@ -99,13 +99,17 @@ def add_model_argument(p, required: bool = True) -> None:
                         + ("" if required else "; default: none, give --train instead"))
 
 
-def add_blend_arguments(p) -> None:
-    """--blend-model FILE and --blend S: IK under two models at once (style blending)."""
+def add_blend_arguments(p, page: bool = False) -> None:
+    """--blend-model FILE and --blend S: IK under two models at once (style
+    blending); ``page``: the posing page's, whose slider moves S."""
     p.add_argument("--blend-model", metavar="FILE", default=None,
                    help="a second model of the same rig and joints (as gplvm-ik train saved it): IK under both at "
-                        "once, their likelihoods weighted (1 - S) and S (style blending; default: none)")
+                        "once, their likelihoods weighted (1 - S) and S (style blending"
+                        + ("; the page gets a slider for S, labelled with the two files' names; not with --train"
+                           if page else "") + "; default: none)")
     p.add_argument("--blend", type=float, default=0.5, metavar="S",
-                   help="with --blend-model: the second model's weight S in [0, 1]; 0 gives the first model's "
+                   help="with --blend-model: the second model's weight S in [0, 1]"
+                        + (" the page starts at" if page else "") + "; 0 gives the first model's "
                         "answer, 1 the second's (default %(default)s)")
 
 

@@ -140,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     pose = sub.add_parser("pose", help="a local page to pose a character by dragging its hands and head "
                                        "(needs gplvm_ik[pose])")
     add_model_argument(pose, required=False)
+    add_blend_arguments(pose, page=True)
     pose.add_argument("--skeleton", metavar="FILE", help="with --model: skeleton file (default: the model's .skel)")
     pose.add_argument("--train", nargs="+", metavar="FILE",
                       help="instead: fit a model on these BVH files first (default: none, give --model)")

@@ -1,5 +1,5 @@
 """``gplvm-ik pose``: serve the posing page for a model (or one trained
-here) on localhost."""
+here, or two to blend) on localhost."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pathlib
 import sys
 
 from gplvm_ik.cli.errors import CommandError
-from gplvm_ik.cli.files import concatenate, load_model, load_specs, parse_spec
+from gplvm_ik.cli.files import blended, concatenate, load_model, load_specs, parse_spec
 from gplvm_ik.cli.options import bound_options, parse_joints
 from gplvm_ik.methods import fit_model
 from gplvm_ik.mocap import subsample
@@ -16,7 +16,7 @@ from gplvm_ik.skeleton import Skeleton
 
 
 def cmd_pose(args) -> int:
-    """``gplvm-ik pose``: serve the posing page for a model (or one trained here) on localhost."""
+    """``gplvm-ik pose``: serve the posing page for a model (or one trained here, or two to blend) on localhost."""
     try:
         from gplvm_ik.pose import server
     except ImportError as exc:
@@ -25,6 +25,8 @@ def cmd_pose(args) -> int:
     from gplvm_ik.pose import PoseModel
     if args.model and args.train:
         raise CommandError("give --model (with --skeleton) or --train, not both")
+    if args.train and args.blend_model:
+        raise CommandError("--blend-model blends two saved models: give it with --model A.gplvm, not --train")
     bounds = bound_options(args)
     if args.train:
         joints = parse_joints(args.joints)
@@ -35,6 +37,7 @@ def cmd_pose(args) -> int:
         model, seconds = fit_model(data, args.latent_dim, args.max_iters, args.seed, progress=True)
         print(f"gplvm-ik pose: trained in {seconds:.1f} s ({model.fit_status})", file=sys.stderr)
         skeleton, fps = data.skeleton, data.fps
+        models, blend = model, None
     elif args.model:
         model = load_model(args.model, "pose")
         skel_path = args.skeleton or str(pathlib.Path(args.model).with_suffix(".skel"))
@@ -44,6 +47,7 @@ def cmd_pose(args) -> int:
         if model.rig is not None:
             model.rig.check(skeleton, skel_path)
         fps = model.rig.fps if model.rig is not None and model.rig.fps else 25.0  # a keyframed path's rate
+        models, blend = blended(args, model, skeleton, skel_path, "pose")
     else:
         raise CommandError("give --model M.gplvm [--skeleton S.skel], or --train A.bvh ...")
     if args.max_ms is not None and not args.max_ms >= 0:
@@ -54,10 +58,14 @@ def cmd_pose(args) -> int:
     planted = tuple(n.strip() for n in args.plant.split(",")) if args.plant else ()
     if any(not n for n in planted):
         raise CommandError(f"--plant: empty effector name in '{args.plant}'")
+    names = None
+    if blend is not None:  # the slider's labels: the files' names (their paths, if the names are the same)
+        names = [os.path.basename(p) for p in (args.model, args.blend_model)]
+        names = [args.model, args.blend_model] if names[0] == names[1] else names
     try:
-        shared = PoseModel(model, skeleton, max_ms=None if args.no_budget else args.max_ms, fps=fps,
-                           planted=planted, bounds=bounds)
+        shared = PoseModel(models, skeleton, blend=blend, names=names, max_ms=None if args.no_budget else args.max_ms,
+                           fps=fps, planted=planted, bounds=bounds)
     except ValueError as exc:
-        raise CommandError(f"--plant: {exc}") from None
+        raise CommandError(f"--plant: {exc}" if str(exc).startswith("cannot plant") else str(exc)) from None
     server.serve(shared, args.host, args.port)
     return 0

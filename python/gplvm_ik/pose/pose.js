@@ -1,7 +1,8 @@
 // The posing page: the character in 3D (scene.js: camera, orbit, zoom, stick
 // figure) with a handle per effector, pins, an orientation goal for the
-// head, keyframes and their solved path, and the latent point with the
-// model's variance. Every pose comes from the server's IKStream over the
+// head, keyframes and their solved path, the latent point with the
+// model's variance, and, when the server has two models (init.blend), a
+// slider for the blend weight s. Every pose comes from the server's IKStream over the
 // WebSocket at /ws; the page only draws. window.gplvmPose exposes what it
 // showed (log: every pose message drawn; latencies: drag event to pose
 // drawn, ms) for tests and benchmarks.
@@ -23,7 +24,7 @@
   const pinned = new Set(), targets = {}, remembered = {}, pending = [], trail = [];
   let held = null;  // the head orientation captured when its goal was switched on
   const state = { log: [], latencies: [], stages: [], drawMs: [], errors: [], ready: false, handles: screenHandles, path: null,
-                  exportUrl: null, sent: -1 };
+                  exportUrl: null, sent: -1, blend: null };
   window.gplvmPose = state;
 
   const ws = new WebSocket("ws://" + location.host + "/ws");
@@ -75,18 +76,23 @@
         ctx.fillText(name, s[0] + 10, s[1] - 8);
       });
     }
-    drawLatent(playingPath ? path.x[frame] : (pose ? pose.x : null), playingPath ? path.sigma2[frame] : null);
+    if (playingPath) drawLatent(path.view, path.view_x[frame], path.sigma2[frame]);
+    else drawLatent(pose ? pose.view : 0, pose ? pose.view_x : null, pose ? pose.sigma2 : null);
   }
 
-  let latentImage = null;
+  // The latent figure shows one model's plane: with a blend, the model of
+  // the larger weight (its part of x; the server says which, "view").
+  let latentImage = null, latentView = -1;
+  function latentOf(view) { return init.blend ? init.blend.latents[view] : init.latent; }
   function latentPixel(x) {
-    const g = init.latent;
+    const g = latentOf(latentView);
     const a = x[0], b = x.length > 1 ? x[1] : 0;
     return [(a - g.x0) / (g.x1 - g.x0) * latent.width, latent.height - (b - g.y0) / (g.y1 - g.y0) * latent.height];
   }
 
-  function buildLatentImage() {
-    const g = init.latent, n = g.n;
+  function buildLatentImage(view) {
+    latentView = view;
+    const g = latentOf(view), n = g.n;
     const off = document.createElement("canvas");
     off.width = n;
     off.height = n;
@@ -113,7 +119,7 @@
     bg.strokeStyle = "#d02020";
     bg.lineWidth = 1;
     bg.beginPath();
-    init.latent.points.forEach(function (p) {
+    g.points.forEach(function (p) {
       const s = latentPixel(p);
       bg.moveTo(s[0] - 2, s[1] - 2); bg.lineTo(s[0] + 2, s[1] + 2);
       bg.moveTo(s[0] - 2, s[1] + 2); bg.lineTo(s[0] + 2, s[1] - 2);
@@ -121,9 +127,10 @@
     bg.stroke();
   }
 
-  function drawLatent(x, sigma2Path) {
+  function drawLatent(view, x, s2) {
+    if (view !== latentView) { buildLatentImage(view); trail.length = 0; }
     lctx.drawImage(latentImage, 0, 0);
-    const pts = path && state.showPathLatent ? path.x : trail;
+    const pts = path && state.showPathLatent && path.view === view ? path.view_x : trail;
     if (pts.length > 1) {
       lctx.strokeStyle = "#10a0c0";
       lctx.beginPath();
@@ -138,10 +145,10 @@
     lctx.arc(s[0], s[1], 5, 0, 2 * Math.PI);
     lctx.fill();
     lctx.stroke();
-    const s2 = sigma2Path !== null ? sigma2Path : pose.sigma2;
-    const t = init.latent.sigma2_train;
+    const t = latentOf(view).sigma2_train;
     const out = el("model");
-    out.textContent = "latent point (" + x.map(function (v) { return v.toFixed(3); }).join(", ") + ")\n" +
+    out.textContent = (init.blend ? init.blend.names[view] + ": " : "") +
+      "latent point (" + x.map(function (v) { return v.toFixed(3); }).join(", ") + ")\n" +
       "model variance \u03c3\u00b2(x) = " + s2.toPrecision(4) + "\n" + "(" + (s2 / t.median).toFixed(2) +
       "x the training points' median; their largest is " + (t.max / t.median).toFixed(2) + "x)" +
       (s2 > t.max ? "\nthis pose has left the data" : "");
@@ -263,6 +270,20 @@
     send({ type: "home", seq: ++seq });
   });
 
+  // -- the style blend (two models) ---------------------------------------------
+  function showBlend(s) {
+    const b = init.blend;
+    el("blend-readout").textContent = "s = " + s.toFixed(2) + ": " + b.names[0] + " weighted " + (1 - s).toFixed(2) +
+      ", " + b.names[1] + " " + s.toFixed(2);
+  }
+  el("blend").addEventListener("input", function () {
+    const s = parseFloat(el("blend").value);
+    if (!init || !init.blend || !isFinite(s) || s < 0 || s > 1) return;
+    state.blend = s;
+    showBlend(s);
+    send({ type: "blend", s: s, seq: ++seq });
+  });
+
   // -- keyframes and the path -------------------------------------------------
   el("add-key").addEventListener("click", function () {
     send({ type: "keyframe", time: parseFloat(el("time").value) || 0 });
@@ -324,7 +345,15 @@
     if (msg.type === "init") {
       init = msg;
       L = scene.layout(init.bounds, 1);
-      buildLatentImage();
+      buildLatentImage(0);
+      if (init.blend) {
+        el("blend-a").textContent = init.blend.names[0];
+        el("blend-b").textContent = init.blend.names[1];
+        el("blend").value = String(init.blend.s);
+        state.blend = init.blend.s;
+        showBlend(init.blend.s);
+        el("blend-box").hidden = false;
+      }
       const box = el("handles");
       init.effectors.forEach(function (name) {
         const label = document.createElement("label");
@@ -340,7 +369,7 @@
       if (init.effectors.indexOf("head") < 0) el("orient").parentNode.hidden = true;
     } else if (msg.type === "pose") {
       pose = msg;
-      trail.push(msg.x);
+      if (msg.view === latentView) trail.push(msg.view_x);
       if (trail.length > 60) trail.shift();
       if (!playing) { el("frame").dataset.scrubbed = "0"; state.showPathLatent = false; }
       draw();
@@ -351,9 +380,10 @@
         state.stages.push([ev[2] - ev[1], drawn - ev[2]]);  // event to handler, handler to pose drawn
       }
       state.log.push({ seq: msg.seq, solved: msg.solved, start: msg.start, x: msg.x, y: msg.y, joints: msg.joints,
-                       status: msg.status, error_mm: msg.error_mm, sigma2: msg.sigma2, ms: msg.ms, drawn: drawn });
+                       blend: msg.blend, view: msg.view, status: msg.status, error_mm: msg.error_mm, sigma2: msg.sigma2,
+                       ms: msg.ms, drawn: drawn });
       status(msg.status + ": goals " + (msg.solved.effectors.join(", ") || "none (home pose)") +
-             ", largest error " + msg.error_mm.toExponential(2) + " mm, solved in " + msg.ms.toFixed(2) + " ms");
+             (msg.blend !== null ? " at s = " + msg.blend.toFixed(2) : "") + ", largest error " + msg.error_mm.toExponential(2) + " mm, solved in " + msg.ms.toFixed(2) + " ms");
       if (!state.ready) { state.ready = true; root.dataset.state = "ready"; }
     } else if (msg.type === "keyframes") {
       showKeyframes(msg.keyframes);

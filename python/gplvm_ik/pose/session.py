@@ -17,6 +17,7 @@ import pathlib
 import tempfile
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Set, Tuple
 
@@ -33,6 +34,7 @@ MAX_MESSAGE_CHARS = 64 * 1024
 MAX_KEYFRAMES = 64
 MAX_PATH_SECONDS = 60.0
 MAX_SEQ = 2 ** 53  # integers a browser's JSON keeps exactly
+MAX_SOLVERS = 32  # solvers kept per server (goal sets x blend weights)
 
 
 class MessageError(ValueError):
@@ -85,27 +87,54 @@ class Plan:
     targets: Optional[np.ndarray] = None        # [E, 3]
     orientations: Dict[str, np.ndarray] = field(default_factory=dict)
     keyframes: List[Keyframe] = field(default_factory=list)
+    blend: Optional[float] = None               # the second model's weight s (None: one model)
 
 
 class PoseModel:
-    """What every connection shares: the model, the skeleton, one IKSolver
-    per set of goal effectors (built on first use; solvers are read-only,
-    each stream has its own workspace), and the page's fixed data.
-    ``planted`` effectors (feet) start every connection, and every return
-    home, pinned where the home pose has them, so they stay while the other
-    handles move (dragging one moves its pin)."""
+    """What every connection shares: the model (or two to blend), the
+    skeleton, IKSolvers per set of goal effectors and blend weight (built on
+    first use and kept, the most recently used ``MAX_SOLVERS`` of them;
+    solvers are read-only, each stream has its own workspace), and the
+    page's fixed data. ``planted`` effectors (feet) start every connection,
+    and every return home, pinned where the home pose has them, so they stay
+    while the other handles move (dragging one moves its pin).
 
-    def __init__(self, model: ScaledGPLVM, skeleton: Skeleton, *, max_ms: Optional[float] = None,
+    ``model`` a fitted ScaledGPLVM, or two of the same rig and joints
+    ``[model_a, model_b]`` to blend (style blending, as
+    ``IKSolver([model_a, model_b], ..., blend=s)``): ``blend`` is then the
+    second model's weight s in [0, 1] each connection starts at (its page's
+    slider moves it), and ``names`` the two models' labels there (default:
+    their file names are not known here, "model A" and "model B")."""
+
+    def __init__(self, model, skeleton: Skeleton, *, blend: Optional[float] = None,
+                 names: Optional[Sequence[str]] = None, max_ms: Optional[float] = None,
                  fps: float = 25.0, restarts: int = 2, planted: Sequence[str] = (),
                  bounds: Optional[dict] = None):
-        if not model.is_fitted:
-            raise ValueError("the model is not fitted")
-        if model.Y.shape[1] != skeleton.feature_dim:
-            raise ValueError(f"the model's poses have D = {model.Y.shape[1]} entries, the skeleton's "
-                             f"{skeleton.feature_dim}: they were not made together")
+        models = list(model) if isinstance(model, (list, tuple)) else [model]
+        if len(models) not in (1, 2):
+            raise ValueError(f"the posing page takes one model, or two to blend; got {len(models)}")
+        for i, m in enumerate(models):
+            what = "the model" if len(models) == 1 else f"model {'AB'[i]}"
+            if not m.is_fitted:
+                raise ValueError(f"{what} is not fitted")
+            if m.Y.shape[1] != skeleton.feature_dim:
+                raise ValueError(f"{what}'s poses have D = {m.Y.shape[1]} entries, the skeleton's "
+                                 f"{skeleton.feature_dim}: they were not made together")
+        if len(models) == 2:
+            blend = 0.5 if blend is None else _blend_weight(blend, ValueError)
+            self.names: Tuple[str, ...] = tuple(str(n) for n in (names or ("model A", "model B")))
+            if len(self.names) != 2:
+                raise ValueError(f"names must name the two models; got {len(self.names)}")
+        elif blend is not None:
+            raise ValueError("a blend weight needs two models to blend: PoseModel([model_a, model_b], ..., blend=s)")
+        else:
+            self.names = tuple(str(n) for n in (names or ("model",)))[:1]
         if not skeleton.effectors:
             raise ValueError("the skeleton has no effectors to drag")
-        self.model, self.skeleton = model, skeleton
+        self.models: List[ScaledGPLVM] = models
+        self.model = models[0]
+        self.blend: Optional[float] = blend  # each connection's first s (None: one model, no blend)
+        self.skeleton = skeleton
         self.max_ms, self.fps, self.restarts = max_ms, float(fps), int(restarts)
         self.bound_options = dict(bounds or {})  # IKSolver's bound keywords (gplvm_ik.bounds; none: free, no limits)
         self.effectors: List[str] = list(skeleton.effectors)
@@ -114,30 +143,57 @@ class PoseModel:
         if stray:
             raise ValueError(f"cannot plant {', '.join(stray)}: the skeleton's effectors are "
                              f"{', '.join(self.effectors)}")
-        self._solvers: Dict[Tuple[str, ...], IKSolver] = {}
+        self._solvers: "OrderedDict[Tuple[Tuple[str, ...], Optional[float]], IKSolver]" = OrderedDict()
         self._lock = threading.Lock()
-        first = self.solver(tuple(self.effectors[:1]))
-        self.home_x, self.home_y = first.start()
+        self.home_x, self.home_y = self.home(blend)
         self.mm_per_unit = infer_mm_per_unit(skeleton)[0]
-        # The scene's extent: the home pose's joints, so the camera stays
-        # put while the figure moves.
+        # The scene's extent: the (first) home pose's joints, so the camera
+        # stays put while the figure moves (and the blend changes).
         P = skeleton.joint_positions(self.home_y)
         self.size = float(np.ptp(P, axis=0).max()) or 1.0
         self.centre = 0.5 * (P.min(0) + P.max(0))
         lo, hi = P.min(0), P.max(0)
         self.bounds = [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])]
-        self.train_sigma2 = np.asarray(model.predict(model.X)[1])
+        self.train_sigma2 = [np.asarray(m.predict(m.X)[1]) for m in models]
         self._init: Optional[dict] = None
 
-    def solver(self, effectors: Tuple[str, ...]) -> IKSolver:
-        """The IKSolver for these goal effectors, made once and shared by the connections."""
+    def solver(self, effectors: Tuple[str, ...], blend: Optional[float] = None) -> IKSolver:
+        """The IKSolver for these goal effectors (and, with two models, the
+        second one's weight ``blend``), made once and shared by the connections."""
+        weight = None
+        if len(self.models) == 2:
+            weight = self.blend if blend is None else blend
+            assert weight is not None  # two models: the PoseModel's own s is set
+            weight = float(weight)
+        key = (tuple(effectors), weight)
         with self._lock:
-            s = self._solvers.get(effectors)
+            s = self._solvers.get(key)
             if s is None:
-                s = IKSolver(self.model, self.skeleton, effectors, max_ms=self.max_ms, restarts=self.restarts,
+                model = self.model if key[1] is None else self.models
+                s = IKSolver(model, self.skeleton, key[0], blend=key[1], max_ms=self.max_ms, restarts=self.restarts,
                              **self.bound_options)
-                self._solvers[effectors] = s
+                self._solvers[key] = s
+                while len(self._solvers) > MAX_SOLVERS:  # a slider's every stop makes one
+                    self._solvers.popitem(last=False)
+            else:
+                self._solvers.move_to_end(key)
             return s
+
+    def home(self, blend: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray]:
+        """The home pose (x, y) at the blend weight ``blend`` (one model: its home)."""
+        x, y = self.solver(tuple(self.effectors[:1]), blend).start()
+        return np.array(x, float), np.array(y, float)
+
+    def view(self, solver: IKSolver, x) -> Tuple[int, np.ndarray]:
+        """(which model's latent plane the page shows, x's part in it) for
+        ``solver``'s answer x: the model of the larger weight (the first at
+        s = 0.5), whose part of x a blend always has; one model: (0, x)."""
+        if len(self.models) == 1:
+            return 0, np.asarray(x, float)
+        i = 0 if solver.blend[0] >= solver.blend[1] else 1
+        part = solver.latent_parts(x)[i]
+        assert part is not None  # a weight >= 0.5 is never left out
+        return i, part
 
     def describe(self, y) -> dict:
         """A pose's joints [J, 3] and each effector's position and orientation."""
@@ -146,39 +202,62 @@ class PoseModel:
                 "effector_orientations": {e: floats(self.skeleton.effector_orientations(y, e))
                                           for e in self.effectors}}
 
-    def sigma2(self, x) -> float:
-        """The model's predictive variance sigma^2(x) at a latent point x [q]."""
-        return float(self.model.predict(np.asarray(x, float)[None, :])[1][0])
+    def sigma2(self, x, model: int = 0) -> float:
+        """A model's predictive variance sigma^2(x) at a latent point x [q] of its own."""
+        return float(self.models[model].predict(np.asarray(x, float)[None, :])[1][0])
+
+    def _latent(self, i: int) -> dict:
+        """Model i's latent figure for the page: its variance grid and training points."""
+        model, train = self.models[i], self.train_sigma2[i]
+        gx, gy, var = plots.latent_grid(model, 72)
+        return {"x0": float(gx[0, 0]), "x1": float(gx[0, -1]), "y0": float(gy[0, 0]),
+                "y1": float(gy[-1, 0]), "n": int(gx.shape[0]),
+                "log_precision": np.round(-np.log(var), 4).tolist(),
+                "points": np.round(plots.latent_plane(model.X), 5).tolist(),
+                "sigma2_train": {"min": float(train.min()), "median": float(np.median(train)),
+                                 "max": float(train.max())}}
 
     def init_message(self) -> dict:
-        """The page's first message: the skeleton, the handles, the home pose
-        and the latent figure's data (its variance grid, the training points)."""
+        """The page's first message: the skeleton, the handles, the home pose,
+        the latent figure's data (its variance grid, the training points) and,
+        with two models, ``blend``: their names, the first s and each one's
+        latent figure and size (the page then shows the blend slider)."""
         if self._init is None:
-            gx, gy, var = plots.latent_grid(self.model, 72)
+            about = [{"N": int(m.Y.shape[0]), "q": int(m.X.shape[1]), "dynamics": m.has_dynamics}
+                     for m in self.models]
+            latents = [self._latent(i) for i in range(len(self.models))]
             self._init = {
                 "type": "init", "effectors": self.effectors, "planted": list(self.planted),
                 "parents": [int(p) for p in self.skeleton.parents],
                 "joint_names": self.skeleton.joint_names, "bounds": floats(self.bounds), "up": "y",
                 "fps": self.fps, "mm_per_unit": self.mm_per_unit, "max_ms": self.max_ms,
-                "latent": {"x0": float(gx[0, 0]), "x1": float(gx[0, -1]), "y0": float(gy[0, 0]),
-                           "y1": float(gy[-1, 0]), "n": int(gx.shape[0]),
-                           "log_precision": np.round(-np.log(var), 4).tolist(),
-                           "points": np.round(plots.latent_plane(self.model.X), 5).tolist(),
-                           "sigma2_train": {"min": float(self.train_sigma2.min()),
-                                            "median": float(np.median(self.train_sigma2)),
-                                            "max": float(self.train_sigma2.max())}},
-                "model": {"N": int(self.model.Y.shape[0]), "q": int(self.model.X.shape[1]),
-                          "dynamics": self.model.has_dynamics},
+                "latent": latents[0], "model": about[0],
+                "blend": None if self.blend is None else {"s": self.blend, "names": list(self.names),
+                                                          "latents": latents, "models": about},
             }
         return dict(self._init)
 
 
+def _blend_weight(value, error=MessageError) -> float:
+    """The second model's blend weight s: a finite number in [0, 1] (else ``error``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise error(f"s must be a number; got {type(value).__name__}")
+    s = float(value)
+    if not math.isfinite(s):
+        raise error("s must be finite")
+    if not 0.0 <= s <= 1.0:
+        raise error(f"s must be in [0, 1] (the second model's weight); got {s:g}")
+    return s
+
+
 class PoseSession:
-    """One connection: its handles, its IK stream and its keyframes."""
+    """One connection: its handles, its IK stream, its keyframes and, with
+    two models, its blend weight ``blend`` (the page's slider)."""
 
     def __init__(self, shared: PoseModel, token: str = ""):
         self.shared = shared
         self.token = token
+        self.blend: Optional[float] = shared.blend
         self.targets: Dict[str, np.ndarray] = {}
         self.pinned: Set[str] = set()
         self.dragging: Optional[str] = None
@@ -188,9 +267,12 @@ class PoseSession:
         self.path_wanted = False
         self.keyframes: List[Keyframe] = []
         self.x, self.y = shared.home_x.copy(), shared.home_y.copy()
+        # x split per model (None: a model of weight 0, with no part of x),
+        # so that a stream of another blend starts from the same latent points.
+        self.x_parts: List[Optional[np.ndarray]] = shared.solver(tuple(shared.effectors[:1])).latent_parts(self.x)
         self._plant()
         self.stream: Optional[IKStream] = None
-        self.stream_key: Optional[Tuple[str, ...]] = None
+        self.stream_key: Optional[Tuple[Tuple[str, ...], Optional[float]]] = None
         self.path: Optional[dict] = None
         self.bvh: Optional[bytes] = None
 
@@ -298,10 +380,19 @@ class PoseSession:
         return []
 
     def _plant(self) -> None:
-        """Pin the planted effectors where the home pose has them."""
+        """Pin the planted effectors where the home pose (at the current blend) has them."""
+        home_y = self.shared.home(self.blend)[1] if self.shared.planted else None
         for name in self.shared.planted:
-            self.targets[name] = np.asarray(self.shared.skeleton.effector_positions(self.shared.home_y, name), float)
+            self.targets[name] = np.asarray(self.shared.skeleton.effector_positions(home_y, name), float)
             self.pinned.add(name)
+
+    def _blend(self, msg) -> List[dict]:
+        if self.blend is None:
+            raise MessageError("this page has one model: there is nothing to blend (gplvm-ik pose --blend-model "
+                               "B.gplvm serves two)")
+        self.blend = _blend_weight(msg["s"])
+        self.dirty = True  # the current goals, solved again under the new blend
+        return []
 
     def _keyframe(self, msg) -> List[dict]:
         t = _number(msg["time"], "time")
@@ -361,14 +452,14 @@ class PoseSession:
         """The next solve, with the goals as they are now (None: nothing to do)."""
         if self.path_wanted:
             self.path_wanted = False
-            return Plan("path", seq=self.seq, keyframes=list(self.keyframes))
+            return Plan("path", seq=self.seq, keyframes=list(self.keyframes), blend=self.blend)
         if not self.dirty:
             return None
         self.dirty = False
         names = self.goal_effectors()
         targets = np.array([self.targets[n] for n in names]).reshape(len(names), 3)
         orient = {n: self.orientations[n] for n in names if n in self.orientations}
-        return Plan("pose", seq=self.seq, effectors=names, targets=targets, orientations=orient)
+        return Plan("pose", seq=self.seq, effectors=names, targets=targets, orientations=orient, blend=self.blend)
 
     def run(self, plan: Plan) -> dict:
         """Solve a plan (in a worker thread: it touches only the stream and
@@ -383,35 +474,54 @@ class PoseSession:
         t0 = time.perf_counter()
         if not plan.effectors:  # nothing pinned, nothing dragged: the home pose
             self.stream, self.stream_key = None, None
-            self.x, self.y = shared.home_x.copy(), shared.home_y.copy()
+            solver = shared.solver(tuple(shared.effectors[:1]), plan.blend)
+            self.x, self.y = shared.home(plan.blend)
             result: Dict[str, Any] = {"status": "home", "error": 0.0, "orientation_error": 0.0, "iterations": 0}
         else:
-            if plan.effectors != self.stream_key or self.stream is None:
-                # Another set of goals: its own solver's stream, from the pose shown now.
-                self.stream = shared.solver(plan.effectors).stream(self.x, self.y)
-                self.stream_key = plan.effectors
-                start = {"x": floats(self.x), "y": floats(self.y)}
+            key = (plan.effectors, plan.blend)
+            if key != self.stream_key or self.stream is None:
+                # Other goals or another blend: that solver's stream, from the pose shown now.
+                solver = shared.solver(plan.effectors, plan.blend)
+                x0 = self._carried(solver)
+                self.stream = solver.stream(x0, self.y)
+                self.stream_key = key
+                start = {"x": floats(x0), "y": floats(self.y)}
+            solver = self.stream.solver
             r = self.stream.step(plan.targets, orientation=plan.orientations or None)
             self.x, self.y = r.x, r.y
             result = {"status": r.status, "error": r.error, "orientation_error": r.orientation_error,
                       "iterations": r.iterations}
+        self.x_parts = solver.latent_parts(self.x)
+        view, view_x = shared.view(solver, self.x)
         ms = (time.perf_counter() - t0) * 1e3
         reply = {"type": "pose", "seq": plan.seq,
                  "solved": {"effectors": list(plan.effectors), "targets": floats(plan.targets),
                             "orientations": {k: floats(v) for k, v in plan.orientations.items()}},
-                 "start": start, "x": floats(self.x), "y": floats(self.y), "sigma2": shared.sigma2(self.x),
+                 "start": start, "x": floats(self.x), "y": floats(self.y), "blend": plan.blend,
+                 "view": view, "view_x": floats(view_x), "sigma2": shared.sigma2(view_x, view),
                  "error_mm": result["error"] * shared.mm_per_unit, "ms": ms, **result,
                  **shared.describe(self.y)}
         return reply
+
+    def _carried(self, solver: IKSolver) -> np.ndarray:
+        """The current latent point in ``solver``'s layout: each model's part
+        of x as it is now, and the solver's home part for a model that had
+        none (its weight was 0)."""
+        home = solver.latent_parts(solver.home)
+        parts = [now if now is not None else h for now, h in zip(self.x_parts, home) if h is not None]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def _solve_path(self, plan: Plan) -> dict:
         shared = self.shared
         keys = plan.keyframes
         names = tuple(e for e in shared.effectors if e in keys[0].targets)
         times, targets, orientations = path_goals(keys, names, shared.fps)
-        solver = shared.solver(names)
+        solver = shared.solver(names, plan.blend)
         result = solver.solve_trajectory(targets, orientations=orientations or None)
-        sigma2 = shared.model.predict(result.X)[1]
+        views = [shared.view(solver, x) for x in result.X]
+        view = views[0][0] if views else 0
+        view_x = np.array([v for _, v in views])
+        sigma2 = shared.models[view].predict(view_x)[1]
         joints = shared.skeleton.joint_positions(result.Y)
         digits = max(3, int(6 - np.floor(np.log10(shared.size))))
         with tempfile.TemporaryDirectory() as tmp:
@@ -420,6 +530,7 @@ class PoseSession:
             self.bvh = path.read_bytes()
         self.path = {"type": "path", "seq": plan.seq, "effectors": list(names), "times": floats(times),
                      "targets": floats(targets), "x": floats(result.X), "y": floats(result.Y),
+                     "blend": plan.blend, "view": view, "view_x": floats(view_x),
                      "sigma2": floats(sigma2), "errors_mm": floats(result.errors * shared.mm_per_unit),
                      "statuses": list(result.statuses), "joints": np.round(joints, digits).tolist(),
                      "ms": floats(result.ms_per_frame)}
@@ -459,6 +570,7 @@ _HANDLERS = {
     "keyframes_clear": ({}, PoseSession._keyframes_clear),
     "path": ({}, PoseSession._path),
     "export": ({}, PoseSession._export),
+    "blend": ({"s": True}, PoseSession._blend),
 }
 
 
