@@ -822,6 +822,27 @@ def test_moving_the_blend_re_solves_the_goals_from_the_pose_shown(pair):
     np.testing.assert_allclose(home["y"], IKSolver(model_b, sk).start()[1], rtol=0, atol=1e-12)
 
 
+def test_a_path_is_solved_at_the_s_it_was_asked_at(pair):
+    model_a, model_b, sk = pair
+    shared = PoseModel([model_a, model_b], sk, blend=0.3)
+    messages, target = _reach(sk, model_a)
+    s, _ = _posed(shared, messages[2:3])
+    s.handle(json.dumps({"type": "keyframe", "time": 0}))
+    s.handle(json.dumps({"type": "pin", "effector": "right_hand", "pinned": True,
+                         "target": (target + [0.05, -0.05, 0.0]).tolist()}))
+    s.handle(json.dumps({"type": "keyframe", "time": 0.4}))
+    s.handle(json.dumps({"type": "path"}))
+    s.handle(json.dumps({"type": "blend", "s": 0.9}))  # after the path was asked for
+    replies = _solve_all(s)
+    path = next(r for r in replies if r["type"] == "path")
+    assert path["blend"] == 0.3 and path["view"] == 0
+    ref = IKSolver([model_a, model_b], sk, ("right_hand",), blend=0.3).solve_trajectory(np.array(path["targets"]))
+    np.testing.assert_allclose(path["y"], ref.Y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(path["view_x"], ref.X[:, :model_a.latent_dim], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(path["sigma2"], model_a.predict(ref.X[:, :model_a.latent_dim])[1], rtol=1e-12)
+    assert replies[-1]["type"] == "pose" and replies[-1]["blend"] == 0.9
+
+
 def test_a_slider_s_many_stops_keep_a_bounded_number_of_solvers(pair):
     from gplvm_ik.pose.session import MAX_SOLVERS
     model_a, model_b, sk = pair

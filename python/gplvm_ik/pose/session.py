@@ -128,7 +128,7 @@ class PoseModel:
         elif blend is not None:
             raise ValueError("a blend weight needs two models to blend: PoseModel([model_a, model_b], ..., blend=s)")
         else:
-            self.names = tuple(str(n) for n in (names or ("model",)))[:1]
+            self.names = (str(names[0]),) if names else ("model",)
         if not skeleton.effectors:
             raise ValueError("the skeleton has no effectors to drag")
         self.models: List[ScaledGPLVM] = models
@@ -265,6 +265,7 @@ class PoseSession:
         self.seq = -1
         self.dirty = True  # the first answer: the home pose
         self.path_wanted = False
+        self.path_blend: Optional[float] = self.blend
         self.keyframes: List[Keyframe] = []
         self.x, self.y = shared.home_x.copy(), shared.home_y.copy()
         # x split per model (None: a model of weight 0, with no part of x),
@@ -430,6 +431,7 @@ class PoseSession:
         if len(self.keyframes) < 2:
             raise MessageError("a path needs at least two keyframes")
         self.path_wanted = True
+        self.path_blend = self.blend  # solved at the s of the page when it asked, whatever comes next
         return []
 
     def _export(self, msg) -> List[dict]:
@@ -452,7 +454,7 @@ class PoseSession:
         """The next solve, with the goals as they are now (None: nothing to do)."""
         if self.path_wanted:
             self.path_wanted = False
-            return Plan("path", seq=self.seq, keyframes=list(self.keyframes), blend=self.blend)
+            return Plan("path", seq=self.seq, keyframes=list(self.keyframes), blend=self.path_blend)
         if not self.dirty:
             return None
         self.dirty = False
