@@ -124,7 +124,7 @@ def test_metrics(method, result: TrajectoryResult, test: PoseData, label: str, m
     step_err = pose_step_errors_deg(test.skeleton, result.Y, test.Y)
     jump = None
     if model is not None and train is not None and result.X.shape[1] > 0:
-        jump = latent_jump_ratio(result.X, model.X, train.trials)
+        jump = latent_jump_ratio(result.X, model.ik_latent, train.trials)
     hand = result.errors * mm_per_unit
     ms = result.ms_per_frame
     per_effector = {}

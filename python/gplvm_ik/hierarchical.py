@@ -299,6 +299,8 @@ class HierarchicalGPLVM:
             out[p.name] = m
         return out
 
+    ik_latent = property(lambda self: self.core.latent,
+                         doc="The training frames' latent vectors as IK answers hold them (here ``latent``).")
     latent = property(lambda self: self.core.latent,
                       doc="The IK's latent vector per frame, [X_0, X_1, ..., X_P] side by side [N, q_0 + sum q_i].")
     root_latent = property(lambda self: self.core.root.X, doc="The root's latent points X_0 [N, q_0].")

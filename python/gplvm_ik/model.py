@@ -370,6 +370,8 @@ class ScaledGPLVM:
         return self._model is not None
 
     X = property(lambda self: self.core.X, doc="Latent points [N, q].")
+    ik_latent = property(lambda self: self.core.X,
+                         doc="The training frames' latent vectors as IK answers hold them [N, q] (here X).")
     Y = property(lambda self: self.core.Y, doc="Training poses [N, D].")
     w = property(lambda self: self.core.w, doc="Per-dimension scales [D].")
     mean = property(lambda self: self.core.mean, doc="Column mean of Y [D].")

@@ -23,6 +23,7 @@ add_executable(gplvm_ik_tests
   test_topology.cpp
   test_velocity.cpp
   test_hierarchical.cpp
+  test_pose_prior.cpp
 )
 target_link_libraries(gplvm_ik_tests PRIVATE gplvm_ik::gplvm_ik GTest::gtest_main gplvm_ik_warnings)
 target_include_directories(gplvm_ik_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/cpp/src)

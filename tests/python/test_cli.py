@@ -134,7 +134,7 @@ def test_bad_command_lines_give_one_line_errors(catch_files, tmp_path, args, mes
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
-@pytest.mark.parametrize("method", ["sgplvm", "nn", "dls", "oracle"])
+@pytest.mark.parametrize("method", ["sgplvm", "hier", "nn", "dls", "oracle"])
 def test_evaluate_with_several_goals_and_a_head_orientation(catch_files, tmp_path, method):
     r = run("evaluate", "--train", *catch_files[:3], "--test", catch_files[3], "--method", method, "--max-iters", "60",
             "--effectors", "right_hand,head", "--orientation", "head", "--json", tmp_path / "g.json", "--quiet")

@@ -394,3 +394,18 @@ def test_scores_do_not_depend_on_the_process_blas_threads():
     finally:
         gplvm_ik._core.set_blas_threads(before)
     assert scores[0] == scores[1]
+
+
+def test_select_chooses_among_flat_and_hierarchical_kinds(data, tmp_path):
+    """The hierarchical GP-LVM is a kind selection scores like the others
+    (its IK on the left-out trials) and refits, saves and loads when it wins."""
+    sel = gplvm_ik.select(data, Grid(("sgplvm", "hier"), (2,), (0,)), max_iters=20, workers=1)
+    kinds = {row.candidate.kind for row in sel.table}
+    assert kinds == {"sgplvm", "hier"}
+    assert all(np.all(np.isfinite(row.fold_scores)) for row in sel.table)
+    hier_only = gplvm_ik.select(data, Grid(("hier",), (2,), (0,)), max_iters=20, workers=1)
+    assert isinstance(hier_only.model, gplvm_ik.HierarchicalGPLVM)
+    r = hier_only.solver().solve_trajectory(data.skeleton.effector_positions(data.trial(1).Y[:5], "right_hand"))
+    assert not r.missed.any()
+    hier_only.model.save(tmp_path / "h.gplvm")
+    assert isinstance(gplvm_ik.load_model(tmp_path / "h.gplvm"), gplvm_ik.HierarchicalGPLVM)
