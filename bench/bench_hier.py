@@ -101,7 +101,8 @@ def main(argv=None) -> int:
         if any(missed.values()):
             print(f"  frames missed: {missed}")
     for name, r in out["goal_sets"].items():
-        verdict = "within" if r["ratios"]["hier/flat median"] <= 2 and r["ratios"]["hier/flat p99"] <= 2 else "NOT within"
+        within = r["ratios"]["hier/flat median"] <= 2 and r["ratios"]["hier/flat p99"] <= 2
+        verdict = "within" if within else "NOT within"
         print(f"{name}: the hierarchical frame is {verdict} 2x the flat one's (median and p99)")
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(out, indent=1) + "\n")

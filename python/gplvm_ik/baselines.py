@@ -4,7 +4,7 @@ reference (method.md section 6), and the oracle diagnostic."""
 from __future__ import annotations
 
 import time
-from typing import Optional
+from typing import List, Optional, Tuple
 
 import numpy as np
 from scipy.optimize import minimize
@@ -173,6 +173,9 @@ class OracleSolver:
         self.solver = IKSolver(model, skeleton, effectors, restarts=0)
         self.starts = int(starts)
         parts = getattr(model.core, "parts", None)
+        # (the part's pose columns, None: every column; its nearest-latent search)
+        self._parts: List[Tuple[Optional[np.ndarray], _NearestLatent]]
+        self._root: Optional[_NearestLatent]
         if parts is None:  # a flat model: one GP over every column
             self._parts = [(None, _NearestLatent(model.core, starts))]
             self._root = None
