@@ -74,8 +74,8 @@ HierarchicalGplvm::HierarchicalGplvm(std::vector<HierarchicalPart> parts, Scaled
     : parts_(std::move(parts)), root_(std::move(root)) {
   output_dim_ = checked_cover(parts_);
   const Index n = root_.num_points();
-  if (root_.is_sparse() || root_.dynamics().enabled() || root_.back_constraints().enabled())
-    detail::fail("the root model must be a plain dense scaled GPLVM (no inducing points, dynamics or back constraints)");
+  if (root_.dynamics().enabled() || root_.back_constraints().enabled())
+    detail::fail("the root model must be a scaled GPLVM without dynamics or back constraints");
   if (!(root_.w().array() == 1.0).all()) detail::fail("the root model's output scales w must all be 1");
   Index leaf = 0;
   for (const HierarchicalPart& p : parts_) {
@@ -90,8 +90,8 @@ HierarchicalGplvm::HierarchicalGplvm(std::vector<HierarchicalPart> parts, Scaled
       s << "part '" << p.name << "' models " << m.output_dim() << " columns but lists " << p.columns.size();
       detail::fail(s.str());
     }
-    if (m.is_sparse() || m.dynamics().enabled() || m.back_constraints().enabled())
-      detail::fail("part '" + p.name + "' must be a plain dense scaled GPLVM");
+    if (m.dynamics().enabled() || m.back_constraints().enabled())
+      detail::fail("part '" + p.name + "' must be a scaled GPLVM without dynamics or back constraints");
     leaf += m.latent_dim();
   }
   if (root_.output_dim() != leaf) {

@@ -35,6 +35,10 @@ void validate_hierarchical_fit_options(const HierarchicalFitOptions& o) {
   validate_kernel_params(o.initial_kernel);
   detail::require_positive("root_alpha", o.root_alpha);
   detail::require_positive("root_beta", o.root_beta);
+  if (o.inducing < 0) detail::fail("inducing must be >= 0 (0: the exact model); got " + std::to_string(o.inducing));
+  if (o.approximation == Approximation::Exact)
+    detail::fail("approximation must be one of 'vfe', 'dtc', 'fitc'; got 'exact'");
+  validate_inducing_init(o.inducing_init);
 }
 
 namespace {
@@ -52,6 +56,11 @@ Matrix checked_data(const MatrixRef& Y, const HierarchicalFitOptions& o) {
   }
   detail::require_finite("Y", Y);
   validate_hierarchical_parts(o.parts, Y.cols());
+  if (o.inducing > Y.rows()) {
+    std::ostringstream s;
+    s << "inducing = " << o.inducing << " is more than the N = " << Y.rows() << " training frames";
+    detail::fail(s.str());
+  }
   return Y;
 }
 
@@ -64,15 +73,18 @@ Matrix columns_of(const MatrixRef& Y, const std::vector<Index>& columns) {
 }  // namespace
 
 HierarchicalObjective::Part::Part(std::string name_, std::vector<Index> columns_, std::vector<Index> active_,
-                                  Index q_, Index offset_, Index leaf_col_, const MatrixRef& Ya)
+                                  Index q_, Index offset_, Index leaf_col_, const MatrixRef& Ya, Index inducing,
+                                  Approximation approximation)
     : name(std::move(name_)),
       columns(std::move(columns_)),
       active(std::move(active_)),
       q(q_),
       offset(offset_),
       leaf_col(leaf_col_),
-      objective(Ya, q_),
-      w(Ya.cols()) {}
+      w(Ya.cols()) {
+  if (inducing > 0) sparse.emplace(Ya, q_, inducing, approximation);
+  else dense.emplace(Ya, q_);
+}
 
 HierarchicalObjective::HierarchicalObjective(const MatrixRef& Y, const HierarchicalFitOptions& options)
     : Y_(checked_data(Y, options)), options_(options), sequences_(options.sequences) {
@@ -87,18 +99,35 @@ HierarchicalObjective::HierarchicalObjective(const MatrixRef& Y, const Hierarchi
     const std::vector<Index> active = varying_columns(Yi);
     if (active.empty()) detail::fail("part '" + name + "' has no varying column: every one of its columns is constant");
     const Index q = options.part_latent_dims.empty() ? 2 : options.part_latent_dims[i];
-    parts_.emplace_back(name, columns, active, q, offset, leaf_dim_, columns_of(Yi, active));
+    parts_.emplace_back(name, columns, active, q, offset, leaf_dim_, columns_of(Yi, active), options.inducing,
+                        options.approximation);
     offset += n_ * q + 3 + static_cast<Index>(active.size());
     leaf_dim_ += q;
   }
-  theta0_.resize(offset + 1);
+  m_ = options.inducing;
+  gamma0_at_ = offset;
+  offset += 1;
+  if (m_ > 0) {
+    for (Part& p : parts_) {
+      p.z_offset = offset;
+      offset += m_ * p.q;
+    }
+    z0_offset_ = offset;
+    offset += m_ * q0_;
+  }
+  theta0_.resize(offset);
   leaf_.resize(n_, leaf_dim_);
   g_leaf_.resize(n_, leaf_dim_);
   ones_ = Vector::Ones(leaf_dim_);
   const KernelParams& k0 = options.initial_kernel;
   for (Part& p : parts_) {
-    const Matrix& Ya = p.objective.centered_data();
+    const Matrix Yv = columns_of(columns_of(Y_, p.columns), p.active);
+    const Matrix Ya = Yv.rowwise() - Yv.colwise().mean();
     const Matrix Xi = pca_latent(Ya, p.q, options.seed);
+    if (m_ > 0) {
+      const Matrix Z = initial_inducing(Xi, m_, options.inducing_init, options.seed);
+      theta0_.segment(p.z_offset, m_ * p.q) = Eigen::Map<const Vector>(Z.data(), m_ * p.q);
+    }
     leaf_.middleCols(p.leaf_col, p.q) = Xi;
     theta0_.segment(p.offset, n_ * p.q) = Eigen::Map<const Vector>(Xi.data(), n_ * p.q);
     const Index k = p.offset + n_ * p.q;
@@ -108,8 +137,14 @@ HierarchicalObjective::HierarchicalObjective(const MatrixRef& Y, const Hierarchi
   }
   const Matrix X0 = pca_latent(leaf_, q0_, options.seed);
   theta0_.head(n_ * q0_) = Eigen::Map<const Vector>(X0.data(), n_ * q0_);
-  theta0_[offset] = std::log(k0.gamma);
-  root_.emplace(leaf_, q0_);
+  theta0_[gamma0_at_] = std::log(k0.gamma);
+  if (m_ > 0) {
+    const Matrix Z0 = initial_inducing(X0, m_, options.inducing_init, options.seed);
+    theta0_.segment(z0_offset_, m_ * q0_) = Eigen::Map<const Vector>(Z0.data(), m_ * q0_);
+    sparse_root_.emplace(leaf_, q0_, m_, options.approximation);
+  } else {
+    root_.emplace(leaf_, q0_);
+  }
 }
 
 void HierarchicalObjective::check_size(const Vector& t) const {
@@ -144,27 +179,44 @@ double HierarchicalObjective::operator()(const Vector& t, Vector* g) {
     if (!p.w.allFinite() || !(p.w.array() > 0).all()) return kInf;
     leaf_.middleCols(p.leaf_col, p.q) = X;
     // The part's own unit prior 1/2 |X_i|^2 is replaced by the root GP.
+    const Eigen::Map<const Matrix> Z(t.data() + p.z_offset, m_, m_ > 0 ? p.q : 0);
     if (!g) {
-      value += p.objective.value(X, kp, p.w) - 0.5 * X.squaredNorm();
+      value += (p.sparse ? p.sparse->value(X, Z, kp, p.w) : p.dense->value(X, kp, p.w)) - 0.5 * X.squaredNorm();
       continue;
     }
-    value += p.objective.value_and_gradient(X, kp, p.w, p.grad) - 0.5 * X.squaredNorm();
+    if (p.sparse) {
+      value += p.sparse->value_and_gradient(X, Z, kp, p.w, p.sparse_grad);
+      p.grad = p.sparse_grad.base;
+      g->segment(p.z_offset, m_ * p.q) = Eigen::Map<const Vector>(p.sparse_grad.Z.data(), m_ * p.q);
+    } else {
+      value += p.dense->value_and_gradient(X, kp, p.w, p.grad);
+    }
+    value -= 0.5 * X.squaredNorm();
     g_leaf_.middleCols(p.leaf_col, p.q) = p.grad.X - X;
     (*g)[k] = p.grad.alpha * kp.alpha;  // d/dlog t = t d/dt
     (*g)[k + 1] = p.grad.beta * kp.beta;
     (*g)[k + 2] = p.grad.gamma * kp.gamma;
     g->segment(k + 3, p.w.size()) = p.grad.w.array() * p.w.array();
   }
-  const Index last = t.size() - 1;
+  const Index last = gamma0_at_;
   const KernelParams root_kernel{options_.root_alpha, options_.root_beta, std::exp(t[last])};
   if (!(std::isfinite(root_kernel.gamma) && root_kernel.gamma > 0)) return kInf;
   const Eigen::Map<const Matrix> X0(t.data(), n_, q0_);
-  root_->set_data(leaf_);
-  if (!g) return value + root_->value(X0, root_kernel, ones_);
-  value += root_->value_and_gradient(X0, root_kernel, ones_, root_grad_);
+  const Eigen::Map<const Matrix> Z0(t.data() + z0_offset_, m_, m_ > 0 ? q0_ : 0);
+  if (sparse_root_) {
+    sparse_root_->set_data(leaf_);
+    if (!g) return value + sparse_root_->value(X0, Z0, root_kernel, ones_);
+    value += sparse_root_->value_and_gradient(X0, Z0, root_kernel, ones_, root_sparse_grad_);
+    root_grad_ = root_sparse_grad_.base;
+    g->segment(z0_offset_, m_ * q0_) = Eigen::Map<const Vector>(root_sparse_grad_.Z.data(), m_ * q0_);
+  } else {
+    root_->set_data(leaf_);
+    if (!g) return value + root_->value(X0, root_kernel, ones_);
+    value += root_->value_and_gradient(X0, root_kernel, ones_, root_grad_);
+  }
   // The root's data are the leaf latents, centred: with G = dL/dXc =
-  // K_0^-1 Xc (w = 1), dL/dX_leaf = G - 1 (1^T G) / N.
-  const Matrix& G = root_->solved_data();
+  // K_0^-1 Xc (sparse: C_0^-1 Xc; w = 1), dL/dX_leaf = G - 1 (1^T G) / N.
+  const Matrix& G = sparse_root_ ? sparse_root_->solved_data() : root_->solved_data();
   g_leaf_ += G;
   g_leaf_.rowwise() -= G.colwise().mean();
   g->head(n_ * q0_) = Eigen::Map<const Vector>(root_grad_.X.data(), n_ * q0_);
@@ -185,17 +237,33 @@ HierarchicalGplvm HierarchicalObjective::model(const Vector& t) {
     const KernelParams kp{std::exp(t[k]), std::exp(t[k + 1]), std::exp(t[k + 2])};
     p.w = t.segment(k + 3, p.w.size()).array().exp();
     leaf_.middleCols(p.leaf_col, p.q) = X;
-    p.objective.value(X, kp, p.w);  // find the jitter this point needs
     Vector w_full = Vector::Ones(static_cast<Index>(p.columns.size()));  // constant columns keep w = 1 (unused)
     for (size_t a = 0; a < p.active.size(); ++a) w_full[p.active[a]] = p.w[static_cast<Index>(a)];
-    parts.push_back(HierarchicalPart{p.name, p.columns,
-                                     ScaledGplvm(columns_of(Y_, p.columns), X, kp, w_full, p.objective.last_jitter())});
+    const Matrix Yi = columns_of(Y_, p.columns);
+    if (p.sparse) {
+      const Matrix Z = Eigen::Map<const Matrix>(t.data() + p.z_offset, m_, p.q);
+      p.sparse->value(X, Z, kp, p.w);  // find the jitter this point needs
+      parts.push_back(HierarchicalPart{
+          p.name, p.columns, ScaledGplvm(Yi, X, kp, w_full, p.sparse->last_jitter(), Z, options_.approximation)});
+    } else {
+      p.dense->value(X, kp, p.w);
+      parts.push_back(HierarchicalPart{p.name, p.columns, ScaledGplvm(Yi, X, kp, w_full, p.dense->last_jitter())});
+    }
   }
-  const KernelParams root_kernel{options_.root_alpha, options_.root_beta, std::exp(t[t.size() - 1])};
+  const KernelParams root_kernel{options_.root_alpha, options_.root_beta, std::exp(t[gamma0_at_])};
   const Matrix X0 = Eigen::Map<const Matrix>(t.data(), n_, q0_);
-  root_->set_data(leaf_);
-  root_->value(X0, root_kernel, ones_);
-  ScaledGplvm root(leaf_, X0, root_kernel, ones_, root_->last_jitter());
+  std::optional<ScaledGplvm> fitted_root;
+  if (sparse_root_) {
+    const Matrix Z0 = Eigen::Map<const Matrix>(t.data() + z0_offset_, m_, q0_);
+    sparse_root_->set_data(leaf_);
+    sparse_root_->value(X0, Z0, root_kernel, ones_);
+    fitted_root.emplace(leaf_, X0, root_kernel, ones_, sparse_root_->last_jitter(), Z0, options_.approximation);
+  } else {
+    root_->set_data(leaf_);
+    root_->value(X0, root_kernel, ones_);
+    fitted_root.emplace(leaf_, X0, root_kernel, ones_, root_->last_jitter());
+  }
+  ScaledGplvm root = std::move(*fitted_root);
   root.set_sequences(sequences_);
   return HierarchicalGplvm(std::move(parts), std::move(root));
 }

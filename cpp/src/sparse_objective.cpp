@@ -290,6 +290,20 @@ double SparseObjective::homoscedastic_terms(const MatrixRef& X, const KernelPara
   return value;
 }
 
+void SparseObjective::set_data(const MatrixRef& Y) {
+  if (Y.rows() != Yc_.rows() || Y.cols() != Yc_.cols()) {
+    std::ostringstream s;
+    s << "set_data needs Y of the objective's shape [N, D] = [" << Yc_.rows() << ", " << Yc_.cols() << "]; got "
+      << detail::shape_of(Y);
+    detail::fail(s.str());
+  }
+  detail::require_finite("Y", Y);
+  mean_ = Y.colwise().mean().transpose();
+  Yc_ = Y.rowwise() - mean_.transpose();
+  yc_norms2_ = Yc_.colwise().squaredNorm().transpose();
+  have_terms_ = false;
+}
+
 // Any Lambda (FITC's per-point one; DTC and VFE too with general_path).
 double SparseObjective::general_terms(const MatrixRef& X, const KernelParams& p, const VectorRef& w,
                                       SparseGradient* grad, Terms& t) {

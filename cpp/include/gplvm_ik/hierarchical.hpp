@@ -29,6 +29,7 @@
 
 #include "gplvm_ik/optimizers.hpp"
 #include "gplvm_ik/scaled_gplvm.hpp"
+#include "gplvm_ik/sparse.hpp"
 #include "gplvm_ik/training.hpp"
 
 namespace gplvm_ik {
@@ -42,7 +43,8 @@ struct HierarchicalPart {
 // A trained hierarchical GP-LVM: the parts' models and the root's.
 class HierarchicalGplvm {
  public:
-  // Validates consistency: at least one part, unique non-empty names, each
+  // Validates consistency (the parts and the root may be sparse, each with
+  // its own inducing inputs, but have no dynamics or back constraints): at least one part, unique non-empty names, each
   // part's columns sorted and unique, the parts disjoint and covering
   // 0..D-1, every model with the same N, each part's Y() of one column per
   // entry of its columns, root.Y() equal to the parts' X side by side (in part
@@ -112,6 +114,13 @@ struct HierarchicalFitOptions {
   double root_beta = 100.0;  // beta_0, fixed: noise std 0.1 of the leaf latents' unit prior
   std::uint64_t seed = 0;
   std::vector<Sequence> sequences;  // empty: one sequence of every frame
+  // Sparse: every part and the root with this many inducing inputs (0: the
+  // exact model) and this approximation (sparse.hpp), learned with the
+  // rest; they start at initial_inducing(that GP's PCA start, inducing,
+  // inducing_init, seed).
+  Index inducing = 0;
+  Approximation approximation = Approximation::Vfe;
+  std::string inducing_init = "kmeans";
 };
 
 // Throws std::invalid_argument naming the first bad option (the checks that
@@ -121,8 +130,11 @@ void validate_hierarchical_fit_options(const HierarchicalFitOptions& options);
 // L (above) as a function of theta =
 //   [vec(X_0),
 //    per part i: vec(X_i), log alpha_i, log beta_i, log gamma_i, log w_i (its varying columns),
-//    log gamma_0]
-// (vec column-major), with its analytic gradient. Starts from X_i = PCA of
+//    log gamma_0,
+//    sparse models only: vec(Z_1), ..., vec(Z_P), vec(Z_0)]
+// (vec column-major), with its analytic gradient. Sparse, each L_GP is its
+// sparse form (sparse.hpp) and the root's dL/dX_leaf is a W = K_0^-1 Xc's
+// counterpart C_0^-1 Xc (SparseObjective::solved_data). Starts from X_i = PCA of
 // Y_i (unit variance per dimension), X_0 = PCA of X_leaf, the parts' kernel
 // from initial_kernel, w_i = 1/std, gamma_0 = initial_kernel.gamma. Holds
 // every buffer; not thread-safe.
@@ -145,14 +157,17 @@ class HierarchicalObjective {
  private:
   struct Part {
     Part(std::string name_, std::vector<Index> columns_, std::vector<Index> active_, Index q_, Index offset_,
-         Index leaf_col_, const MatrixRef& Ya);
+         Index leaf_col_, const MatrixRef& Ya, Index inducing, Approximation approximation);
     std::string name;
     std::vector<Index> columns;  // into Y
     std::vector<Index> active;   // positions within columns that vary
     Index q = 2, offset = 0;     // theta offset of vec(X_i)
     Index leaf_col = 0;          // first column in X_leaf
-    SgplvmObjective objective;
+    Index z_offset = 0;          // theta offset of vec(Z_i) (sparse)
+    std::optional<SgplvmObjective> dense;
+    std::optional<SparseObjective> sparse;
     SgplvmGradient grad;
+    SparseGradient sparse_grad;
     Vector w;
   };
   void check_size(const Vector& theta) const;
@@ -160,9 +175,11 @@ class HierarchicalObjective {
   HierarchicalFitOptions options_;
   std::vector<Part> parts_;
   std::vector<Sequence> sequences_;
-  Index n_ = 0, q0_ = 0, leaf_dim_ = 0;
+  Index n_ = 0, q0_ = 0, leaf_dim_ = 0, m_ = 0, z0_offset_ = 0, gamma0_at_ = 0;
   std::optional<SgplvmObjective> root_;
+  std::optional<SparseObjective> sparse_root_;
   SgplvmGradient root_grad_;
+  SparseGradient root_sparse_grad_;
   Matrix leaf_, g_leaf_;
   Vector ones_, theta0_;
 };

@@ -71,6 +71,15 @@ class SparseObjective {
   //   Sigma = (K_mm + K_mn Lambda^-1 K_nm)^-1.
   void prediction_terms(Matrix& A, Matrix& P) const;
 
+  // Replaces the data set by one of the same shape [N, D] (the buffers are
+  // kept): for callers whose data are variables, as the hierarchical
+  // GP-LVM's root, whose data are the parts' latent points.
+  void set_data(const MatrixRef& Y);
+
+  // After value_and_gradient: a = C^-1 Yc W [N, D], so the data term's
+  // dL/dYc = a W (the hierarchical model's root reads it with W = I).
+  const Matrix& solved_data() const { return av_; }
+
   double last_jitter() const { return jitter_used_; }
   Index num_points() const { return Yc_.rows(); }
   Index output_dim() const { return Yc_.cols(); }
