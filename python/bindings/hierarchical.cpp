@@ -8,6 +8,7 @@
 #include "bindings.hpp"
 #include "gplvm_ik/hierarchical.hpp"
 #include "gplvm_ik/io.hpp"
+#include "gplvm_ik/sparse.hpp"
 
 namespace py = pybind11;
 using namespace gplvm_ik;
@@ -66,6 +67,22 @@ void bind_hierarchical(py::module_& m) {
       .def_readwrite("seed", &HierarchicalFitOptions::seed, "Fills latent dimensions PCA cannot.")
       .def_readwrite("sequences", &HierarchicalFitOptions::sequences,
                      "(start, stop) frame ranges of the source trials (empty: one sequence).")
+      .def_readwrite("inducing", &HierarchicalFitOptions::inducing,
+                     "M inducing inputs for every part and the root (0: the exact model).")
+      .def_property(
+          "approximation",
+          [](const HierarchicalFitOptions& o) { return std::string(to_string(o.approximation)); },
+          [](HierarchicalFitOptions& o, const std::string& name) {
+            o.approximation = sparse_approximation_from_string(name);
+          },
+          "The sparse likelihood: 'vfe', 'dtc' or 'fitc' (read with inducing > 0).")
+      .def_property(
+          "inducing_init", [](const HierarchicalFitOptions& o) { return o.inducing_init; },
+          [](HierarchicalFitOptions& o, const std::string& name) {
+            validate_inducing_init(name);
+            o.inducing_init = name;
+          },
+          "Where the inducing inputs start: 'kmeans' or 'farthest'.")
       .def("validate", &validate_hierarchical_fit_options, "Raises ValueError naming the first bad option.");
 
   py::class_<HierarchicalObjective>(m, "HierarchicalObjective",

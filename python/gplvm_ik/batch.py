@@ -64,8 +64,9 @@ def _per_clip_skeletons(skeleton: SkeletonArg, n: int) -> List[Skeleton]:
     return skeletons
 
 
-def solve_clips(model: Union[ScaledGPLVM, HierarchicalGPLVM], skeleton: SkeletonArg, clips: Sequence[Any], client=None, *,
-                progress: bool = False, threads: Optional[int] = None, orientations: Optional[Sequence[Any]] = None,
+def solve_clips(model: Union[ScaledGPLVM, HierarchicalGPLVM], skeleton: SkeletonArg, clips: Sequence[Any],
+                client=None, *, progress: bool = False, threads: Optional[int] = None,
+                orientations: Optional[Sequence[Any]] = None,
                 **ik_options) -> List[TrajectoryResult]:
     """Solve every clip's target path (each [T, 3], or [T, E, 3] with several
     effectors) and return one TrajectoryResult per clip, in order.

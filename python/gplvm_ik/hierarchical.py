@@ -141,11 +141,15 @@ class HierarchicalGPLVM:
     fixed inverse noise variance beta_0 (its amplitude alpha_0 is 1): the
     leaf latents' prior std about 1, with noise std 1/sqrt(beta_0) per part.
     The objective (docs: the mathematics) is the parts' L_GP without their
-    unit prior, plus the root's L_GP on the leaf latents.
+    unit prior, plus the root's L_GP on the leaf latents. ``inducing=M``
+    makes every part and the root sparse (as ``ScaledGPLVM``'s: M inducing
+    inputs each, ``approximation`` "vfe", "dtc" or "fitc", starting by
+    ``inducing_init``).
     """
 
     def __init__(self, latent_dim: int = 2, part_latent_dim: Union[int, Mapping[str, int]] = 2,
-                 parts: Optional[Mapping[str, Sequence]] = None, root_beta: float = 100.0):
+                 parts: Optional[Mapping[str, Sequence]] = None, root_beta: float = 100.0, *,
+                 inducing: Optional[int] = None, approximation: str = "vfe", inducing_init: str = "kmeans"):
         self.latent_dim = _integer("latent_dim", latent_dim)
         if isinstance(part_latent_dim, Mapping):
             self.part_latent_dim: Union[int, Dict[str, int]] = {
@@ -154,7 +158,15 @@ class HierarchicalGPLVM:
             self.part_latent_dim = _integer("part_latent_dim", part_latent_dim)
         self.parts_spec = None if parts is None else dict(parts)
         self.root_beta = as_float("root_beta", root_beta)
+        if inducing is not None and (isinstance(inducing, bool) or not isinstance(inducing, (int, np.integer))
+                                     or inducing < 1):
+            raise ValueError(f"inducing must be a positive integer (or None: the exact model); got {inducing!r}")
+        self.inducing = None if inducing is None else int(inducing)
+        self.approximation = approximation
+        self.inducing_init = inducing_init
         o = _core.HierarchicalFitOptions()
+        o.approximation = _kind("approximation", approximation)
+        o.inducing_init = _kind("inducing_init", inducing_init)
         o.root_latent_dim = self.latent_dim
         o.root_beta = self.root_beta
         o.parts = [("all", [0])]
@@ -195,6 +207,9 @@ class HierarchicalGPLVM:
         o.parts = parts
         o.part_latent_dims = self._part_dims(parts)
         o.root_beta = self.root_beta
+        o.inducing = int(self.inducing or 0)
+        o.approximation = self.approximation
+        o.inducing_init = self.inducing_init
         o.validate()
         return o
 
@@ -305,7 +320,7 @@ class HierarchicalGPLVM:
     # What code written for ScaledGPLVM asks of any model.
     dynamics = None
     has_back_constraints = False
-    is_sparse = False
+    is_sparse = property(lambda self: self.core.root.is_sparse, doc="True for a model with inducing points.")
 
     @property
     def rig(self) -> Optional[ModelRig]:
@@ -343,8 +358,10 @@ class HierarchicalGPLVM:
         core = _core.HierarchicalGplvm.load(os.fspath(path))
         dims = {p.name: p.model.latent_dim for p in core.parts}
         same = len(set(dims.values())) == 1
+        root = core.root
         self = cls(latent_dim=core.root_latent_dim, part_latent_dim=next(iter(dims.values())) if same else dims,
-                   root_beta=core.root.beta)
+                   root_beta=root.beta, inducing=root.num_inducing if root.is_sparse else None,
+                   approximation=root.approximation if root.is_sparse else "vfe")
         self._model = core
         try:
             self.rig
@@ -358,7 +375,8 @@ class HierarchicalGPLVM:
                    "not fitted)"
         m = self._model
         parts = ", ".join(f"{p.name}: q={p.model.latent_dim}, {len(p.columns)} columns" for p in m.parts)
-        return (f"HierarchicalGPLVM(latent_dim={m.root_latent_dim}, N={m.num_points}, D={m.output_dim}, "
+        sparse = f", inducing={m.root.num_inducing}, approximation='{m.root.approximation}'" if m.root.is_sparse else ""
+        return (f"HierarchicalGPLVM(latent_dim={m.root_latent_dim}{sparse}, N={m.num_points}, D={m.output_dim}, "
                 f"parts=[{parts}], L={self.objective():.6g})")
 
 

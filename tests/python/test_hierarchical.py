@@ -81,6 +81,36 @@ def test_gradient_matches_central_differences():
     np.testing.assert_allclose(g, num, rtol=1e-5, atol=1e-5 * np.abs(num).max())
 
 
+@pytest.mark.parametrize("approximation", ["vfe", "dtc", "fitc"])
+def test_sparse_gradient_matches_central_differences(approximation):
+    Y, o = poses(12, seed=7), options()
+    o.inducing, o.approximation = 4, approximation
+    f = _core.HierarchicalObjective(Y, o)
+    rng = np.random.default_rng(8)
+    theta = f.initial_theta + 0.3 * rng.normal(size=f.initial_theta.size)
+    value, g = f.value_and_gradient(theta)
+    assert value == pytest.approx(f.value(theta), rel=1e-12)
+    num = central_gradient(f.value, theta)
+    np.testing.assert_allclose(g, num, rtol=1e-5, atol=1e-5 * np.abs(num).max())
+
+
+def test_sparse_fit_saves_and_loads(tmp_path):
+    Y = poses(40, seed=9)
+    m = HierarchicalGPLVM(part_latent_dim=DIMS, parts=PARTS, inducing=10, approximation="fitc").fit(
+        Y, max_iters=60, seed=0, progress=False)
+    assert m.is_sparse and m.history[-1] < m.history[0]
+    for name, model in m.part_models.items():
+        assert model.Z.shape == (10, DIMS[name]) and 0.1 < model.X.std() < 10.0
+    m.save(tmp_path / "s.gplvm")
+    back = load_model(tmp_path / "s.gplvm")
+    assert back.inducing == 10 and back.approximation == "fitc" and "inducing=10, approximation='fitc'" in repr(back)
+    np.testing.assert_array_equal(back.predict(m.root_latent), m.predict(m.root_latent))
+    with pytest.raises(ValueError, match="inducing must be a positive integer"):
+        HierarchicalGPLVM(inducing=0)
+    with pytest.raises(ValueError, match="approximation"):
+        HierarchicalGPLVM(approximation="exact")
+
+
 def test_fit_lowers_the_objective_without_collapsing_and_is_deterministic():
     Y = poses(30, seed=4)
     start = _core.HierarchicalObjective(Y, options()).value(_core.HierarchicalObjective(Y, options()).initial_theta)
@@ -228,8 +258,12 @@ def test_train_kind_hier_takes_part_latent_dim_and_the_commands_load_either_kind
     assert [(p.name, p.model.latent_dim) for p in model.core.parts] == [("torso", 3), ("right_arm", 3)]
     for args, message in ((["--kind", "sgplvm", "--part-latent-dim", "3"], "--part-latent-dim applies to the "
                            "hierarchical model (--kind hier)"),
-                          (["--kind", "hier", "--inducing", "8"], "not with hier"),
                           (["--kind", "hier", "--part-latent-dim", "0"], "--part-latent-dim must be >= 1")):
         code = cli.main(["train", "--bvh", str(catch_files[0]), *args, "--out", str(tmp_path / "x.gplvm"),
                          "--quiet"])
         assert code == 2 and message in capsys.readouterr().err
+    code = cli.main(["train", "--bvh", *map(str, catch_files[:2]), "--kind", "hier", "--inducing", "12",
+                     "--max-iters", "5", "--out", str(tmp_path / "s.gplvm"), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    sparse = load_model(tmp_path / "s.gplvm")
+    assert sparse.is_sparse and all(p.model.inducing.shape[0] == 12 for p in sparse.core.parts)

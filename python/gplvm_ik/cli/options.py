@@ -35,11 +35,8 @@ def sparse_kind(args, kind: dict) -> dict:
         return {}
     if args.inducing < 1:
         raise CommandError(f"--inducing must be a positive number of inducing points; got {args.inducing}")
-    if kind.get("model") == "hierarchical":
-        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with hier "
-                           "(sparse hierarchical models are not available)")
     if kind.get("back_constraints") or kind.get("dynamics"):
-        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle) and lle, not with back "
+        raise CommandError("--inducing works with the plain model (sgplvm, paper, oracle), lle and hier, not with back "
                            "constraints or dynamics")
     return {"inducing": args.inducing, "approximation": args.approximation}
 
