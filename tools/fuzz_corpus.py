@@ -1,5 +1,5 @@
-"""Writes seed inputs for the libFuzzer targets: small valid model and
-skeleton files (and their payloads alone, which the targets also wrap in a
+"""Writes seed inputs for the libFuzzer targets: small valid model,
+hierarchical model and skeleton files (and their payloads alone, which the targets also wrap in a
 valid container). Usage: python tools/fuzz_corpus.py OUTDIR"""
 
 import pathlib
@@ -23,6 +23,14 @@ def main(out: str) -> int:
         m.save(path)
         raw = path.read_bytes()
         (out / "model" / f"payload{i}").write_bytes(raw[24:-8])  # magic, version, kind, size | payload | checksum
+    (out / "hierarchical").mkdir(parents=True, exist_ok=True)
+    for i, kind in enumerate([{}, {"inducing": 4, "approximation": "vfe"}]):
+        h = gplvm_ik.HierarchicalGPLVM(2, parts={"torso": list(range(0, 7)), "arm": list(range(7, Y.shape[1]))},
+                                       **kind).fit(Y, max_iters=5, progress=False)
+        path = out / "hierarchical" / f"hier{i}.gplvm"
+        h.save(path)
+        raw = path.read_bytes()
+        (out / "hierarchical" / f"payload{i}").write_bytes(raw[24:-8])
     d.skeleton.save(out / "skeleton" / "catch.skel")
     raw = (out / "skeleton" / "catch.skel").read_bytes()
     (out / "skeleton" / "payload").write_bytes(raw[24:-8])

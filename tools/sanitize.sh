@@ -92,7 +92,7 @@ F=build/fuzz  # built by `make fuzz`
 if [ -x "$F/tests/fuzz/fuzz_model_file" ]; then
   echo "sanitize: libFuzzer, ${FUZZ_SECONDS} s per file reader"
   "$PY" tools/fuzz_corpus.py "$B/corpus"
-  for t in model skeleton; do
+  for t in model skeleton hierarchical; do
     fuzz "$B/fuzz_$t.log" "$F/tests/fuzz/fuzz_${t}_file" "$B/corpus/$t"
   done
 else
