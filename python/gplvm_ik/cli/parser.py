@@ -8,7 +8,8 @@ import sys
 
 from gplvm_ik.cli.demo import cmd_demo
 from gplvm_ik.cli.evaluate import cmd_evaluate, method_help
-from gplvm_ik.cli.options import (add_allow_missed_argument, add_bound_arguments, add_fps_argument,
+from gplvm_ik.cli.options import (add_allow_missed_argument, add_blend_arguments, add_bound_arguments,
+                                  add_fps_argument,
                                   add_gltf_argument, add_goal_arguments, add_mm_per_unit_argument,
                                   add_model_argument, add_part_latent_argument, add_plant_arguments,
                                   add_quiet_argument,
@@ -85,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "missed a hard goal (every file still written; --allow-missed: 0), 2 for bad "
                                        "input.")
     add_model_argument(solve)
+    add_blend_arguments(solve)
     solve.add_argument("--skeleton", metavar="FILE", help="skeleton file (default: the model's .skel)")
     paths = solve.add_mutually_exclusive_group(required=True)
     paths.add_argument("--targets", metavar="CSV",
@@ -140,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     pose = sub.add_parser("pose", help="a local page to pose a character by dragging its hands and head "
                                        "(needs gplvm_ik[pose])")
     add_model_argument(pose, required=False)
+    add_blend_arguments(pose, page=True)
     pose.add_argument("--skeleton", metavar="FILE", help="with --model: skeleton file (default: the model's .skel)")
     pose.add_argument("--train", nargs="+", metavar="FILE",
                       help="instead: fit a model on these BVH files first (default: none, give --model)")
