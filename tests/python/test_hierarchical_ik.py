@@ -120,3 +120,14 @@ def test_bounds_and_a_fixed_root_hold_under_the_hierarchical_model(catches):
     r = solver.solve(targets[0], x0, y0)
     root = [c for c in range(sk.feature_dim) if sk.feature_names()[c].startswith(sk.joint_names[0] + ".")]
     np.testing.assert_allclose(r.y[root], y0[root], atol=1e-12)
+
+
+def test_ik_under_a_sparse_hierarchical_model_meets_its_goals(catches):
+    _, _, sk, effectors, targets, _ = catches
+    data = datasets.synthetic_catches(n_trials=5, seed=1)
+    poses = gplvm_ik.PoseData(Y=data.poses.Y, skeleton=sk, fps=data.poses.fps, trials=data.trials)
+    sparse = gplvm_ik.HierarchicalGPLVM(2, inducing=20).fit(poses, max_iters=60, progress=False)
+    assert all(p.model.is_sparse for p in sparse.core.parts) and sparse.core.root.is_sparse
+    solver = gplvm_ik.IKSolver(sparse, sk, effectors)
+    r = solver.solve_trajectory(targets)
+    assert not r.missed.any() and np.max(r.errors) < 1e-4 * solver.scale
