@@ -74,6 +74,7 @@ bench: install
 	$(PY) bench/bench_sparse.py
 	$(PY) bench/bench_goals.py
 	$(PY) bench/bench_reach.py
+	$(PY) bench/bench_hier.py
 	$(PY) bench/bench_root.py
 	$(PY) bench/bench_streams.py
 	$(PY) bench/bench_plant.py

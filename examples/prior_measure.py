@@ -31,12 +31,15 @@ import time
 
 import cmu_examples
 from cmu_examples import CMU
+import numpy as np
+
 from gplvm_ik import PoseData, methods
+from gplvm_ik.baselines import OracleSolver
 from gplvm_ik.cli.files import load_spec, parse_spec
 from gplvm_ik.evaluation import test_metrics
 from gplvm_ik.goals import Goals
 from gplvm_ik.methods import fit_model, solve_test
-from gplvm_ik.missing import MissingJoints, solve_missing
+from gplvm_ik.missing import MissingJoints, solve_missing, with_task_effectors
 from gplvm_ik.mocap import check_same_layout, subsample
 from gplvm_ik.units import infer_mm_per_unit
 
@@ -75,13 +78,30 @@ def run(kinds, out: pathlib.Path) -> dict:
             models[kind], _ = fit_model(train, 2, 300, 0, progress=False, **(methods.MODEL_KINDS[kind] or {}))
             print(f"[{split}] fitted {kind} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         table = results.setdefault(split, {"frames": len(test.Y), "goals": {}, "missing": {}})
+        # Each model's oracle latent points: the truth's nearest, whatever the goals (found once).
+        oracle_x = {}
+        for kind in kinds:
+            t0 = time.perf_counter()
+            finder = OracleSolver(models[kind], test.skeleton, ["right_hand"])
+            oracle_x[kind] = np.array([finder.nearest_latent(y) for y in test.Y])
+            print(f"[{split}] the {kind} oracle's latent points in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+
+        def oracle(kind, skeleton, effectors, targets, orientations):
+            """The oracle's answer on these goals: its latent points' f(x) projected onto them."""
+            return OracleSolver(models[kind], skeleton, list(effectors)).solver.project(targets, oracle_x[kind],
+                                                                                         orientations)
+
         for goal_name, goals in GOAL_SETS.items():
             row = table["goals"].setdefault(goal_name, {})
             runs = [(k, k, models[k]) for k in kinds] + [(b, b, None) for b in BASELINES]
             runs += [(f"oracle:{k}", "oracle", models[k]) for k in kinds]
             for label, method, model in runs:
                 t0 = time.perf_counter()
-                result, _ = solve_test(method, model, train, test, goals=goals)
+                if method == "oracle":
+                    result = oracle(label.split(":")[1], test.skeleton, goals.solved_effectors, goals.targets(test),
+                                    goals.orientations(test))
+                else:
+                    result, _ = solve_test(method, model, train, test, goals=goals)
                 metrics = test_metrics(method, result, test, test_file, mm, model, train, goals)
                 row[label] = {"pose_err_deg": metrics["pose_err_deg"]["mean"],
                               "ms_median": metrics["ms_per_frame"]["median"],
@@ -95,9 +115,15 @@ def run(kinds, out: pathlib.Path) -> dict:
             task = MissingJoints.of(train.skeleton, preset)
             errors = {}
             for label, method, model in ([(k, k, models[k]) for k in kinds]
-                                         + [(b, b, None) for b in MISSING_BASELINES]
-                                         + [(f"oracle:{k}", "oracle", models[k]) for k in kinds]):
+                                         + [(b, b, None) for b in MISSING_BASELINES]):
                 errors[label] = solve_missing(method, model, train, test, task).mean_deg
+                print(f"[{split}] missing {preset:10s} {label:14s} {errors[label]:.2f} deg", file=sys.stderr)
+            test_e = with_task_effectors(test, task)
+            for kind in kinds:
+                label = f"oracle:{kind}"
+                r = oracle(kind, test_e.skeleton, task.goals.effectors, task.targets(test_e),
+                           task.goals.orientations(test_e))
+                errors[label] = float(np.mean(task.errors_deg(test_e.skeleton, r.Y, test_e.Y)))
                 print(f"[{split}] missing {preset:10s} {label:14s} {errors[label]:.2f} deg", file=sys.stderr)
             table["missing"][preset] = errors
     out.mkdir(parents=True, exist_ok=True)
