@@ -3,9 +3,9 @@
 #include "gplvm_ik/training.hpp"
 
 #include <cmath>
-#include <limits>
 #include <sstream>
 
+#include "detail/training_run.hpp"
 #include "detail/validate.hpp"
 #include "gplvm_ik/errors.hpp"
 
@@ -66,33 +66,13 @@ void validate_fit_options(const FitOptions& o) {
   }
 }
 
-namespace {
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-}  // namespace
-
 FitResult fit_scaled_gplvm(const MatrixRef& Y, const FitOptions& options, const IterationCallback& callback) {
   TrainingObjective objective(Y, options);
-  bool first = true;
-  const ObjectiveFunction f = [&](const Vector& t, Vector* g) -> double {
-    try {
-      const double v = objective(t, g);
-      if (g && std::isfinite(v)) first = false;
-      return v;
-    } catch (const NumericalError&) {
-      if (first) throw;  // the starting point itself cannot be factorised
-      return kInf;       // a trial step too far: the optimiser rejects it
-    }
-  };
-  const Vector& theta = objective.initial_theta();
-  const MinimizeResult m = options.optimizer == Optimizer::Scg ? scg_minimize(f, theta, options.minimize, callback)
-                                                               : lbfgs_minimize(f, theta, options.minimize, callback);
-  FitStatus status = FitStatus::MaxIterations;
-  if (m.status == MinimizeStatus::Stopped) status = FitStatus::Stopped;
-  else if (m.status == MinimizeStatus::GradientTolerance || m.status == MinimizeStatus::StepTolerance)
-    status = FitStatus::Converged;
-  return FitResult{objective.model(m.x), status, m.iterations, m.evaluations, m.history};
+  const detail::TrainingRun run = detail::run_training([&](const Vector& t, Vector* g) { return objective(t, g); },
+                                                       objective.initial_theta(), options.optimizer,
+                                                       options.minimize, callback);
+  const MinimizeResult& m = run.result;
+  return FitResult{objective.model(m.x), run.status, m.iterations, m.evaluations, m.history};
 }
 
 }  // namespace gplvm_ik

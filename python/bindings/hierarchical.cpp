@@ -115,23 +115,9 @@ void bind_hierarchical(py::module_& m) {
 
   m.def(
       "fit_hierarchical_gplvm",
-      [](const MatrixRef& Y, const HierarchicalFitOptions& options, py::object callback) {
-        IterationCallback cb;
-        if (!callback.is_none()) {
-          const py::handle fn = callback;  // kept alive by `callback` for the whole call
-          cb = [fn](const IterationInfo& info) {
-            py::gil_scoped_acquire gil;
-            const py::object r = fn(info);  // a Python exception propagates as error_already_set
-            return r.is_none() ? true : r.cast<bool>();
-          };
-        }
-        std::optional<HierarchicalFitResult> result;
-        {
-          py::gil_scoped_release release;
-          result.emplace(fit_hierarchical_gplvm(Y, options, cb));
-        }
-        return py::make_tuple(std::move(result->model), to_string(result->status), result->iterations,
-                              result->evaluations, result->history);
+      [](const MatrixRef& Y, const HierarchicalFitOptions& options, const py::object& callback) {
+        const IterationCallback cb = iteration_callback(callback);
+        return fit_without_gil([&] { return fit_hierarchical_gplvm(Y, options, cb); });
       },
       py::arg("Y"), py::arg("options"), py::arg("callback") = py::none(),
       "Fits a hierarchical GP-LVM to Y[N, D]: (model, status, iterations, evaluations, history).");

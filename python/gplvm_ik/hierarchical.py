@@ -12,15 +12,13 @@ of either kind.
 from __future__ import annotations
 
 import os
-import sys
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from gplvm_ik import _core, rigs
 from gplvm_ik._arrays import as_float, as_matrix
-from gplvm_ik._progress import ProgressBar
-from gplvm_ik.model import IterationCallback, ScaledGPLVM, _integer, _kind, _sequences
+from gplvm_ik.model import IterationCallback, ScaledGPLVM, _integer, _interrupted, _kind, _run_fit, _sequences
 from gplvm_ik.model_rig import ModelRig
 
 #: The parts ``body_parts`` makes, in order (a part with no columns is dropped).
@@ -249,37 +247,18 @@ class HierarchicalGPLVM:
         options.initial_kernel = _core.KernelParams(alpha0, beta0, gamma0)
         options.seed = _integer("seed", seed)
         options.validate()
-        if progress is None:
-            progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
-        bar = ProgressBar(max_iters, label=f"training hier ({optimizer})") if progress else None
-        interrupted = []
-
-        def on_iteration(info):
-            try:
-                if bar is not None:
-                    bar.update(info.iteration, f"L {info.objective:.6g}")
-                if callback is not None:
-                    return callback(info)
-                return True
-            except KeyboardInterrupt:
-                interrupted.append(info.iteration)
-                return False
-
-        try:
-            model, status, iters, evals, history = _core.fit_hierarchical_gplvm(Yf, options, on_iteration)
-        finally:
-            if bar is not None:
-                bar.close()
+        model, status, iters, evals, history, interrupted = _run_fit(
+            lambda on_iteration: _core.fit_hierarchical_gplvm(Yf, options, on_iteration), max_iters,
+            f"training hier ({optimizer})", "L", progress, callback)
         if rig is not None:
             model.set_rig_json(rig.to_json())
         self._model = model
-        self.fit_status = "interrupted" if interrupted else status
+        self.fit_status = status
         self.fit_iterations = iters
         self.fit_evaluations = evals
         self.history = np.asarray(history)
-        if interrupted:
-            raise KeyboardInterrupt(f"fit interrupted at iteration {interrupted[0]}: the model holds that "
-                                    "iterate (fit_status 'interrupted'); call fit again to train further")
+        if interrupted is not None:
+            raise _interrupted(interrupted)
         return self
 
     # -- the learned model ----------------------------------------------

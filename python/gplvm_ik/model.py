@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Callable, Optional, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
@@ -155,6 +155,48 @@ def _sequences(sequences):
 IterationCallback = Callable[[_core.IterationInfo], Optional[bool]]
 
 
+def _run_fit(fit, max_iters: int, label: str, value: str, progress: Optional[bool],
+             callback: Optional[IterationCallback]):
+    """Runs ``fit(on_iteration)`` (a C++ fit returning (model, status,
+    iterations, evaluations, history)) with a progress bar (``progress``
+    None: when stderr is a terminal) and the user's ``callback``; returns
+    those five and the iteration Ctrl-C stopped it at (status
+    ``"interrupted"``), or None."""
+    if progress is None:
+        progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
+    bar = ProgressBar(max_iters, label=label) if progress else None
+    interrupted: List[int] = []
+
+    # Called after every iteration, with the GIL: Ctrl-C (a
+    # KeyboardInterrupt raised here, by the callback or by Python's
+    # signal handler) stops the optimiser at the iterate it has.
+    def on_iteration(info):
+        try:
+            if bar is not None:
+                bar.update(info.iteration, f"{value} {info.objective:.6g}")
+            if callback is not None:
+                return callback(info)
+            return True
+        except KeyboardInterrupt:
+            interrupted.append(info.iteration)
+            return False
+
+    try:
+        model, status, iters, evals, history = fit(on_iteration)
+    finally:
+        if bar is not None:
+            bar.close()
+    if interrupted:
+        status = "interrupted"
+    return model, status, iters, evals, history, (interrupted[0] if interrupted else None)
+
+
+def _interrupted(iteration: int) -> KeyboardInterrupt:
+    """The KeyboardInterrupt a fit stopped by Ctrl-C raises, once its model holds the iterate."""
+    return KeyboardInterrupt(f"fit interrupted at iteration {iteration}: the model holds that iterate "
+                             "(fit_status 'interrupted'); call fit again to train further")
+
+
 class ScaledGPLVM:
     """A scaled Gaussian Process Latent Variable Model of poses.
 
@@ -296,43 +338,18 @@ class ScaledGPLVM:
         options.initial_kernel = _core.KernelParams(alpha0, beta0, gamma0)
         options.seed = _integer("seed", seed)
         options.validate()  # before the progress bar is drawn
-        if progress is None:
-            progress = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
-        bar = ProgressBar(max_iters, label=f"training ({optimizer})") if progress else None
-
-        interrupted = []
-
-        # Called after every iteration, with the GIL: Ctrl-C (a
-        # KeyboardInterrupt raised here, by the callback or by Python's
-        # signal handler) stops the optimiser at the iterate it has.
-        def on_iteration(info):
-            try:
-                if bar is not None:
-                    bar.update(info.iteration, f"L_GP {info.objective:.6g}")
-                if callback is not None:
-                    return callback(info)
-                return True
-            except KeyboardInterrupt:
-                interrupted.append(info.iteration)
-                return False
-
-        try:
-            model, status, iters, evals, history = _core.fit_scaled_gplvm(Yf, options, on_iteration)
-        finally:
-            if bar is not None:
-                bar.close()
+        model, status, iters, evals, history, interrupted = _run_fit(
+            lambda on_iteration: _core.fit_scaled_gplvm(Yf, options, on_iteration), max_iters,
+            f"training ({optimizer})", "L_GP", progress, callback)
         if rig is not None:
             model.set_rig_json(rig.to_json())
         self._model = model
-        if interrupted:
-            status = "interrupted"
         self.fit_status = status
         self.fit_iterations = iters
         self.fit_evaluations = evals
         self.history = np.asarray(history)
-        if interrupted:
-            raise KeyboardInterrupt(f"fit interrupted at iteration {interrupted[0]}: the model holds that "
-                                    "iterate (fit_status 'interrupted'); call fit again to train further")
+        if interrupted is not None:
+            raise _interrupted(interrupted)
         return self
 
     @classmethod
