@@ -82,8 +82,11 @@ std::string container_bytes(const char kind[4], const std::string& payload) {
   return w.bytes();
 }
 
-std::string parse_container(const std::string& bytes, const char kind[4], const std::string& what) {
-  ByteReader r(bytes, what);
+namespace {
+
+// The container's magic and version checked; returns its kind (4 bytes),
+// leaving r after it.
+std::string read_header(ByteReader& r, const std::string& bytes, const std::string& what) {
   if (bytes.size() < 8 || bytes.compare(0, 8, std::string(kMagic, 8)) != 0)
     throw FileFormatError(what + " is not a gplvm_ik file (bad magic)");
   r.raw(8, "magic");
@@ -93,7 +96,14 @@ std::string parse_container(const std::string& bytes, const char kind[4], const 
     s << what << " has format version " << version << "; this build reads version " << kFormatVersion;
     throw FileFormatError(s.str());
   }
-  const std::string got_kind = r.raw(4, "kind");
+  return r.raw(4, "kind");
+}
+
+}  // namespace
+
+std::string parse_container(const std::string& bytes, const char kind[4], const std::string& what) {
+  ByteReader r(bytes, what);
+  const std::string got_kind = read_header(r, bytes, what);
   if (got_kind != std::string(kind, 4)) {
     const std::string want(kind, 4);
     std::string message = what + " holds " + kind_description(got_kind) + ", not " + kind_description(want);
@@ -114,16 +124,7 @@ std::string parse_container(const std::string& bytes, const char kind[4], const 
 
 std::string container_kind(const std::string& bytes, const std::string& what) {
   ByteReader r(bytes, what);
-  if (bytes.size() < 8 || bytes.compare(0, 8, std::string(kMagic, 8)) != 0)
-    throw FileFormatError(what + " is not a gplvm_ik file (bad magic)");
-  r.raw(8, "magic");
-  const std::uint32_t version = r.u32();
-  if (version != kFormatVersion) {
-    std::ostringstream s;
-    s << what << " has format version " << version << "; this build reads version " << kFormatVersion;
-    throw FileFormatError(s.str());
-  }
-  return r.raw(4, "kind");
+  return read_header(r, bytes, what);
 }
 
 }  // namespace detail

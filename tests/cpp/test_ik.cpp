@@ -18,17 +18,8 @@ struct Fixture {
   ScaledGplvm model;
 };
 
-Skeleton arm() {
-  Matrix offsets(3, 3);
-  offsets << 0, 0, 0, 0, 0.3, 0, 0, 0.25, 0;
-  Matrix fixed = Matrix::Zero(3, 4);
-  fixed.col(0).setOnes();
-  return Skeleton({"base", "elbow", "wrist"}, {-1, 0, 1}, offsets, fixed, {0}, {0, 1, 2},
-                  {{"tip", 2, Eigen::Vector3d(0, 0.1, 0)}});
-}
-
 Fixture make_fixture() {
-  Skeleton s = arm();
+  Skeleton s = test::arm();
   const Index n = 30;
   Matrix Y(n, s.feature_dim()), X(n, 2);
   for (Index i = 0; i < n; ++i) {

@@ -17,16 +17,7 @@ using namespace gplvm_ik;
 
 namespace {
 
-// A 3-joint arm (as test_ik.cpp's) and poses along a 1-D family of it.
-Skeleton arm() {
-  Matrix offsets(3, 3);
-  offsets << 0, 0, 0, 0, 0.3, 0, 0, 0.25, 0;
-  Matrix fixed = Matrix::Zero(3, 4);
-  fixed.col(0).setOnes();
-  return Skeleton({"base", "elbow", "wrist"}, {-1, 0, 1}, offsets, fixed, {0}, {0, 1, 2},
-                  {{"tip", 2, Eigen::Vector3d(0, 0.1, 0)}});
-}
-
+// Poses along a 1-D family of test::arm().
 Matrix poses(Index n, double bend) {
   Matrix Y(n, 15);
   for (Index i = 0; i < n; ++i) {
@@ -110,7 +101,7 @@ TEST(PosePrior, BlendAndHierarchicalGradientsMatchCentralDifferences) {
 
 TEST(PosePrior, ABlendWithAllTheWeightOnOneModelIsThatModelsIkExactly) {
   const Index n = 30;
-  const Skeleton s = arm();
+  const Skeleton s = test::arm();
   const ScaledGplvm a(poses(n, 0.6), latent(n, 2, 0.0), {1.0, 500.0, 2.0}, Vector::Ones(15));
   const ScaledGplvm b(poses(n, 0.9), latent(n, 3, 1.0), {1.0, 300.0, 1.5}, Vector::Ones(15));
   const auto blend = std::make_shared<const BlendPrior>(
@@ -139,7 +130,7 @@ TEST(PosePrior, ABlendWithAllTheWeightOnOneModelIsThatModelsIkExactly) {
 
 TEST(PosePrior, IkUnderAHierarchicalModelMeetsItsGoalsInBothFormulations) {
   const Index n = 30;
-  const Skeleton s = arm();
+  const Skeleton s = test::arm();
   const HierarchicalGplvm h = hierarchical(n);
   SkeletonWorkspace sw(s);
   for (IkFormulation f : {IkFormulation::Reduced, IkFormulation::Joint}) {

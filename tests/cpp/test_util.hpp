@@ -1,7 +1,8 @@
 #pragma once
-// Seeded random inputs shared by the C++ tests.
+// Seeded random inputs and a small skeleton shared by the C++ tests.
 #include <random>
 
+#include "gplvm_ik/skeleton.hpp"
 #include "gplvm_ik/types.hpp"
 
 namespace gplvm_ik::test {
@@ -18,6 +19,17 @@ inline Vector random_positive(Index size, std::mt19937_64& rng, double lo, doubl
   Vector v(size);
   for (Index i = 0; i < size; ++i) v[i] = u(rng);
   return v;
+}
+
+// A 3-joint planar-ish arm (base translated and rotated, elbow, wrist) with
+// an effector "tip" 0.1 past the wrist.
+inline Skeleton arm() {
+  Matrix offsets(3, 3);
+  offsets << 0, 0, 0, 0, 0.3, 0, 0, 0.25, 0;
+  Matrix fixed = Matrix::Zero(3, 4);
+  fixed.col(0).setOnes();
+  return Skeleton({"base", "elbow", "wrist"}, {-1, 0, 1}, offsets, fixed, {0}, {0, 1, 2},
+                  {{"tip", 2, Eigen::Vector3d(0, 0.1, 0)}});
 }
 
 }  // namespace gplvm_ik::test
