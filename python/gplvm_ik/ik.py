@@ -109,7 +109,8 @@ class IKSolver:
     """Solves for the most likely pose under the model that puts the
     effectors on their targets.
 
-    ``model`` a fitted ScaledGPLVM, ``skeleton`` the Skeleton whose pose
+    ``model`` a fitted ScaledGPLVM or HierarchicalGPLVM (whose answers' x
+    is then its whole latent vector [x_0, x_1, ..., x_P]), ``skeleton`` the Skeleton whose pose
     layout the model was trained on (its bone lengths may differ: a test
     subject's own skeleton; a skeleton of another rig or pose layout than
     the model's ``rig`` is a ValueError naming the first difference),
