@@ -177,3 +177,5 @@ def test_solve_blends_two_model_files(catch_files, catch_model_file, tmp_path):
     assert np.max(np.abs(y - poses(tmp_path / "b.csv", second))) > 1e-4
     assert solve("bad", "--blend-model", str(other), "--blend", "1.5")[0] == 2
     assert not (tmp_path / "bad.csv").exists()
+    assert solve("alone", "--blend", "0.3")[0] == 2  # a weight without a second model is refused, not ignored
+    assert not (tmp_path / "alone.csv").exists()

@@ -1008,8 +1008,10 @@ def test_pose_blend_model_needs_a_saved_model_and_an_s_in_0_1(catch_model_file, 
                            cwd=tmp_path)
         return r.returncode, r.stderr.strip()
     code, err = pose("--train", "a.bvh", "--blend-model", str(catch_blend_file))
-    assert code == 2 and err == ("gplvm-ik pose: error: --blend-model blends two saved models: give it with --model "
-                                 "A.gplvm, not --train")
+    assert code == 2 and err == ("gplvm-ik pose: error: --blend-model and --blend blend two saved models: give them "
+                                 "with --model A.gplvm, not --train")
+    code, err = pose("--model", str(catch_model_file), "--blend", "0.3")  # no second model: not silently one
+    assert code == 2 and "--blend S weighs a second model: give it with --blend-model FILE" in err
     code, err = pose("--model", str(catch_model_file), "--blend-model", str(catch_blend_file), "--blend", "1.5")
     assert code == 2 and "--blend must be in [0, 1]" in err
     code, err = pose("--model", str(catch_model_file), "--blend-model", "missing.gplvm")

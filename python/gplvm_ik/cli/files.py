@@ -171,11 +171,14 @@ def blended(args, model, skeleton, what: str, command: str):
     """(the model or models IKSolver takes, their blend weight or None):
     ``model`` alone, or with --blend-model the two, the second checked
     against ``skeleton`` (named ``what``) as the first is, and --blend."""
-    path = getattr(args, "blend_model", None)
+    path, s = getattr(args, "blend_model", None), getattr(args, "blend", None)
     if not path:
+        if s is not None:
+            raise CommandError("--blend S weighs a second model: give it with --blend-model FILE")
         return model, None
-    if not 0.0 <= args.blend <= 1.0:
-        raise CommandError(f"--blend must be in [0, 1] (the second model's weight); got {args.blend:g}")
+    s = 0.5 if s is None else s
+    if not 0.0 <= s <= 1.0:
+        raise CommandError(f"--blend must be in [0, 1] (the second model's weight); got {s:g}")
     if not os.path.isfile(path):
         raise CommandError(f"no such file: {path}")
     other = load_model(path, command)
@@ -184,7 +187,7 @@ def blended(args, model, skeleton, what: str, command: str):
     if other.core.output_dim != model.core.output_dim:
         raise CommandError(f"the blend model {path} describes poses of D = {other.core.output_dim} entries, the "
                            f"model {args.model} of {model.core.output_dim}: blend models of the same rig and joints")
-    return [model, other], float(args.blend)
+    return [model, other], float(s)
 
 
 def rate_warning(command: str, model, rates) -> None:

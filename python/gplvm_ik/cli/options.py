@@ -126,10 +126,10 @@ def add_blend_arguments(p, page: bool = False) -> None:
                         "once, their likelihoods weighted (1 - S) and S (style blending"
                         + ("; the page gets a slider for S, labelled with the two files' names; not with --train"
                            if page else "") + "; default: none)")
-    p.add_argument("--blend", type=float, default=0.5, metavar="S",
+    p.add_argument("--blend", type=float, default=None, metavar="S",
                    help="with --blend-model: the second model's weight S in [0, 1]"
                         + (" the page starts at" if page else "") + "; 0 gives the first model's "
-                        "answer, 1 the second's (default %(default)s)")
+                        "answer, 1 the second's (default 0.5)")
 
 
 def add_mm_per_unit_argument(p) -> None:

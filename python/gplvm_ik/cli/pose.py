@@ -25,8 +25,9 @@ def cmd_pose(args) -> int:
     from gplvm_ik.pose import PoseModel
     if args.model and args.train:
         raise CommandError("give --model (with --skeleton) or --train, not both")
-    if args.train and args.blend_model:
-        raise CommandError("--blend-model blends two saved models: give it with --model A.gplvm, not --train")
+    if args.train and (args.blend_model or args.blend is not None):
+        raise CommandError("--blend-model and --blend blend two saved models: give them with --model A.gplvm, not "
+                           "--train")
     bounds = bound_options(args)
     if args.train:
         joints = parse_joints(args.joints)
