@@ -9,6 +9,7 @@ Usage: python examples/hier_search.py   (needs ../shared/data/cmu)
 
 import sys
 import time
+from typing import Any, Dict, List
 
 import numpy as np
 
@@ -26,8 +27,10 @@ for split, train_files, test_file in pm.SPLITS[:2]:
     test = pm._load(test_file)
     hier = gplvm_ik.HierarchicalGPLVM(2).fit(train, max_iters=300, seed=0, progress=False)
     targets = np.stack([test.skeleton.effector_positions(test.Y, e) for e in eff], axis=1)
-    for opts in ({}, {"restart_evaluations": 45}, {"restarts": 5}, {"restarts": 5, "restart_evaluations": 45},
-                 {"max_evaluations": 1000, "restart_evaluations": 100}):
+    settings: List[Dict[str, Any]] = [{}, {"restart_evaluations": 45}, {"restarts": 5},
+                                      {"restarts": 5, "restart_evaluations": 45},
+                                      {"max_evaluations": 1000, "restart_evaluations": 100}]
+    for opts in settings:
         t0 = time.perf_counter()
         r = gplvm_ik.IKSolver(hier, test.skeleton, eff, **opts).solve_trajectory(targets)
         print(split, opts, f"{np.mean(pose_errors_deg(test.skeleton, r.Y, test.Y)):.2f} deg",
